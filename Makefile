@@ -1,0 +1,27 @@
+# The two commands of the README: `make demo` and `make test`. Both run the
+# idempotent set-up first (apt packages, ONNX Runtime from its PyPI wheel).
+CARGO ?= cargo
+
+.PHONY: setup build demo test lint bench clean
+
+setup:
+	@bash scripts/setup.sh
+
+build: setup
+	$(CARGO) build --release
+
+demo: build
+	./target/release/sfgslam demo
+
+test: setup
+	$(CARGO) test --release
+
+lint: setup
+	$(CARGO) fmt --check
+	$(CARGO) clippy --release --all-targets -- -D warnings
+
+bench: build
+	$(CARGO) bench
+
+clean:
+	$(CARGO) clean
