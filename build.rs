@@ -46,7 +46,14 @@ fn main() {
     let mut sources = Vec::new();
     cpp_sources(Path::new("cpp"), &mut sources);
 
-    let mut build = cxx_build::bridge("src/bridge.rs");
+    // Every file in src/bridge/ but mod.rs holds one #[cxx::bridge].
+    let mut bridges: Vec<PathBuf> = std::fs::read_dir("src/bridge")
+        .map(|d| d.flatten().map(|e| e.path()).collect())
+        .unwrap_or_default();
+    bridges.retain(|p| p.extension().is_some_and(|e| e == "rs") && !p.ends_with("mod.rs"));
+    bridges.sort();
+
+    let mut build = cxx_build::bridges(&bridges);
     build
         .files(&sources)
         .include("cpp")
@@ -69,7 +76,10 @@ fn main() {
     println!("cargo:rustc-link-lib=ceres");
     println!("cargo:rustc-link-lib=glog");
     println!("cargo:rustc-link-lib=gflags");
-    println!("cargo:rerun-if-changed=src/bridge.rs");
+    println!("cargo:rerun-if-changed=src/bridge");
+    for b in &bridges {
+        println!("cargo:rerun-if-changed={}", b.display());
+    }
     println!("cargo:rerun-if-changed=cpp");
     for src in &sources {
         println!("cargo:rerun-if-changed={}", src.display());

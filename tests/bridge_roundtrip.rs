@@ -1,7 +1,7 @@
 //! The first bridge round trip: Rust hands C++ an image and a mask, C++ runs ORB and
 //! counts keypoints inside and outside the mask.
 
-use sfgslam::bridge::ffi::orb_mask_count;
+use sfgslam::bridge::features::ffi::orb_mask_count;
 
 const W: u32 = 320;
 const H: u32 = 240;

@@ -7,7 +7,7 @@
 use clap::Args;
 use rand::{Rng, SeedableRng};
 
-use crate::bridge::ffi;
+use crate::bridge::features::ffi;
 use crate::infer::PersonSegmenter;
 
 #[derive(Debug, Args)]

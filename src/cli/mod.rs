@@ -1,6 +1,8 @@
 //! The `sfgslam` command line: one file per subcommand.
 
 pub mod demo;
+pub mod eval;
+pub mod synth;
 
 use clap::{Parser, Subcommand};
 
@@ -19,11 +21,17 @@ pub struct Cli {
 pub enum Command {
     /// Run the built-in example: no user files needed.
     Demo(demo::DemoArgs),
+    /// Evaluate a trajectory against ground truth (APE, RPE, KITTI metric).
+    Eval(eval::EvalArgs),
+    /// Render synthetic dynamic-scene sequences with full ground truth.
+    Synth(synth::SynthArgs),
 }
 
 /// Parses the process arguments and runs the chosen subcommand.
 pub fn main() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Demo(args) => demo::run(&args),
+        Command::Eval(args) => eval::run(&args),
+        Command::Synth(args) => synth::run(&args),
     }
 }

@@ -1,4 +1,4 @@
-#include "bridge.h"
+#include "bridge/features.h"
 
 #include <stdexcept>
 #include <string>
@@ -6,7 +6,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/features2d.hpp>
 
-#include "sfgslam/src/bridge.rs.h"
+#include "sfgslam/src/bridge/features.rs.h"
 
 namespace sfgslam::bridge {
 

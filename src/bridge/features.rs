@@ -1,7 +1,4 @@
-//! The only place where Rust meets the C++ core: plain data across, nothing else.
-//!
-//! Kept in its own file so that editing any other Rust module does not make
-//! `cxx-build` regenerate and recompile the C++ side.
+//! Bridge to the C++ front end (ORB features, frames). Plain data across, nothing else.
 
 #[cxx::bridge(namespace = "sfgslam::bridge")]
 pub mod ffi {
@@ -13,7 +10,7 @@ pub mod ffi {
     }
 
     unsafe extern "C++" {
-        include!("sfgslam/cpp/bridge.h");
+        include!("sfgslam/cpp/bridge/features.h");
 
         /// Runs OpenCV's ORB on a grey image (row-major, `width * height` bytes) and
         /// counts keypoints whose pixel is non-zero in `mask` (same size).

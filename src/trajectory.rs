@@ -1,0 +1,232 @@
+//! Trajectory files: TUM (`t tx ty tz qx qy qz qw`, camera-to-world) and KITTI
+//! (12 numbers, row-major 3x4 `[R | t]`, camera-to-world, one line per frame).
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Isometry3, Matrix3, Quaternion, Translation3, UnitQuaternion};
+
+/// A camera-to-world pose.
+pub type Pose = Isometry3<f64>;
+
+#[derive(Debug, thiserror::Error)]
+pub enum TrajectoryError {
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}:{line}: {message}")]
+    Parse {
+        path: PathBuf,
+        line: usize,
+        message: String,
+    },
+    #[error("{path}: no poses")]
+    Empty { path: PathBuf },
+}
+
+/// Poses with time stamps in seconds (KITTI files carry none: the caller supplies
+/// them, or they are the frame indices).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Trajectory {
+    pub stamps: Vec<f64>,
+    pub poses: Vec<Pose>,
+}
+
+impl Trajectory {
+    pub fn len(&self) -> usize {
+        self.poses.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.poses.is_empty()
+    }
+
+    pub fn push(&mut self, stamp: f64, pose: Pose) {
+        self.stamps.push(stamp);
+        self.poses.push(pose);
+    }
+
+    /// TUM text, with ORB-SLAM2's precision (6 decimals for stamps, 9 for values).
+    pub fn to_tum_string(&self) -> String {
+        let mut s = String::new();
+        for (t, p) in self.stamps.iter().zip(&self.poses) {
+            let q = p.rotation.quaternion();
+            let v = p.translation.vector;
+            let _ = writeln!(
+                s,
+                "{t:.6} {:.9} {:.9} {:.9} {:.9} {:.9} {:.9} {:.9}",
+                v.x, v.y, v.z, q.i, q.j, q.k, q.w
+            );
+        }
+        s
+    }
+
+    /// KITTI text: one row-major 3x4 matrix per line, as ORB-SLAM2 writes it.
+    pub fn to_kitti_string(&self) -> String {
+        let mut s = String::new();
+        for p in &self.poses {
+            let r = p.rotation.to_rotation_matrix();
+            let t = p.translation.vector;
+            let m = r.matrix();
+            let row = |i: usize| {
+                format!(
+                    "{:.9} {:.9} {:.9} {:.9}",
+                    m[(i, 0)],
+                    m[(i, 1)],
+                    m[(i, 2)],
+                    t[i]
+                )
+            };
+            let _ = writeln!(s, "{} {} {}", row(0), row(1), row(2));
+        }
+        s
+    }
+
+    pub fn write_tum(&self, path: &Path) -> Result<(), TrajectoryError> {
+        write(path, &self.to_tum_string())
+    }
+
+    pub fn write_kitti(&self, path: &Path) -> Result<(), TrajectoryError> {
+        write(path, &self.to_kitti_string())
+    }
+
+    /// Reads a TUM file; `#` comments and blank lines are skipped.
+    pub fn read_tum(path: &Path) -> Result<Self, TrajectoryError> {
+        let text = read(path)?;
+        let mut traj = Trajectory::default();
+        for (i, line) in text.lines().enumerate() {
+            let line = line.trim();
+            if line.is_empty() || line.starts_with('#') {
+                continue;
+            }
+            let v = numbers(path, i + 1, line, 8)?;
+            let q = UnitQuaternion::from_quaternion(Quaternion::new(v[7], v[4], v[5], v[6]));
+            traj.push(
+                v[0],
+                Isometry3::from_parts(Translation3::new(v[1], v[2], v[3]), q),
+            );
+        }
+        non_empty(path, traj)
+    }
+
+    /// Reads a KITTI file; stamps are the frame indices until the caller sets them.
+    pub fn read_kitti(path: &Path) -> Result<Self, TrajectoryError> {
+        let text = read(path)?;
+        let mut traj = Trajectory::default();
+        for (i, line) in text.lines().enumerate() {
+            let line = line.trim();
+            if line.is_empty() {
+                continue;
+            }
+            let v = numbers(path, i + 1, line, 12)?;
+            let r = Matrix3::new(v[0], v[1], v[2], v[4], v[5], v[6], v[8], v[9], v[10]);
+            let rot = UnitQuaternion::from_matrix(&r);
+            let stamp = traj.len() as f64;
+            traj.push(
+                stamp,
+                Isometry3::from_parts(Translation3::new(v[3], v[7], v[11]), rot),
+            );
+        }
+        non_empty(path, traj)
+    }
+}
+
+fn read(path: &Path) -> Result<String, TrajectoryError> {
+    std::fs::read_to_string(path).map_err(|source| TrajectoryError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+fn write(path: &Path, text: &str) -> Result<(), TrajectoryError> {
+    std::fs::write(path, text).map_err(|source| TrajectoryError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+fn non_empty(path: &Path, traj: Trajectory) -> Result<Trajectory, TrajectoryError> {
+    if traj.is_empty() {
+        Err(TrajectoryError::Empty {
+            path: path.to_path_buf(),
+        })
+    } else {
+        Ok(traj)
+    }
+}
+
+fn numbers(
+    path: &Path,
+    line: usize,
+    text: &str,
+    expected: usize,
+) -> Result<Vec<f64>, TrajectoryError> {
+    let err = |message: String| TrajectoryError::Parse {
+        path: path.to_path_buf(),
+        line,
+        message,
+    };
+    let v: Vec<f64> = text
+        .split_whitespace()
+        .map(|t| {
+            t.parse::<f64>()
+                .map_err(|_| err(format!("not a number: {t:?}")))
+        })
+        .collect::<Result<_, _>>()?;
+    if v.len() != expected {
+        return Err(err(format!(
+            "expected {expected} columns, found {}",
+            v.len()
+        )));
+    }
+    Ok(v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tum_and_kitti_round_trip() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut traj = Trajectory::default();
+        for i in 0..5 {
+            let rot = UnitQuaternion::from_euler_angles(0.1 * i as f64, -0.05 * i as f64, 0.02);
+            traj.push(
+                i as f64 * 0.1,
+                Isometry3::from_parts(Translation3::new(i as f64, 0.5, -2.0), rot),
+            );
+        }
+        let tum = dir.path().join("t.txt");
+        traj.write_tum(&tum).unwrap();
+        let back = Trajectory::read_tum(&tum).unwrap();
+        let kitti = dir.path().join("k.txt");
+        traj.write_kitti(&kitti).unwrap();
+        let back_k = Trajectory::read_kitti(&kitti).unwrap();
+        for i in 0..5 {
+            assert!(
+                (back.poses[i].inverse() * traj.poses[i])
+                    .translation
+                    .vector
+                    .norm()
+                    < 1e-8
+            );
+            assert!(back.poses[i].rotation.angle_to(&traj.poses[i].rotation) < 1e-8);
+            assert!(back_k.poses[i].rotation.angle_to(&traj.poses[i].rotation) < 1e-8);
+        }
+    }
+
+    #[test]
+    fn wrong_column_count_names_file_and_line() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("bad.txt");
+        std::fs::write(&p, "# header\n0 1 2 3 0 0 0 1\n1 2 3\n").unwrap();
+        let msg = Trajectory::read_tum(&p).unwrap_err().to_string();
+        assert!(
+            msg.contains("bad.txt:3") && msg.contains("expected 8"),
+            "{msg}"
+        );
+    }
+}
