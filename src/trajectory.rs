@@ -1,5 +1,11 @@
-//! Trajectory files: TUM (`t tx ty tz qx qy qz qw`, camera-to-world) and KITTI
-//! (12 numbers, row-major 3x4 `[R | t]`, camera-to-world, one line per frame).
+//! Trajectory files: TUM (`t tx ty tz qx qy qz qw`, camera-to-world), KITTI
+//! (12 numbers, row-major 3x4 `[R | t]`, camera-to-world, one line per frame) and the
+//! EuRoC ground-truth csv (`t_ns, px, py, pz, qw, qx, qy, qz, ...`, body-to-world).
+//!
+//! The readers follow what evo reads, so that a file evo accepts gives the same poses
+//! here: `#` lines are comments, quaternions are normalised, EuRoC stamps are the
+//! nanosecond integer as a double divided by 1e9 (the same rounding evo gets). Every
+//! error names the file and, for a bad line, its line number.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -22,9 +28,26 @@ pub enum TrajectoryError {
         line: usize,
         message: String,
     },
-    #[error("{path}: no poses")]
+    #[error("{path}: no poses (empty file or only comments)")]
     Empty { path: PathBuf },
 }
+
+/// The trajectory file formats `sfgslam eval` takes (evo's sub-command names).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Format {
+    /// TUM text: stamps and quaternions.
+    Tum,
+    /// KITTI poses: no stamps, poses pair by line number.
+    Kitti,
+    /// EuRoC ground-truth csv as reference, TUM text as estimate (as `evo_ape euroc`).
+    Euroc,
+}
+
+/// Columns of an EuRoC `state_groundtruth_estimate0/data.csv` row that hold the pose:
+/// stamp, position (3) and quaternion w x y z (4); velocity and biases follow.
+const EUROC_POSE_COLUMNS: usize = 8;
+/// EuRoC stamps are integer nanoseconds.
+const NANOS_PER_SECOND: f64 = 1e9;
 
 /// Poses with time stamps in seconds (KITTI files carry none: the caller supplies
 /// them, or they are the frame indices).
@@ -133,6 +156,77 @@ impl Trajectory {
     }
 }
 
+impl Trajectory {
+    /// Reads an EuRoC ground-truth csv (ASL format): nanosecond stamps become seconds,
+    /// columns after the quaternion (velocity, biases) are ignored.
+    pub fn read_euroc_csv(path: &Path) -> Result<Self, TrajectoryError> {
+        let text = read(path)?;
+        let mut traj = Trajectory::default();
+        for (i, line) in text.lines().enumerate() {
+            let line = line.trim();
+            if line.is_empty() || line.starts_with('#') {
+                continue;
+            }
+            let err = |message: String| TrajectoryError::Parse {
+                path: path.to_path_buf(),
+                line: i + 1,
+                message,
+            };
+            let v: Vec<f64> = line
+                .split(',')
+                .map(|t| {
+                    let t = t.trim();
+                    t.parse::<f64>()
+                        .map_err(|_| err(format!("not a number: {t:?}")))
+                })
+                .collect::<Result<_, _>>()?;
+            if v.len() < EUROC_POSE_COLUMNS {
+                return Err(err(format!(
+                    "expected at least {EUROC_POSE_COLUMNS} comma-separated columns, found {}",
+                    v.len()
+                )));
+            }
+            let q = UnitQuaternion::from_quaternion(Quaternion::new(v[4], v[5], v[6], v[7]));
+            traj.push(
+                v[0] / NANOS_PER_SECOND,
+                Isometry3::from_parts(Translation3::new(v[1], v[2], v[3]), q),
+            );
+        }
+        non_empty(path, traj)
+    }
+
+    /// Reads a reference trajectory of `format` (EuRoC: the ground-truth csv).
+    pub fn read_reference(format: Format, path: &Path) -> Result<Self, TrajectoryError> {
+        match format {
+            Format::Tum => Self::read_tum(path),
+            Format::Kitti => Self::read_kitti(path),
+            Format::Euroc => Self::read_euroc_csv(path),
+        }
+    }
+
+    /// Reads an estimated trajectory of `format` (EuRoC estimates are TUM text, as
+    /// ORB-SLAM2's `stereo_euroc` writes them).
+    pub fn read_estimate(format: Format, path: &Path) -> Result<Self, TrajectoryError> {
+        match format {
+            Format::Kitti => Self::read_kitti(path),
+            Format::Tum | Format::Euroc => Self::read_tum(path),
+        }
+    }
+
+    /// Keeps the poses at `ids`, in that order (ids may repeat).
+    pub fn select(&self, ids: &[usize]) -> Trajectory {
+        Trajectory {
+            stamps: ids.iter().map(|&i| self.stamps[i]).collect(),
+            poses: ids.iter().map(|&i| self.poses[i]).collect(),
+        }
+    }
+
+    /// Camera positions, in order.
+    pub fn positions(&self) -> Vec<nalgebra::Vector3<f64>> {
+        self.poses.iter().map(|p| p.translation.vector).collect()
+    }
+}
+
 fn read(path: &Path) -> Result<String, TrajectoryError> {
     std::fs::read_to_string(path).map_err(|source| TrajectoryError::Io {
         path: path.to_path_buf(),
@@ -216,6 +310,30 @@ mod tests {
             assert!(back.poses[i].rotation.angle_to(&traj.poses[i].rotation) < 1e-8);
             assert!(back_k.poses[i].rotation.angle_to(&traj.poses[i].rotation) < 1e-8);
         }
+    }
+
+    #[test]
+    fn euroc_csv_converts_stamps_and_quaternion_order() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("data.csv");
+        std::fs::write(
+            &p,
+            "#timestamp, p_x, p_y, p_z, q_w, q_x, q_y, q_z, v_x\n\
+             1403715524907143168,0.5,2.0,0.9,0.0,1.0,0.0,0.0,0.1\n",
+        )
+        .unwrap();
+        let t = Trajectory::read_euroc_csv(&p).unwrap();
+        assert_eq!(t.len(), 1);
+        assert!((t.stamps[0] - 1403715524.907143168).abs() < 1e-6);
+        // q = (w 0, x 1): a half turn about x.
+        let r = t.poses[0].rotation.to_rotation_matrix();
+        assert!((r[(1, 1)] + 1.0).abs() < 1e-12 && (r[(0, 0)] - 1.0).abs() < 1e-12);
+        std::fs::write(&p, "1,2,3\n").unwrap();
+        let msg = Trajectory::read_euroc_csv(&p).unwrap_err().to_string();
+        assert!(
+            msg.contains("data.csv:1") && msg.contains("at least 8"),
+            "{msg}"
+        );
     }
 
     #[test]
