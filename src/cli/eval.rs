@@ -199,6 +199,10 @@ fn print_stats(heading: &str, p: &Prepared, a: &ApeArgs, stats: &Stats, factor: 
         ("max", s.max),
         ("sse", s.sse),
     ] {
+        let unit = match (name, unit.is_empty()) {
+            ("sse", false) => format!("({unit})^2"),
+            _ => unit.to_string(),
+        };
         println!("  {name:<7}{v:>12.6} {unit}");
     }
     println!("  {:<7}{:>12}", "n", s.n);
