@@ -1,1 +1,72 @@
-//! (to be written)
+//! Motion removal, the paper's section III: per frame t, a mask of the moving objects.
+//!
+//! - [`semantic`]: instance masks of potentially moving classes (eq. 1), from a
+//!   [`semantic::Segmenter`] backend (embedded NanoDet + person segmentation, a folder of
+//!   precomputed masks, or users' Mask R-CNN / YOLO-seg exports in [`crate::infer`]).
+//! - [`flow`] and [`rigid`]: the full optical flow against the rigid flow
+//!   `K T D K^-1 p - p` that depth and camera motion ([`pose`]) predict (eq. 2); the
+//!   residual normalised by its maximum (eq. 3) is split by [`kmeans`] (eq. 4).
+//! - [`fusion`]: an instance is moving when at least `r_th` of its pixels are in the flow
+//!   mask (eqs. 5-6); the variants `semantic`, `flow` and `semantic-flow`.
+//! - [`pipeline`]: all of it in a thread in front of tracking, with a bounded queue.
+
+pub mod flow;
+pub mod fusion;
+pub mod instances;
+pub mod kmeans;
+pub mod pipeline;
+pub mod pose;
+pub mod rigid;
+pub mod semantic;
+
+use std::path::PathBuf;
+
+pub use fusion::{MaskConfig, Variant};
+pub use instances::InstanceMap;
+
+/// Pinhole intrinsics of the (undistorted or rectified) image the masks are made for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Intrinsics {
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+}
+
+impl Intrinsics {
+    /// The default for footage without settings: fx = fy = image width, centred.
+    pub fn guess(width: u32, height: u32) -> Self {
+        Self {
+            fx: f64::from(width),
+            fy: f64::from(width),
+            cx: (f64::from(width) - 1.0) / 2.0,
+            cy: (f64::from(height) - 1.0) / 2.0,
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum MotionError {
+    #[error("{path}: {message}")]
+    File { path: PathBuf, message: String },
+    #[error("image size mismatch: {0}")]
+    Size(String),
+    #[error(transparent)]
+    Infer(#[from] crate::infer::InferError),
+    #[error("OpenCV: {0}")]
+    Vision(String),
+    #[error("unknown {what} {value:?} (expected one of: {expected})")]
+    Unknown {
+        what: &'static str,
+        value: String,
+        expected: &'static str,
+    },
+    #[error("motion pipeline thread stopped: {0}")]
+    Pipeline(String),
+}
+
+impl From<cxx::Exception> for MotionError {
+    fn from(e: cxx::Exception) -> Self {
+        MotionError::Vision(e.what().to_string())
+    }
+}

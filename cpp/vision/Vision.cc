@@ -1,0 +1,97 @@
+#include "vision/Vision.h"
+
+#include <stdexcept>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace sfgslam::vision {
+
+DenseFlow::DenseFlow(int preset) {
+  if (preset < cv::DISOpticalFlow::PRESET_ULTRAFAST || preset > cv::DISOpticalFlow::PRESET_MEDIUM)
+    throw std::invalid_argument("DIS preset must be 0 (ultrafast), 1 (fast) or 2 (medium)");
+  dis_ = cv::DISOpticalFlow::create(preset);
+}
+
+void DenseFlow::Compute(const cv::Mat& from, const cv::Mat& to, cv::Mat& flow) {
+  dis_->calc(from, to, flow);
+}
+
+cv::Mat StereoDisparity(const cv::Mat& left, const cv::Mat& right, int numDisparities,
+                        int blockSize) {
+  // P1/P2 as OpenCV's stereo_match sample suggests: 8 and 32 times the window area.
+  const int area = blockSize * blockSize;
+  auto sgbm = cv::StereoSGBM::create(0, numDisparities, blockSize, 8 * area, 32 * area, 1, 63,
+                                     10, 100, 32, cv::StereoSGBM::MODE_SGBM);
+  cv::Mat fixedPoint, disparity;
+  sgbm->compute(left, right, fixedPoint);
+  // SGBM returns disparity * 16 as CV_16S, negative where invalid.
+  fixedPoint.convertTo(disparity, CV_32F, 1.0 / 16.0);
+  return disparity;
+}
+
+PnPSolution SolvePnPRansac(const std::vector<cv::Point3f>& object,
+                           const std::vector<cv::Point2f>& image, const cv::Matx33d& K,
+                           int iterations, float reprojectionError, double confidence,
+                           uint64_t seed) {
+  PnPSolution sol;
+  if (object.size() < 4 || object.size() != image.size()) return sol;
+  cv::theRNG().state = seed;
+  cv::Mat rvec, tvec;
+  std::vector<int> inliers;
+  sol.ok = cv::solvePnPRansac(object, image, cv::Mat(K), cv::noArray(), rvec, tvec, false,
+                              iterations, reprojectionError, confidence, inliers,
+                              cv::SOLVEPNP_EPNP);
+  if (!sol.ok || inliers.size() < 4) {
+    sol.ok = false;
+    return sol;
+  }
+  // Refine on the inliers (EPnP alone is noisy on a minimal set).
+  std::vector<cv::Point3f> obj;
+  std::vector<cv::Point2f> img;
+  for (int i : inliers) {
+    obj.push_back(object[i]);
+    img.push_back(image[i]);
+  }
+  cv::solvePnP(obj, img, cv::Mat(K), cv::noArray(), rvec, tvec, true, cv::SOLVEPNP_ITERATIVE);
+  cv::Mat R;
+  cv::Rodrigues(rvec, R);
+  sol.R = cv::Matx33d(R);
+  sol.t = cv::Vec3d(tvec);
+  sol.inliers = static_cast<int>(inliers.size());
+  sol.inlierMask.assign(object.size(), 0);
+  for (int i : inliers) sol.inlierMask[i] = 1;
+  return sol;
+}
+
+cv::Mat FitHomography(const std::vector<cv::Point2f>& from, const std::vector<cv::Point2f>& to,
+                      double threshold, uint64_t seed) {
+  if (from.size() < 4 || from.size() != to.size()) return {};
+  cv::theRNG().state = seed;
+  return cv::findHomography(from, to, cv::RANSAC, threshold);
+}
+
+cv::Mat FitFundamental(const std::vector<cv::Point2f>& from, const std::vector<cv::Point2f>& to,
+                       double threshold, uint64_t seed) {
+  if (from.size() < 8 || from.size() != to.size()) return {};
+  cv::theRNG().state = seed;
+  cv::Mat F = cv::findFundamentalMat(from, to, cv::FM_RANSAC, threshold, 0.99);
+  if (F.rows != 3) return {};  // several solutions or none
+  return F;
+}
+
+VideoReader::VideoReader(const std::string& path) {
+  if (!cap_.open(path)) throw std::runtime_error(path + ": OpenCV cannot open this video");
+  width_ = static_cast<int>(cap_.get(cv::CAP_PROP_FRAME_WIDTH));
+  height_ = static_cast<int>(cap_.get(cv::CAP_PROP_FRAME_HEIGHT));
+  fps_ = cap_.get(cv::CAP_PROP_FPS);
+}
+
+bool VideoReader::Next(cv::Mat& rgb) {
+  cv::Mat bgr;
+  if (!cap_.read(bgr) || bgr.empty()) return false;
+  cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
+  return true;
+}
+
+}  // namespace sfgslam::vision

@@ -1,0 +1,75 @@
+// Classical vision primitives the Rust motion-removal pipeline borrows from OpenCV:
+// dense optical flow (DIS), stereo disparity (SGBM), PnP and homography RANSAC, and
+// video decoding. They are not part of the SLAM core (which never sees a flow field);
+// they live here so that the core and the pipeline link one OpenCV.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+#include <opencv2/video/tracking.hpp>
+#include <opencv2/videoio.hpp>
+
+namespace sfgslam::vision {
+
+// Dense Inverse Search optical flow (Kroeger et al. 2016), OpenCV's implementation,
+// kept alive across frames so its buffers are reused.
+class DenseFlow {
+ public:
+  // preset: cv::DISOpticalFlow::PRESET_ULTRAFAST (0), PRESET_FAST (1), PRESET_MEDIUM (2).
+  explicit DenseFlow(int preset);
+  // Flow at the pixels of `from` into `to` (both CV_8UC1, same size): `flow` gets
+  // CV_32FC2 with from(p) ~ to(p + flow(p)).
+  void Compute(const cv::Mat& from, const cv::Mat& to, cv::Mat& flow);
+
+ private:
+  cv::Ptr<cv::DISOpticalFlow> dis_;
+};
+
+// Semi-global block matching on a rectified pair; returns disparity in pixels
+// (CV_32F, <= 0 where invalid).
+cv::Mat StereoDisparity(const cv::Mat& left, const cv::Mat& right, int numDisparities,
+                        int blockSize);
+
+struct PnPSolution {
+  bool ok = false;
+  cv::Matx33d R;  // maps the 3D points' frame into the camera frame
+  cv::Vec3d t;
+  int inliers = 0;
+  std::vector<uint8_t> inlierMask;
+};
+
+// EPnP inside RANSAC; `seed` resets OpenCV's RNG first so results are reproducible.
+PnPSolution SolvePnPRansac(const std::vector<cv::Point3f>& object,
+                           const std::vector<cv::Point2f>& image, const cv::Matx33d& K,
+                           int iterations, float reprojectionError, double confidence,
+                           uint64_t seed);
+
+// Homography by RANSAC (from -> to); empty when it fails.
+cv::Mat FitHomography(const std::vector<cv::Point2f>& from, const std::vector<cv::Point2f>& to,
+                      double threshold, uint64_t seed);
+
+// Fundamental matrix by RANSAC (from -> to, x_to^T F x_from = 0); empty when it fails.
+cv::Mat FitFundamental(const std::vector<cv::Point2f>& from, const std::vector<cv::Point2f>& to,
+                       double threshold, uint64_t seed);
+
+// Any file OpenCV's videoio reads, frame by frame as RGB.
+class VideoReader {
+ public:
+  explicit VideoReader(const std::string& path);
+  bool Next(cv::Mat& rgb);
+  int width() const { return width_; }
+  int height() const { return height_; }
+  double fps() const { return fps_; }
+
+ private:
+  cv::VideoCapture cap_;
+  int width_ = 0, height_ = 0;
+  double fps_ = 0;
+};
+
+}  // namespace sfgslam::vision

@@ -1,0 +1,139 @@
+//! Dense optical flow, the "full" flow of eq. 3: camera motion plus object motion.
+//!
+//! The default estimator is OpenCV's DIS (fast on a CPU, no weights to ship); users with
+//! a RAFT / PWC-Net export plug it in through [`crate::infer::flow_onnx`].
+
+use cxx::UniquePtr;
+use image::GrayImage;
+
+use super::MotionError;
+use crate::bridge::vision::ffi;
+
+/// A flow field: for pixel p of the source image, p + flow(p) is where it went.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FlowField {
+    pub width: u32,
+    pub height: u32,
+    /// Interleaved (dx, dy), row-major.
+    pub data: Vec<f32>,
+}
+
+impl FlowField {
+    pub fn zeros(width: u32, height: u32) -> Self {
+        Self {
+            width,
+            height,
+            data: vec![0.0; 2 * (width * height) as usize],
+        }
+    }
+
+    #[inline]
+    pub fn at(&self, x: u32, y: u32) -> (f32, f32) {
+        let i = 2 * (y * self.width + x) as usize;
+        (self.data[i], self.data[i + 1])
+    }
+}
+
+/// Anything that estimates dense flow from one grey image to another.
+pub trait FlowEstimator: Send {
+    fn flow(&mut self, from: &GrayImage, to: &GrayImage) -> Result<FlowField, MotionError>;
+}
+
+/// OpenCV DIS presets.
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    clap::ValueEnum,
+    serde::Serialize,
+    serde::Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum DisPreset {
+    Ultrafast,
+    /// The default: the best accuracy that fits the 25 ms budget at 640x480.
+    #[default]
+    Fast,
+    Medium,
+}
+
+impl DisPreset {
+    fn opencv_id(self) -> i32 {
+        match self {
+            DisPreset::Ultrafast => 0,
+            DisPreset::Fast => 1,
+            DisPreset::Medium => 2,
+        }
+    }
+}
+
+/// Dense Inverse Search flow through the vision bridge.
+pub struct DisFlow {
+    inner: UniquePtr<ffi::DenseFlow>,
+}
+
+impl DisFlow {
+    pub fn new(preset: DisPreset) -> Result<Self, MotionError> {
+        Ok(Self {
+            inner: ffi::new_dense_flow(preset.opencv_id())?,
+        })
+    }
+}
+
+impl FlowEstimator for DisFlow {
+    fn flow(&mut self, from: &GrayImage, to: &GrayImage) -> Result<FlowField, MotionError> {
+        if from.dimensions() != to.dimensions() {
+            return Err(MotionError::Size(format!(
+                "flow between {:?} and {:?}",
+                from.dimensions(),
+                to.dimensions()
+            )));
+        }
+        let (w, h) = from.dimensions();
+        let mut field = FlowField::zeros(w, h);
+        let inner = self
+            .inner
+            .as_mut()
+            .ok_or_else(|| MotionError::Vision("DIS flow was not created".into()))?;
+        inner.compute(from.as_raw(), to.as_raw(), w, h, &mut field.data)?;
+        Ok(field)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn textured(w: u32, h: u32, shift: f32) -> GrayImage {
+        GrayImage::from_fn(w, h, |x, y| {
+            let xf = x as f32 - shift;
+            let v = 128.0
+                + 60.0 * (xf * 0.31).sin() * (y as f32 * 0.23).cos()
+                + 40.0 * (xf * 0.07 + y as f32 * 0.11).sin();
+            image::Luma([v.clamp(0.0, 255.0) as u8])
+        })
+    }
+
+    #[test]
+    fn dis_recovers_a_known_shift() {
+        // `to` is `from` shifted right by 3 px: flow(p) should be (+3, 0).
+        let from = textured(160, 120, 0.0);
+        let to = textured(160, 120, 3.0);
+        let f = DisFlow::new(DisPreset::Medium)
+            .unwrap()
+            .flow(&from, &to)
+            .unwrap();
+        let mut dx = Vec::new();
+        for y in 20..100 {
+            for x in 20..140 {
+                dx.push(f.at(x, y).0);
+            }
+        }
+        dx.sort_by(f32::total_cmp);
+        let median = dx[dx.len() / 2];
+        assert!((median - 3.0).abs() < 0.2, "median dx {median}");
+    }
+}

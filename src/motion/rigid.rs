@@ -1,0 +1,236 @@
+//! Rigid flow and the flow residual (eqs. 2-3).
+//!
+//! The rigid flow of pixel p is where the static world would carry it:
+//! `K T D(p) K^-1 p - p`, with `T` the camera motion from frame t to the other frame.
+//! The residual `||f_full - f_rig||` is near zero on the static background and large on
+//! independently moving objects. Without depth (monocular) a homography fitted to the
+//! flow is exact for a camera that stands still or only rotates, and the distance of the
+//! flow to its epipolar line is the depth-free residual for a general motion.
+
+use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
+
+use super::flow::FlowField;
+use super::Intrinsics;
+
+/// Depth in metres per pixel, 0 where unknown.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DepthMap {
+    pub width: u32,
+    pub height: u32,
+    pub data: Vec<f32>,
+}
+
+impl DepthMap {
+    #[inline]
+    pub fn at(&self, x: u32, y: u32) -> f32 {
+        self.data[(y * self.width + x) as usize]
+    }
+}
+
+/// Per-pixel residual in pixels; NaN where it is unknown (no depth, or the rigid
+/// projection falls behind the camera).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Residual {
+    pub width: u32,
+    pub height: u32,
+    pub data: Vec<f32>,
+}
+
+impl Residual {
+    /// Largest finite value (the normaliser of eq. 3), 0 when none.
+    pub fn max(&self) -> f32 {
+        self.data
+            .iter()
+            .copied()
+            .filter(|v| v.is_finite())
+            .fold(0.0, f32::max)
+    }
+
+    pub fn known(&self) -> impl Iterator<Item = f32> + '_ {
+        self.data.iter().copied().filter(|v| v.is_finite())
+    }
+}
+
+/// Where pixel (u, v) with depth `z` moves under the camera motion `t_other_from_this`.
+#[inline]
+pub fn rigid_target(
+    k: &Intrinsics,
+    t_other_from_this: &Isometry3<f64>,
+    u: f64,
+    v: f64,
+    z: f64,
+) -> Option<(f64, f64)> {
+    let p = Point3::new((u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z);
+    let q = t_other_from_this * p;
+    if q.z <= 1e-6 {
+        return None;
+    }
+    Some((k.fx * q.x / q.z + k.cx, k.fy * q.y / q.z + k.cy))
+}
+
+/// `||f_full - f_rig||` per pixel (eqs. 2-3 before normalisation).
+pub fn rigid_residual(
+    flow: &FlowField,
+    depth: &DepthMap,
+    k: &Intrinsics,
+    t_other_from_this: &Isometry3<f64>,
+) -> Residual {
+    let (w, h) = (flow.width, flow.height);
+    let mut data = vec![f32::NAN; (w * h) as usize];
+    for y in 0..h {
+        for x in 0..w {
+            let z = depth.at(x, y);
+            if z <= 0.0 || !z.is_finite() {
+                continue;
+            }
+            if let Some((tu, tv)) = rigid_target(
+                k,
+                t_other_from_this,
+                f64::from(x),
+                f64::from(y),
+                f64::from(z),
+            ) {
+                let (fx, fy) = flow.at(x, y);
+                let dx = f64::from(x) + f64::from(fx) - tu;
+                let dy = f64::from(y) + f64::from(fy) - tv;
+                data[(y * w + x) as usize] = (dx * dx + dy * dy).sqrt() as f32;
+            }
+        }
+    }
+    Residual {
+        width: w,
+        height: h,
+        data,
+    }
+}
+
+/// Residual against a homography `h` (row-major, maps this frame to the other).
+pub fn homography_residual(flow: &FlowField, h: &Matrix3<f64>) -> Residual {
+    let (w, ht) = (flow.width, flow.height);
+    let mut data = vec![f32::NAN; (w * ht) as usize];
+    for y in 0..ht {
+        for x in 0..w {
+            let p = h * Vector3::new(f64::from(x), f64::from(y), 1.0);
+            if p.z.abs() < 1e-12 {
+                continue;
+            }
+            let (fx, fy) = flow.at(x, y);
+            let dx = f64::from(x) + f64::from(fx) - p.x / p.z;
+            let dy = f64::from(y) + f64::from(fy) - p.y / p.z;
+            data[(y * w + x) as usize] = (dx * dx + dy * dy).sqrt() as f32;
+        }
+    }
+    Residual {
+        width: w,
+        height: ht,
+        data,
+    }
+}
+
+/// Distance of each flow target to its epipolar line `F x` (x_other^T F x_this = 0).
+pub fn epipolar_residual(flow: &FlowField, f: &Matrix3<f64>) -> Residual {
+    let (w, ht) = (flow.width, flow.height);
+    let mut data = vec![f32::NAN; (w * ht) as usize];
+    for y in 0..ht {
+        for x in 0..w {
+            let l = f * Vector3::new(f64::from(x), f64::from(y), 1.0);
+            let norm = (l.x * l.x + l.y * l.y).sqrt();
+            if norm < 1e-12 {
+                continue;
+            }
+            let (fx, fy) = flow.at(x, y);
+            let (u, v) = (f64::from(x) + f64::from(fx), f64::from(y) + f64::from(fy));
+            data[(y * w + x) as usize] = ((l.x * u + l.y * v + l.z).abs() / norm) as f32;
+        }
+    }
+    Residual {
+        width: w,
+        height: ht,
+        data,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Translation3, UnitQuaternion};
+
+    const K: Intrinsics = Intrinsics {
+        fx: 525.0,
+        fy: 525.0,
+        cx: 319.5,
+        cy: 239.5,
+    };
+
+    /// A slanted plane's depth and the exact flow a camera motion induces on it,
+    /// with a square "object" that moves on its own.
+    fn scene(t: &Isometry3<f64>, object_shift: f32) -> (DepthMap, FlowField) {
+        let (w, h) = (160u32, 120u32);
+        let depth = DepthMap {
+            width: w,
+            height: h,
+            data: (0..w * h)
+                .map(|i| 2.0 + 0.004 * (i % w) as f32 + 0.003 * (i / w) as f32)
+                .collect(),
+        };
+        let mut flow = FlowField::zeros(w, h);
+        for y in 0..h {
+            for x in 0..w {
+                let (tu, tv) =
+                    rigid_target(&K, t, f64::from(x), f64::from(y), f64::from(depth.at(x, y)))
+                        .unwrap();
+                let i = 2 * (y * w + x) as usize;
+                flow.data[i] = (tu - f64::from(x)) as f32;
+                flow.data[i + 1] = (tv - f64::from(y)) as f32;
+                if (40..60).contains(&x) && (40..60).contains(&y) {
+                    flow.data[i] += object_shift;
+                }
+            }
+        }
+        (depth, flow)
+    }
+
+    #[test]
+    fn pure_camera_motion_gives_zero_residual() {
+        let t = Isometry3::from_parts(
+            Translation3::new(0.03, -0.01, 0.02),
+            UnitQuaternion::from_euler_angles(0.01, -0.02, 0.005),
+        );
+        let (depth, flow) = scene(&t, 0.0);
+        let r = rigid_residual(&flow, &depth, &K, &t);
+        assert!(r.max() < 1e-3, "max residual {}", r.max());
+    }
+
+    #[test]
+    fn moving_object_stands_out() {
+        let t = Isometry3::translation(0.02, 0.0, 0.0);
+        let (depth, flow) = scene(&t, 4.0);
+        let r = rigid_residual(&flow, &depth, &K, &t);
+        assert!((r.data[(50 * 160 + 50) as usize] - 4.0).abs() < 1e-3);
+        assert!(r.data[(10 * 160 + 10) as usize] < 1e-3);
+    }
+
+    #[test]
+    fn homography_and_epipolar_residuals_vanish_on_consistent_flow() {
+        // Pure rotation: the flow is a homography K R K^-1 for any depth.
+        let t = Isometry3::from_parts(
+            Translation3::identity(),
+            UnitQuaternion::from_euler_angles(0.0, 0.02, 0.01),
+        );
+        let (_, flow) = scene(&t, 0.0);
+        let kmat = Matrix3::new(K.fx, 0.0, K.cx, 0.0, K.fy, K.cy, 0.0, 0.0, 1.0);
+        let kinv = kmat.try_inverse().unwrap();
+        let hmat = kmat * t.rotation.to_rotation_matrix().matrix() * kinv;
+        assert!(homography_residual(&flow, &hmat).max() < 1e-3);
+        // Translation + rotation: F = K^-T [t]x R K^-1.
+        let t = Isometry3::from_parts(
+            Translation3::new(0.05, 0.01, 0.0),
+            UnitQuaternion::from_euler_angles(0.0, 0.01, 0.0),
+        );
+        let (_, flow) = scene(&t, 0.0);
+        let tv = t.translation.vector;
+        let tx = Matrix3::new(0.0, -tv.z, tv.y, tv.z, 0.0, -tv.x, -tv.y, tv.x, 0.0);
+        let fmat = kinv.transpose() * tx * t.rotation.to_rotation_matrix().matrix() * kinv;
+        assert!(epipolar_residual(&flow, &fmat).max() < 1e-3);
+    }
+}
