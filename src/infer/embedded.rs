@@ -1,0 +1,127 @@
+//! The embedded segmenter, built from the two models we can ship: NanoDet boxes of
+//! movable classes; inside each person box (grown a little) the person-segmentation
+//! model's silhouette; for other classes (cars, bicycles, ...) the box cut down to its
+//! foreground by depth where depth exists, the whole box otherwise.
+
+use image::RgbImage;
+
+use super::nanodet::{Detection, NanoDet};
+use super::person_seg::PersonSegmenter;
+use super::InferError;
+use crate::motion::instances::InstanceMap;
+use crate::motion::rigid::DepthMap;
+use crate::motion::semantic::{SegmentInput, Segmenter};
+use crate::motion::MotionError;
+
+/// Person boxes are grown by this share per side before segmentation: the model works
+/// best with a little context around the person (models README).
+pub const PERSON_BOX_GROWTH: f32 = 0.1;
+/// Person probability threshold (models README).
+pub const PERSON_THRESHOLD: f32 = 0.5;
+/// A pixel of a non-person box is foreground when its depth is within this share of
+/// the box's median depth (or `DEPTH_BAND_MIN_M`, whichever is larger).
+pub const DEPTH_BAND_SHARE: f32 = 0.15;
+pub const DEPTH_BAND_MIN_M: f32 = 0.3;
+
+pub struct EmbeddedSegmenter {
+    detector: NanoDet,
+    person: PersonSegmenter,
+    movable: Vec<String>,
+}
+
+impl EmbeddedSegmenter {
+    /// The shipped models; `movable` are the classes whose instances are reported.
+    pub fn shipped(threads: usize, movable: &[String]) -> Result<Self, InferError> {
+        Ok(Self {
+            detector: NanoDet::shipped(threads)?,
+            person: PersonSegmenter::shipped(1)?,
+            movable: movable.to_vec(),
+        })
+    }
+
+    /// Instances of the movable classes in `rgb`.
+    pub fn instances(
+        &mut self,
+        rgb: &RgbImage,
+        depth: Option<&DepthMap>,
+    ) -> Result<(InstanceMap, Vec<Detection>), InferError> {
+        let (w, h) = rgb.dimensions();
+        let mut dets = self.detector.detect(rgb)?;
+        dets.retain(|d| self.movable.iter().any(|c| c == d.class));
+        // Paint far objects first so nearer (usually larger, lower) ones win overlaps.
+        dets.sort_by(|a, b| a.bbox[3].total_cmp(&b.bbox[3]));
+        let mut map = InstanceMap::empty(w, h);
+        for d in &dets {
+            let clamp = |v: f32, hi: u32| (v.max(0.0) as u32).min(hi);
+            let [x0, y0, x1, y1] = d.bbox;
+            let (bx0, by0, bx1, by1) = (
+                clamp(x0, w),
+                clamp(y0, h),
+                clamp(x1.ceil(), w),
+                clamp(y1.ceil(), h),
+            );
+            if bx1 <= bx0 + 1 || by1 <= by0 + 1 {
+                continue;
+            }
+            if d.class == "person" {
+                let gx = ((x1 - x0) * PERSON_BOX_GROWTH).max(2.0);
+                let gy = ((y1 - y0) * PERSON_BOX_GROWTH).max(2.0);
+                let (cx0, cy0, cx1, cy1) = (
+                    clamp(x0 - gx, w),
+                    clamp(y0 - gy, h),
+                    clamp(x1 + gx, w),
+                    clamp(y1 + gy, h),
+                );
+                let crop =
+                    image::imageops::crop_imm(rgb, cx0, cy0, cx1 - cx0, cy1 - cy0).to_image();
+                let prob = self.person.probability(&crop)?;
+                map.add(
+                    "person",
+                    |x, y| prob.get(x - cx0, y - cy0) >= PERSON_THRESHOLD,
+                    [cx0, cy0, cx1, cy1],
+                );
+            } else {
+                let band = depth.and_then(|dm| box_depth_band(dm, [bx0, by0, bx1, by1]));
+                map.add(
+                    d.class,
+                    |x, y| match (band, depth) {
+                        (Some((lo, hi)), Some(dm)) => {
+                            let z = dm.at(x, y);
+                            z > 0.0 && z >= lo && z <= hi
+                        }
+                        _ => true,
+                    },
+                    [bx0, by0, bx1, by1],
+                );
+            }
+        }
+        Ok((map, dets))
+    }
+}
+
+/// Depth interval of a box's foreground: around the median depth of its central half.
+fn box_depth_band(depth: &DepthMap, [x0, y0, x1, y1]: [u32; 4]) -> Option<(f32, f32)> {
+    let (qx, qy) = ((x1 - x0) / 4, (y1 - y0) / 4);
+    let mut zs: Vec<f32> = Vec::new();
+    for y in y0 + qy..y1 - qy {
+        for x in x0 + qx..x1 - qx {
+            let z = depth.at(x, y);
+            if z > 0.0 && z.is_finite() {
+                zs.push(z);
+            }
+        }
+    }
+    if zs.is_empty() {
+        return None;
+    }
+    let mid = zs.len() / 2;
+    let median = *zs.select_nth_unstable_by(mid, f32::total_cmp).1;
+    let band = (median * DEPTH_BAND_SHARE).max(DEPTH_BAND_MIN_M);
+    Some((median - band, median + band))
+}
+
+impl Segmenter for EmbeddedSegmenter {
+    fn segment(&mut self, input: &SegmentInput<'_>) -> Result<InstanceMap, MotionError> {
+        Ok(self.instances(input.rgb, input.depth)?.0)
+    }
+}
