@@ -3,6 +3,8 @@
 #include <stdexcept>
 #include <string>
 
+#include <opencv2/features2d.hpp>
+
 #include "sfgslam/src/bridge/vision.rs.h"
 
 namespace sfgslam::bridge::vision {
@@ -108,6 +110,19 @@ rust::Vec<double> fit_fundamental(rust::Slice<const float> from, rust::Slice<con
   return to_vec(sfgslam::vision::FitFundamental(points2(from, "fundamental source"),
                                                 points2(to, "fundamental target"), threshold,
                                                 seed));
+}
+
+rust::Vec<float> detect_orb(rust::Slice<const uint8_t> gray, uint32_t width, uint32_t height,
+                            uint32_t n_features) {
+  const cv::Mat image = gray_view(gray, width, height, "image");
+  std::vector<cv::KeyPoint> keypoints;
+  cv::ORB::create(static_cast<int>(n_features))->detect(image, keypoints);
+  rust::Vec<float> out;
+  for (const auto& kp : keypoints) {
+    out.push_back(kp.pt.x);
+    out.push_back(kp.pt.y);
+  }
+  return out;
 }
 
 std::unique_ptr<VideoReader> open_video(rust::Str path) {

@@ -45,6 +45,8 @@ rust::Vec<double> fit_homography(rust::Slice<const float> from, rust::Slice<cons
                                  double threshold, uint64_t seed);
 rust::Vec<double> fit_fundamental(rust::Slice<const float> from, rust::Slice<const float> to,
                                   double threshold, uint64_t seed);
+rust::Vec<float> detect_orb(rust::Slice<const uint8_t> gray, uint32_t width, uint32_t height,
+                            uint32_t n_features);
 std::unique_ptr<VideoReader> open_video(rust::Str path);
 
 }  // namespace sfgslam::bridge::vision

@@ -62,6 +62,9 @@ pub mod ffi {
         fn fit_fundamental(from: &[f32], to: &[f32], threshold: f64, seed: u64)
             -> Result<Vec<f64>>;
 
+        /// OpenCV ORB keypoints (x, y pairs) of a grey image, for overlays.
+        fn detect_orb(gray: &[u8], width: u32, height: u32, n_features: u32) -> Result<Vec<f32>>;
+
         fn open_video(path: &str) -> Result<UniquePtr<VideoReader>>;
         /// Next frame as packed RGB into `rgb` (resized to width * height * 3); false at the end.
         fn next_frame(self: Pin<&mut VideoReader>, rgb: &mut Vec<u8>) -> Result<bool>;

@@ -2,6 +2,8 @@
 
 pub mod demo;
 pub mod eval;
+pub mod masks;
+pub mod motion_args;
 pub mod synth;
 
 use clap::{Parser, Subcommand};
@@ -23,6 +25,8 @@ pub enum Command {
     Demo(demo::DemoArgs),
     /// Evaluate a trajectory against ground truth (APE, RPE, KITTI metric).
     Eval(eval::EvalArgs),
+    /// Write the motion masks of a sequence (and overlays).
+    Masks(masks::MasksArgs),
     /// Render synthetic dynamic-scene sequences with full ground truth.
     Synth(synth::SynthArgs),
 }
@@ -33,5 +37,6 @@ pub fn main() -> anyhow::Result<()> {
         Command::Demo(args) => demo::run(&args),
         Command::Eval(args) => eval::run(&args),
         Command::Synth(args) => synth::run(&args),
+        Command::Masks(args) => masks::run(&args),
     }
 }

@@ -1,1 +1,2 @@
-//! (to be written)
+//! Dataset readers (to be written; video only for now).
+pub mod video;

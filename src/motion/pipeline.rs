@@ -422,6 +422,29 @@ impl Pipeline {
     }
 }
 
+/// Runs `frames` through the mask thread and hands each result to `sink` in order.
+/// The caller's thread reads frames and runs `sink` (tracking, writing) while the mask
+/// thread works on the next frame.
+pub fn process_stream<E, I, F>(removal: MotionRemoval, frames: I, mut sink: F) -> Result<(), E>
+where
+    E: From<MotionError>,
+    I: IntoIterator<Item = Result<FrameInput, E>>,
+    F: FnMut(MaskOutput) -> Result<(), E>,
+{
+    let mut pipe = spawn(removal);
+    for frame in frames {
+        pipe.send(frame?)?;
+        while let Some(out) = pipe.try_recv() {
+            sink(out?)?;
+        }
+    }
+    pipe.close();
+    while let Some(out) = pipe.recv() {
+        sink(out?)?;
+    }
+    Ok(())
+}
+
 impl Drop for Pipeline {
     fn drop(&mut self) {
         self.input = None;

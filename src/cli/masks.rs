@@ -1,0 +1,205 @@
+//! `sfgslam masks`: writes the motion masks of a sequence, with the instance masks, a
+//! JSON record per frame (instances with class, ratio r_q, moving or not) and, with
+//! `--overlay`, pictures with kept keypoints green and removed ones red.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use clap::{Args, ValueEnum};
+use image::{GrayImage, Rgb, RgbImage};
+
+use super::motion_args::MotionArgs;
+use crate::bridge::vision::ffi;
+use crate::dataset::video::VideoFrames;
+use crate::motion::pipeline::{self, DepthSource, FrameInput, MaskOutput, MonoResidual};
+use crate::motion::Intrinsics;
+
+/// Keypoints drawn on overlays (ORB-SLAM2's TUM budget).
+const OVERLAY_FEATURES: u32 = 1000;
+const KEPT: Rgb<u8> = Rgb([40, 220, 40]);
+const REMOVED: Rgb<u8> = Rgb([230, 30, 30]);
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SequenceFormat {
+    Tum,
+    Kitti,
+    Euroc,
+    Images,
+    Video,
+}
+
+#[derive(Debug, Args)]
+pub struct MasksArgs {
+    /// ORB-SLAM2 settings (optional for images and video: fx = fy = width, centred).
+    #[arg(long)]
+    pub settings: Option<PathBuf>,
+    /// The sequence: a dataset folder, an image folder or a video file.
+    #[arg(long)]
+    pub sequence: PathBuf,
+    #[arg(long, value_enum)]
+    pub format: SequenceFormat,
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Also write overlays with kept (green) and removed (red) keypoints.
+    #[arg(long)]
+    pub overlay: bool,
+    /// Stop after this many frames.
+    #[arg(long)]
+    pub max_frames: Option<usize>,
+    #[command(flatten)]
+    pub motion: MotionArgs,
+}
+
+pub fn run(args: &MasksArgs) -> anyhow::Result<()> {
+    for sub in ["", "instances", "frames"] {
+        std::fs::create_dir_all(args.out.join(sub))
+            .with_context(|| format!("{}: cannot create", args.out.display()))?;
+    }
+    if args.overlay {
+        std::fs::create_dir_all(args.out.join("overlay"))?;
+    }
+    let mut source = open_source(args)?;
+    let k = match source.intrinsics {
+        Some(k) => k,
+        None => Intrinsics::guess(source.width, source.height),
+    };
+    let removal = args.motion.build(k, source.depth)?;
+    let mut times = Vec::new();
+    let limit = args.max_frames.unwrap_or(usize::MAX);
+    let frames = std::iter::from_fn(|| source.next().transpose()).take(limit);
+    pipeline::process_stream(removal, frames, |out: MaskOutput| -> anyhow::Result<()> {
+        times.push(out.ms);
+        write_frame(&args.out, &out, args.overlay)
+    })?;
+    let written = times.len();
+    times.sort_by(f64::total_cmp);
+    let median = times.get(times.len() / 2).copied().unwrap_or(0.0);
+    println!(
+        "{written} masks ({}) written to {}; median {median:.1} ms per frame",
+        args.motion.variant.name(),
+        args.out.display()
+    );
+    Ok(())
+}
+
+struct Source {
+    width: u32,
+    height: u32,
+    intrinsics: Option<Intrinsics>,
+    depth: DepthSource,
+    video: Option<VideoFrames>,
+}
+
+impl Source {
+    fn next(&mut self) -> anyhow::Result<Option<FrameInput>> {
+        if let Some(v) = &mut self.video {
+            return Ok(v.next_frame()?.map(|(index, stem, stamp, rgb)| {
+                let gray = image::DynamicImage::ImageRgb8(rgb.clone()).to_luma8();
+                FrameInput {
+                    index,
+                    stem,
+                    stamp,
+                    rgb,
+                    gray,
+                    right: None,
+                    depth: None,
+                }
+            }));
+        }
+        Ok(None)
+    }
+}
+
+fn open_source(args: &MasksArgs) -> anyhow::Result<Source> {
+    match args.format {
+        SequenceFormat::Video => {
+            let mut probe = VideoFrames::open(&args.sequence)?;
+            let (_, _, _, first) = probe
+                .next_frame()?
+                .with_context(|| format!("{}: the video has no frames", args.sequence.display()))?;
+            Ok(Source {
+                width: first.width(),
+                height: first.height(),
+                intrinsics: None,
+                depth: DepthSource::Monocular(MonoResidual::Homography),
+                video: Some(VideoFrames::open(&args.sequence)?),
+            })
+        }
+        other => anyhow::bail!("--format {other:?} is not supported yet"),
+    }
+}
+
+fn write_frame(dir: &Path, out: &MaskOutput, overlay: bool) -> anyhow::Result<()> {
+    let f = &out.frame;
+    let (w, h) = f.gray.dimensions();
+    let stem = &f.stem;
+    let mask = GrayImage::from_raw(w, h, out.mask.clone()).context("mask size")?;
+    let path = dir.join(format!("{stem}.png"));
+    mask.save(&path)
+        .with_context(|| format!("{}: cannot write", path.display()))?;
+    if let Some(inst) = &out.instances {
+        let ids =
+            image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_raw(w, h, inst.ids.clone())
+                .context("instance size")?;
+        ids.save(dir.join("instances").join(format!("{stem}.png")))?;
+        let classes: serde_json::Map<String, serde_json::Value> = inst
+            .classes
+            .iter()
+            .map(|(id, c)| (id.to_string(), c.clone().into()))
+            .collect();
+        std::fs::write(
+            dir.join("instances").join(format!("{stem}.json")),
+            serde_json::to_string(&classes)?,
+        )?;
+    }
+    let record = serde_json::json!({
+        "stem": stem,
+        "index": f.index,
+        "stamp": f.stamp,
+        "instances": out.decisions,
+        "moving_pixels": out.mask.iter().filter(|&&m| m != 0).count(),
+        "motion_source": out.motion.map(|m| m.source),
+        "ms": out.ms,
+    });
+    std::fs::write(
+        dir.join("frames").join(format!("{stem}.json")),
+        serde_json::to_string_pretty(&record)?,
+    )?;
+    if overlay {
+        draw_overlay(&f.rgb, &f.gray, &out.mask)?
+            .save(dir.join("overlay").join(format!("{stem}.png")))?;
+    }
+    Ok(())
+}
+
+/// The frame darkened under the mask, keypoints as small crosses.
+fn draw_overlay(rgb: &RgbImage, gray: &GrayImage, mask: &[u8]) -> anyhow::Result<RgbImage> {
+    let (w, h) = rgb.dimensions();
+    let mut img = rgb.clone();
+    for (i, px) in img.pixels_mut().enumerate() {
+        if mask[i] != 0 {
+            px.0 = [px.0[0] / 2 + 64, px.0[1] / 2, px.0[2] / 2];
+        }
+    }
+    let kps = ffi::detect_orb(gray.as_raw(), w, h, OVERLAY_FEATURES)?;
+    for p in kps.chunks_exact(2) {
+        let (x, y) = (p[0].round() as i64, p[1].round() as i64);
+        if x < 0 || y < 0 || x >= i64::from(w) || y >= i64::from(h) {
+            continue;
+        }
+        let colour = if mask[(y as u32 * w + x as u32) as usize] != 0 {
+            REMOVED
+        } else {
+            KEPT
+        };
+        for d in -2i64..=2 {
+            for (dx, dy) in [(d, 0), (0, d)] {
+                let (u, v) = (x + dx, y + dy);
+                if u >= 0 && v >= 0 && u < i64::from(w) && v < i64::from(h) {
+                    img.put_pixel(u as u32, v as u32, colour);
+                }
+            }
+        }
+    }
+    Ok(img)
+}

@@ -1,0 +1,118 @@
+//! Motion-removal options shared by `sfgslam masks`, `sfgslam run` and the drop-in
+//! binaries, and the construction of a [`MotionRemoval`] from them.
+
+use std::path::PathBuf;
+
+use clap::Args;
+
+use crate::infer::EmbeddedSegmenter;
+use crate::motion::flow::{DisFlow, DisPreset, FlowEstimator};
+use crate::motion::fusion::{
+    DEFAULT_DILATION_PX, DEFAULT_MIN_RESIDUAL_PX, DEFAULT_RATIO_THRESHOLD,
+};
+use crate::motion::instances::DEFAULT_MOVABLE;
+use crate::motion::pipeline::{DepthSource, FlowDirection, MonoResidual, MotionRemoval};
+use crate::motion::semantic::{FolderSegmenter, Segmenter};
+use crate::motion::{Intrinsics, MaskConfig, MotionError, Variant};
+
+#[derive(Debug, Clone, Args)]
+pub struct MotionArgs {
+    /// Which mask keeps keypoints out of tracking and mapping.
+    #[arg(long = "motion-removal", alias = "variant", value_enum, default_value_t = Variant::SemanticFlow)]
+    pub variant: Variant,
+    /// Precomputed instance masks: DIR/<stem>.png ids + DIR/<stem>.json classes, or a
+    /// folder of binary masks (non-zero = object). Default: the embedded NanoDet +
+    /// person-segmentation backend.
+    #[arg(long)]
+    pub instances: Option<PathBuf>,
+    /// Pair frame t with t-1 (backward, no delay) or t+1 (forward, as the paper).
+    #[arg(long, value_enum, default_value_t = FlowDirection::Backward)]
+    pub flow_direction: FlowDirection,
+    /// OpenCV DIS preset of the default flow estimator.
+    #[arg(long, value_enum, default_value_t = DisPreset::Fast)]
+    pub dis_preset: DisPreset,
+    /// r_th: share of an instance's pixels that must move for it to be moving.
+    #[arg(long, default_value_t = DEFAULT_RATIO_THRESHOLD)]
+    pub ratio_threshold: f32,
+    /// A fixed m_th on the normalised residual instead of 2-means.
+    #[arg(long)]
+    pub m_th: Option<f32>,
+    /// Residual below this many pixels is never motion (0 = the paper's plain 2-means).
+    #[arg(long, default_value_t = DEFAULT_MIN_RESIDUAL_PX)]
+    pub min_residual_px: f32,
+    /// Dilation of the final mask in pixels.
+    #[arg(long, default_value_t = DEFAULT_DILATION_PX)]
+    pub dilation: u32,
+    /// Classes that can move (comma-separated COCO names).
+    #[arg(long, value_delimiter = ',', default_values_t = DEFAULT_MOVABLE.iter().map(|s| s.to_string()))]
+    pub movable: Vec<String>,
+    /// Depth-free residual for monocular input.
+    #[arg(long, value_enum, default_value_t = MonoResidual::Homography)]
+    pub mono_residual: MonoResidual,
+    /// ONNX Runtime threads of the embedded detector.
+    #[arg(long, default_value_t = 1)]
+    pub infer_threads: usize,
+}
+
+impl Default for MotionArgs {
+    fn default() -> Self {
+        Self {
+            variant: Variant::SemanticFlow,
+            instances: None,
+            flow_direction: FlowDirection::Backward,
+            dis_preset: DisPreset::Fast,
+            ratio_threshold: DEFAULT_RATIO_THRESHOLD,
+            m_th: None,
+            min_residual_px: DEFAULT_MIN_RESIDUAL_PX,
+            dilation: DEFAULT_DILATION_PX,
+            movable: DEFAULT_MOVABLE.iter().map(|s| s.to_string()).collect(),
+            mono_residual: MonoResidual::Homography,
+            infer_threads: 1,
+        }
+    }
+}
+
+impl MotionArgs {
+    pub fn config(&self) -> MaskConfig {
+        MaskConfig {
+            variant: self.variant,
+            ratio_threshold: self.ratio_threshold,
+            fixed_threshold: self.m_th,
+            min_residual_px: self.min_residual_px,
+            dilation_px: self.dilation,
+            movable_classes: self.movable.clone(),
+        }
+    }
+
+    /// The segmenter these options ask for.
+    pub fn segmenter(&self) -> Result<Box<dyn Segmenter>, MotionError> {
+        Ok(match &self.instances {
+            Some(dir) => Box::new(FolderSegmenter::new(dir)?),
+            None => Box::new(EmbeddedSegmenter::shipped(
+                self.infer_threads,
+                &self.movable,
+            )?),
+        })
+    }
+
+    /// A ready [`MotionRemoval`]; `depth` says where the rigid flow's depth comes from
+    /// (`Monocular` is replaced by the chosen depth-free residual).
+    pub fn build(&self, k: Intrinsics, depth: DepthSource) -> Result<MotionRemoval, MotionError> {
+        let config = self.config();
+        let segmenter = if config.variant.needs_instances() {
+            Some(self.segmenter()?)
+        } else {
+            None
+        };
+        let flow: Option<Box<dyn FlowEstimator>> = if config.variant.needs_flow() {
+            Some(Box::new(DisFlow::new(self.dis_preset)?))
+        } else {
+            None
+        };
+        let depth = match depth {
+            DepthSource::Monocular(_) => DepthSource::Monocular(self.mono_residual),
+            d => d,
+        };
+        MotionRemoval::new(config, k, depth, self.flow_direction, segmenter, flow)
+    }
+}
