@@ -49,8 +49,9 @@ pub struct MotionArgs {
     /// Depth-free residual for monocular input.
     #[arg(long, value_enum, default_value_t = MonoResidual::Homography)]
     pub mono_residual: MonoResidual,
-    /// ONNX Runtime threads of the embedded detector.
-    #[arg(long, default_value_t = 1)]
+    /// ONNX Runtime threads of the embedded detector (2 meets the 40 ms budget at
+    /// 640x480 on 2 cores; the pool sleeps while tracking runs).
+    #[arg(long, default_value_t = 2)]
     pub infer_threads: usize,
 }
 
@@ -67,7 +68,7 @@ impl Default for MotionArgs {
             dilation: DEFAULT_DILATION_PX,
             movable: DEFAULT_MOVABLE.iter().map(|s| s.to_string()).collect(),
             mono_residual: MonoResidual::Homography,
-            infer_threads: 1,
+            infer_threads: 2,
         }
     }
 }

@@ -160,12 +160,16 @@ impl NanoDet {
         }
         let resized = image::imageops::resize(image, INPUT_SIZE, INPUT_SIZE, FilterType::Triangle);
         let side = INPUT_SIZE as usize;
-        let mut input = Array4::<f32>::zeros((1, 3, side, side));
-        for (x, y, px) in resized.enumerate_pixels() {
+        // NCHW planes straight from the interleaved RGB buffer.
+        let plane = side * side;
+        let mut data = vec![0f32; 3 * plane];
+        for (i, px) in resized.as_raw().chunks_exact(3).enumerate() {
             for c in 0..3 {
-                input[[0, c, y as usize, x as usize]] = f32::from(px.0[c]) / 255.0;
+                data[c * plane + i] = f32::from(px[c]) / 255.0;
             }
         }
+        let input = Array4::from_shape_vec((1, 3, side, side), data)
+            .map_err(|e| InferError::Input(e.to_string()))?;
         let outputs = self
             .session
             .run(ort::inputs![TensorRef::from_array_view(&input)?])?;

@@ -18,17 +18,31 @@ pub const SEG_SIZE: u32 = 256;
 /// File name of the shipped model.
 pub const SEG_MODEL: &str = "selfie_segmentation.onnx";
 
-/// A person-probability map of `width x height` values in 0..1, row-major.
+/// Person probability over an image of `width x height`, held at the model's
+/// resolution and sampled bilinearly (resizing the whole map back costs more than the
+/// lookups a caller makes).
 #[derive(Debug, Clone)]
 pub struct ProbabilityMap {
     pub width: u32,
     pub height: u32,
+    /// `SEG_SIZE x SEG_SIZE` values in 0..1, row-major.
     pub data: Vec<f32>,
 }
 
 impl ProbabilityMap {
+    /// Probability at image pixel (x, y).
     pub fn get(&self, x: u32, y: u32) -> f32 {
-        self.data[(y * self.width + x) as usize]
+        let side = SEG_SIZE as usize;
+        let max = (side - 1) as f32;
+        let sx = ((x as f32 + 0.5) * SEG_SIZE as f32 / self.width as f32 - 0.5).clamp(0.0, max);
+        let sy = ((y as f32 + 0.5) * SEG_SIZE as f32 / self.height as f32 - 0.5).clamp(0.0, max);
+        let (x0, y0) = (sx as usize, sy as usize);
+        let (x1, y1) = ((x0 + 1).min(side - 1), (y0 + 1).min(side - 1));
+        let (fx, fy) = (sx - x0 as f32, sy - y0 as f32);
+        let at = |xx: usize, yy: usize| self.data[yy * side + xx];
+        let top = at(x0, y0) * (1.0 - fx) + at(x1, y0) * fx;
+        let bottom = at(x0, y1) * (1.0 - fx) + at(x1, y1) * fx;
+        top * (1.0 - fy) + bottom * fy
     }
 }
 
@@ -48,19 +62,21 @@ impl PersonSegmenter {
         })
     }
 
-    /// Person probability over `image`, resized back to the image's size.
+    /// Person probability over `image`.
     pub fn probability(&mut self, image: &RgbImage) -> Result<ProbabilityMap, InferError> {
         if image.width() == 0 || image.height() == 0 {
             return Err(InferError::Input("empty image".into()));
         }
         let resized = image::imageops::resize(image, SEG_SIZE, SEG_SIZE, FilterType::Triangle);
         let side = SEG_SIZE as usize;
-        let mut input = Array4::<f32>::zeros((1, side, side, 3));
-        for (x, y, px) in resized.enumerate_pixels() {
-            for c in 0..3 {
-                input[[0, y as usize, x as usize, c]] = f32::from(px.0[c]) / 255.0;
-            }
-        }
+        // NHWC: the interleaved RGB buffer as it is.
+        let data: Vec<f32> = resized
+            .as_raw()
+            .iter()
+            .map(|&v| f32::from(v) / 255.0)
+            .collect();
+        let input = Array4::from_shape_vec((1, side, side, 3), data)
+            .map_err(|e| InferError::Input(e.to_string()))?;
         let outputs = self
             .session
             .run(ort::inputs![TensorRef::from_array_view(&input)?])?;
@@ -70,18 +86,10 @@ impl PersonSegmenter {
                 "unexpected output shape {shape:?}"
             )));
         }
-        let small = image::ImageBuffer::<image::Luma<f32>, Vec<f32>>::from_raw(
-            SEG_SIZE,
-            SEG_SIZE,
-            data.to_vec(),
-        )
-        .ok_or_else(|| InferError::Run("output buffer size".into()))?;
-        let full =
-            image::imageops::resize(&small, image.width(), image.height(), FilterType::Triangle);
         Ok(ProbabilityMap {
             width: image.width(),
             height: image.height(),
-            data: full.into_raw(),
+            data: data.to_vec(),
         })
     }
 }

@@ -115,8 +115,7 @@ pub fn ensure_runtime() -> Result<&'static ort::environment::Environment, InferE
         .map_err(|message| InferError::Runtime(message.clone()))
 }
 
-/// Opens a model with `threads` intra-op threads (1 keeps runs reproducible and
-/// leaves the second core to tracking).
+/// Opens a model with `threads` intra-op threads.
 pub fn load_session(path: &Path, threads: usize) -> Result<Session, InferError> {
     let env = ensure_runtime()?;
     if !path.is_file() {
@@ -132,6 +131,9 @@ pub fn load_session(path: &Path, threads: usize) -> Result<Session, InferError> 
     Session::builder(env)
         .map_err(model_err)?
         .with_intra_threads(threads.max(1))
+        .map_err(|e| model_err(e.into()))?
+        // Idle pool threads must sleep, not spin: the other core tracks.
+        .with_intra_op_spinning(false)
         .map_err(|e| model_err(e.into()))?
         .commit_from_file(path)
         .map_err(model_err)
