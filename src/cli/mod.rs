@@ -1,5 +1,6 @@
 //! The `sfgslam` command line: one file per subcommand.
 
+pub mod bench;
 pub mod demo;
 pub mod eval;
 pub mod masks;
@@ -25,6 +26,8 @@ pub enum Command {
     Demo(demo::DemoArgs),
     /// Evaluate a trajectory against ground truth (APE, RPE, KITTI metric).
     Eval(eval::EvalArgs),
+    /// Run sequences x variants x repeats and tabulate them like the paper.
+    Bench(bench::BenchArgs),
     /// Write the motion masks of a sequence (and overlays).
     Masks(masks::MasksArgs),
     /// Render synthetic dynamic-scene sequences with full ground truth.
@@ -38,5 +41,6 @@ pub fn main() -> anyhow::Result<()> {
         Command::Eval(args) => eval::run(&args),
         Command::Synth(args) => synth::run(&args),
         Command::Masks(args) => masks::run(&args),
+        Command::Bench(args) => bench::run(&args),
     }
 }
