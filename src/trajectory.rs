@@ -324,7 +324,7 @@ mod tests {
         .unwrap();
         let t = Trajectory::read_euroc_csv(&p).unwrap();
         assert_eq!(t.len(), 1);
-        assert!((t.stamps[0] - 1403715524.907143168).abs() < 1e-6);
+        assert!((t.stamps[0] - 1_403_715_524.907_143).abs() < 1e-6);
         // q = (w 0, x 1): a half turn about x.
         let r = t.poses[0].rotation.to_rotation_matrix();
         assert!((r[(1, 1)] + 1.0).abs() < 1e-12 && (r[(0, 0)] - 1.0).abs() < 1e-12);

@@ -17,6 +17,9 @@ use crate::trajectory::Trajectory;
 /// evo's default `--delta_tol` (relative tolerance in all-pairs mode).
 pub const DEFAULT_REL_TOL: f64 = 0.1;
 
+/// Index pairs (i, j), i < j, of poses compared.
+pub type IdPairs = Vec<(usize, usize)>;
+
 /// The unit of `--delta`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum DeltaUnit {
@@ -72,9 +75,9 @@ impl Default for RpeOptions {
 }
 
 /// Index pairs on `traj` for `opts`; fails if none (delta too large) or delta invalid.
-pub fn id_pairs(traj: &Trajectory, opts: &RpeOptions) -> Result<Vec<(usize, usize)>, EvalError> {
+pub fn id_pairs(traj: &Trajectory, opts: &RpeOptions) -> Result<IdPairs, EvalError> {
     let n = traj.len();
-    if !(opts.delta > 0.0) || !opts.delta.is_finite() {
+    if !(opts.delta.is_finite() && opts.delta > 0.0) {
         return Err(EvalError::NoPairs(format!(
             "delta must be a positive number, got {}",
             opts.delta
@@ -195,7 +198,7 @@ pub fn rpe_errors(
     estimate: &Trajectory,
     relation: PoseRelation,
     opts: &RpeOptions,
-) -> Result<(Vec<f64>, Vec<(usize, usize)>), EvalError> {
+) -> Result<(Vec<f64>, IdPairs), EvalError> {
     if reference.len() != estimate.len() {
         return Err(EvalError::CountMismatch {
             reference: reference.len(),
