@@ -8,7 +8,7 @@ root="$(cd "$(dirname "$0")/.." && pwd)"
 ORT_VERSION="1.32.0"
 ORT_DIR="$root/third_party/onnxruntime"
 ORT_LIB="$ORT_DIR/libonnxruntime.so.$ORT_VERSION"
-APT_PACKAGES=(libopencv-dev libeigen3-dev libceres-dev clang libclang-dev pkg-config
+APT_PACKAGES=(libopencv-dev libeigen3-dev libceres-dev clang libclang-dev pkg-config fonts-dejavu-core
               opencv-doc python3 python3-pip python3-venv)
 
 as_root() {
