@@ -513,3 +513,80 @@ fn kitti_00_ape_se3() {
         },
     );
 }
+
+#[test]
+fn fr1_xyz_rpe_5_degrees() {
+    // evo_rpe tum freiburg1_xyz-groundtruth.txt freiburg1_xyz-rgbdslam.txt --delta 5 --delta_unit d
+    check(
+        &[
+            "rpe",
+            "tum",
+            "freiburg1_xyz-groundtruth.txt",
+            "freiburg1_xyz-rgbdslam.txt",
+            "--delta",
+            "5",
+            "--delta-unit",
+            "d",
+        ],
+        EvoFigures {
+            rmse: 0.014840949419839928,
+            mean: 0.013028229255710353,
+            median: 0.011871293025706714,
+            std: 0.007107673469068477,
+            max: 0.030428834790192563,
+            n: 85,
+        },
+    );
+}
+
+#[test]
+fn fr1_xyz_rpe_metres_all_pairs() {
+    // evo_rpe tum freiburg1_xyz-groundtruth.txt freiburg1_xyz-rgbdslam.txt --delta 0.2 --delta_unit m --all_pairs
+    check(
+        &[
+            "rpe",
+            "tum",
+            "freiburg1_xyz-groundtruth.txt",
+            "freiburg1_xyz-rgbdslam.txt",
+            "--delta",
+            "0.2",
+            "--delta-unit",
+            "m",
+            "--all-pairs",
+        ],
+        EvoFigures {
+            rmse: 0.017580813331727823,
+            mean: 0.015964225765491193,
+            median: 0.015101413577336988,
+            std: 0.007363999804011797,
+            max: 0.04978581557708059,
+            n: 720,
+        },
+    );
+}
+
+#[test]
+fn fr1_xyz_rpe_degrees_all_pairs() {
+    // evo_rpe tum freiburg1_xyz-groundtruth.txt freiburg1_xyz-rgbdslam.txt --delta 5 --delta_unit d --all_pairs
+    check(
+        &[
+            "rpe",
+            "tum",
+            "freiburg1_xyz-groundtruth.txt",
+            "freiburg1_xyz-rgbdslam.txt",
+            "--delta",
+            "5",
+            "--delta-unit",
+            "d",
+            "--all-pairs",
+        ],
+        EvoFigures {
+            rmse: 0.016532521423585623,
+            mean: 0.014719830018388775,
+            median: 0.013657518502578455,
+            std: 0.007526677145398118,
+            max: 0.0506464847127152,
+            n: 25196,
+        },
+    );
+}
