@@ -222,3 +222,11 @@ fn missing_file_is_an_error() {
     ]);
     fails_with(&out, &["/nonexistent/gt.txt"]);
 }
+
+#[test]
+fn command_line_definition_is_consistent() {
+    // clap checks flag clashes (short names of the flattened APE options and the RPE
+    // options) only when asked.
+    use clap::CommandFactory;
+    sfgslam::cli::Cli::command().debug_assert();
+}

@@ -215,21 +215,20 @@ fn print_json<T: serde::Serialize>(value: &T) -> anyhow::Result<()> {
 
 fn plot(
     path: &Path,
-    p: &Prepared,
-    errors: Vec<f64>,
+    reference: &Trajectory,
+    estimate: &Trajectory,
+    errors: &[f64],
     unit: &str,
     title: &str,
 ) -> anyhow::Result<()> {
-    plot_trajectories(
-        path,
-        &PlotSpec {
-            reference: &p.reference,
-            estimate: &p.estimate,
-            errors: &errors,
-            error_unit: unit,
-            title,
-        },
-    )?;
+    let spec = PlotSpec {
+        reference,
+        estimate,
+        errors,
+        error_unit: unit,
+        title,
+    };
+    plot_trajectories(path, &spec)?;
     Ok(())
 }
 
@@ -245,8 +244,8 @@ fn run_ape(a: &ApeArgs) -> anyhow::Result<()> {
         print_stats(&heading, &p, a, &stats, factor, unit);
     }
     if let Some(path) = &a.plot {
-        let shown = errors.iter().map(|e| e * factor).collect();
-        plot(path, &p, shown, unit, &heading)?;
+        let shown: Vec<f64> = errors.iter().map(|e| e * factor).collect();
+        plot(path, &p.reference, &p.estimate, &shown, unit, &heading)?;
     }
     Ok(())
 }
@@ -287,7 +286,7 @@ fn run_rpe(r: &RpeArgs) -> anyhow::Result<()> {
         for (&(_, j), e) in pairs.iter().zip(&errors) {
             shown[j] = e * factor;
         }
-        plot(path, &p, shown, &unit, &heading)?;
+        plot(path, &p.reference, &p.estimate, &shown, &unit, &heading)?;
     }
     Ok(())
 }
@@ -319,13 +318,14 @@ fn run_kitti(k: &KittiArgs) -> anyhow::Result<()> {
         let mut aligned = est.clone();
         align_trajectory(&mut aligned, &gt, Alignment::Se3).with_context(context)?;
         let errors = ape_errors(&gt, &aligned, PoseRelation::Trans)?;
-        let p = Prepared {
-            reference: gt,
-            estimate: aligned,
-            n_reference: 0,
-            n_estimate: 0,
-        };
-        plot(path, &p, errors, "m", "KITTI: SE(3)-aligned estimate")?;
+        plot(
+            path,
+            &gt,
+            &aligned,
+            &errors,
+            "m",
+            "KITTI: SE(3)-aligned estimate",
+        )?;
     }
     Ok(())
 }
