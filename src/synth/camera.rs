@@ -216,7 +216,7 @@ mod tests {
 
     fn rates(pose: impl Fn(f64) -> Pose, seconds: f64, dt: f64) -> (f64, f64, f64) {
         let (mut v_max, mut w_max, mut jump) = (0.0f64, 0.0f64, 0.0f64);
-        let mut prev_v = None;
+        let mut prev_v: Option<f64> = None;
         let mut t = 0.0;
         while t + dt <= seconds {
             let a = pose(t);
