@@ -172,6 +172,12 @@ impl Trajectory {
                 line: i + 1,
                 message,
             };
+            if !line.contains(',') {
+                return Err(err(
+                    "no commas: an EuRoC csv is comma-separated (a TUM file is format `tum`)"
+                        .into(),
+                ));
+            }
             let v: Vec<f64> = line
                 .split(',')
                 .map(|t| {
@@ -262,6 +268,12 @@ fn numbers(
         line,
         message,
     };
+    if text.contains(',') {
+        return Err(err(
+            "found commas: TUM and KITTI files are space-separated (an EuRoC csv is format `euroc`)"
+                .into(),
+        ));
+    }
     let v: Vec<f64> = text
         .split_whitespace()
         .map(|t| {
