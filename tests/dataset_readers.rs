@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use image::{GrayImage, ImageBuffer, Luma, RgbImage};
-use sfgslam::dataset::{euroc, images, kitti, tum, SensorKind};
+use sfgslam::dataset::{self, euroc, images, kitti, tum, Layout, SensorKind};
 use sfgslam::trajectory::Trajectory;
 
 fn gray(path: &Path, value: u8) {
@@ -338,4 +338,26 @@ fn euroc_ground_truth_to_tum_matches_evo() {
             assert!((got - want).abs() < 1e-5, "quaternion {i}: {got} vs {want}");
         }
     }
+}
+
+#[test]
+fn open_detects_the_layout() {
+    let t = tum_folder();
+    let k = kitti_folder(3, 3);
+    let (e, _) = euroc_folder(2, 2);
+    assert_eq!(dataset::detect_layout(t.path()), Some(Layout::Tum));
+    assert_eq!(dataset::detect_layout(k.path()), Some(Layout::Kitti));
+    assert_eq!(dataset::detect_layout(e.path()), Some(Layout::Euroc));
+    assert_eq!(dataset::open(t.path(), SensorKind::Rgbd).unwrap().len(), 3);
+    assert_eq!(
+        dataset::open(k.path(), SensorKind::Stereo).unwrap().len(),
+        3
+    );
+    assert_eq!(dataset::open(e.path(), SensorKind::Mono).unwrap().len(), 2);
+    let msg = dataset::open(t.path(), SensorKind::Stereo)
+        .unwrap_err()
+        .to_string();
+    assert!(msg.contains("Tum sequence has no Stereo"), "{msg}");
+    let empty = tempfile::tempdir().unwrap();
+    assert!(dataset::open(empty.path(), SensorKind::Mono).is_err());
 }

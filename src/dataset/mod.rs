@@ -11,6 +11,8 @@
 //!   stamps, ground truth in `mav0/state_groundtruth_estimate0/data.csv`).
 //! - [`images`]: a plain folder of images in file-name order at a given frame rate.
 //!
+//! [`open`] picks the reader from the index files a folder holds.
+//!
 //! Opening a sequence reads only the index files and checks that every image exists;
 //! pixels are read on demand by [`FrameRecord::load_gray`], [`FrameRecord::load_rgb`],
 //! [`FrameRecord::load_right_gray`] and [`FrameRecord::load_depth_m`], so a sequence
@@ -122,6 +124,56 @@ impl Sequence {
     /// Time stamps of all frames, in order.
     pub fn stamps(&self) -> Vec<f64> {
         self.frames.iter().map(|f| f.stamp).collect()
+    }
+}
+
+/// The on-disk layouts [`open`] recognises.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Layout {
+    /// `rgb.txt` (+ `depth.txt`).
+    Tum,
+    /// `times.txt` + `image_0/`.
+    Kitti,
+    /// `mav0/cam0/data.csv` (or `cam0/data.csv` inside `mav0`).
+    Euroc,
+}
+
+/// Which layout `dir` has, by the index files it holds.
+pub fn detect_layout(dir: &Path) -> Option<Layout> {
+    if euroc::mav0(dir).join("cam0").join("data.csv").is_file() {
+        Some(Layout::Euroc)
+    } else if dir.join("times.txt").is_file() && dir.join("image_0").is_dir() {
+        Some(Layout::Kitti)
+    } else if dir.join("rgb.txt").is_file() {
+        Some(Layout::Tum)
+    } else {
+        None
+    }
+}
+
+/// Opens `dir` as a `sensor` sequence of whatever layout it has (TUM RGB-D: `rgb.txt`
+/// and `depth.txt` associated; TUM monocular: `rgb.txt`; KITTI / EuRoC: stereo or
+/// left-only). Fails for a combination the layout cannot give (TUM stereo, KITTI or
+/// EuRoC RGB-D) and for a folder without index files (plain image folders need a frame
+/// rate: [`images::open`]).
+pub fn open(dir: &Path, sensor: SensorKind) -> Result<Sequence, DatasetError> {
+    let layout = detect_layout(dir).ok_or_else(|| DatasetError::Invalid {
+        path: dir.to_path_buf(),
+        message: "no TUM (rgb.txt), KITTI (times.txt + image_0/) or EuRoC (mav0/cam0/data.csv) \
+                  index found"
+            .into(),
+    })?;
+    match (layout, sensor) {
+        (Layout::Tum, SensorKind::Rgbd) => tum::open_rgbd(dir),
+        (Layout::Tum, SensorKind::Mono) => tum::open_mono(dir),
+        (Layout::Kitti, SensorKind::Stereo) => kitti::open_stereo(dir),
+        (Layout::Kitti, SensorKind::Mono) => kitti::open_mono(dir),
+        (Layout::Euroc, SensorKind::Stereo) => euroc::open_stereo(dir),
+        (Layout::Euroc, SensorKind::Mono) => euroc::open_mono(dir),
+        (layout, sensor) => Err(DatasetError::Invalid {
+            path: dir.to_path_buf(),
+            message: format!("a {layout:?} sequence has no {sensor:?} data"),
+        }),
     }
 }
 
