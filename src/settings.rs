@@ -89,6 +89,42 @@ pub struct OrbSettings {
     pub min_th_fast: u32,
 }
 
+impl Default for OrbSettings {
+    /// ORB-SLAM2's TUM values: 1000 features, scale 1.2, 8 levels, FAST 20 / 7.
+    fn default() -> Self {
+        OrbSettings {
+            n_features: 1000,
+            scale_factor: 1.2,
+            n_levels: 8,
+            ini_th_fast: 20,
+            min_th_fast: 7,
+        }
+    }
+}
+
+impl CameraSettings {
+    /// An undistorted pinhole camera with RGB colour order and no stereo baseline
+    /// (set `bf` for stereo / RGB-D).
+    pub fn pinhole(fx: f64, fy: f64, cx: f64, cy: f64, width: u32, height: u32, fps: f64) -> Self {
+        CameraSettings {
+            fx,
+            fy,
+            cx,
+            cy,
+            k1: 0.0,
+            k2: 0.0,
+            p1: 0.0,
+            p2: 0.0,
+            k3: 0.0,
+            width,
+            height,
+            fps,
+            bf: 0.0,
+            rgb: true,
+        }
+    }
+}
+
 /// `Viewer.*`: unused without a viewer, but part of a valid file.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ViewerSettings {
@@ -496,6 +532,19 @@ impl Reader<'_> {
 }
 
 impl Settings {
+    /// Settings for `camera` with ORB-SLAM2's default extractor and viewer values and
+    /// no depth keys (set `th_depth`, `depth_map_factor` and `camera.bf` as needed).
+    pub fn new(camera: CameraSettings) -> Settings {
+        Settings {
+            camera,
+            th_depth: 0.0,
+            depth_map_factor: 0.0,
+            orb: OrbSettings::default(),
+            viewer: ViewerSettings::default(),
+            rectification: None,
+        }
+    }
+
     /// Reads and validates an ORB-SLAM2 settings file.
     pub fn load(path: &Path) -> Result<Settings, SettingsError> {
         let text = std::fs::read_to_string(path).map_err(|source| SettingsError::Io {

@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use sfgslam::dataset::SensorKind;
-use sfgslam::settings::{Settings, SettingsError};
+use sfgslam::settings::{CameraSettings, Settings, SettingsError};
 
 const TUM1: &str = "%YAML:1.0
 
@@ -265,4 +265,24 @@ fn errors_name_file_and_key() {
         .unwrap_err()
         .to_string();
     assert!(msg.contains("Camera.bf"), "{msg}");
+}
+
+#[test]
+fn programmatic_settings_write_a_loadable_rgbd_file() {
+    let mut s = Settings::new(CameraSettings::pinhole(
+        525.0, 525.0, 319.5, 239.5, 640, 480, 30.0,
+    ));
+    s.camera.bf = 40.0;
+    s.th_depth = 40.0;
+    s.depth_map_factor = 5000.0;
+    let back = parse(&s.to_yaml_string()).unwrap();
+    assert_eq!(back, s);
+    back.validate_for(SensorKind::Rgbd, Path::new("cam.yaml"))
+        .unwrap();
+    assert!((back.depth_threshold_m() - 40.0 * 40.0 / 525.0).abs() < 1e-12);
+    // Without the depth keys the file still loads, but not for RGB-D.
+    let mono = parse(&Settings::new(s.camera).to_yaml_string()).unwrap();
+    assert!(mono
+        .validate_for(SensorKind::Rgbd, Path::new("cam.yaml"))
+        .is_err());
 }
