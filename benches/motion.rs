@@ -14,7 +14,8 @@ use sfgslam::infer::EmbeddedSegmenter;
 use sfgslam::motion::flow::{DisFlow, DisPreset, FlowEstimator};
 use sfgslam::motion::fusion::{dilate, flow_mask, fuse, MaskConfig};
 use sfgslam::motion::pose::estimate_motion;
-use sfgslam::motion::rigid::{rigid_residual, DepthMap};
+use sfgslam::dataset::DepthImage;
+use sfgslam::motion::rigid::rigid_residual;
 use sfgslam::motion::Intrinsics;
 
 const VIDEO: &str = "/usr/share/doc/opencv-doc/examples/data/vtest.avi";
@@ -46,11 +47,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         cx: 319.5,
         cy: 239.5,
     };
-    let depth = DepthMap {
-        width: W,
-        height: H,
-        data: (0..W * H).map(|i| 2.0 + 0.002 * (i / W) as f32).collect(),
-    };
+    let depth = DepthImage::from_raw(W, H, (0..W * H).map(|i| 2.0 + 0.002 * (i / W) as f32).collect()).unwrap();
     let config = MaskConfig::default();
     for preset in [DisPreset::Ultrafast, DisPreset::Fast, DisPreset::Medium] {
         let mut dis = DisFlow::new(preset)?;

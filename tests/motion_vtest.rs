@@ -7,7 +7,7 @@ use sfgslam::infer::nanodet::NanoDet;
 use sfgslam::infer::EmbeddedSegmenter;
 use sfgslam::motion::flow::{DisFlow, DisPreset};
 use sfgslam::motion::pipeline::{
-    DepthSource, FlowDirection, FrameInput, MonoResidual, MotionRemoval,
+    DepthSource, FlowDirection, Frame, MonoResidual, MotionRemoval,
 };
 use sfgslam::motion::{Intrinsics, MaskConfig};
 
@@ -71,17 +71,8 @@ fn walking_people_are_flagged_and_the_van_is_not() {
     .unwrap();
     let (mut persons, mut persons_moving, mut vans, mut vans_moving) = (0, 0, 0, 0);
     for (i, rgb) in frames(90..110).into_iter().enumerate() {
-        let gray = image::DynamicImage::ImageRgb8(rgb.clone()).to_luma8();
         let out = removal
-            .push(FrameInput {
-                index: i,
-                stem: format!("{i:06}"),
-                stamp: i as f64 / 10.0,
-                rgb,
-                gray,
-                right: None,
-                depth: None,
-            })
+            .push(Frame::from_rgb(i, format!("{i:06}"), i as f64 / 10.0, rgb))
             .unwrap()
             .unwrap();
         if i == 0 {

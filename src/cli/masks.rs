@@ -11,7 +11,9 @@ use image::{GrayImage, Rgb, RgbImage};
 use super::motion_args::MotionArgs;
 use crate::bridge::vision::ffi;
 use crate::dataset::video::VideoFrames;
-use crate::motion::pipeline::{self, DepthSource, FrameInput, MaskOutput, MonoResidual};
+use crate::dataset::{euroc, images, kitti, tum, Frame, Sequence};
+use crate::settings::Settings;
+use crate::motion::pipeline::{self, DepthSource, MaskOutput, MonoResidual};
 use crate::motion::Intrinsics;
 
 /// Keypoints drawn on overlays (ORB-SLAM2's TUM budget).
@@ -38,6 +40,9 @@ pub struct MasksArgs {
     pub sequence: PathBuf,
     #[arg(long, value_enum)]
     pub format: SequenceFormat,
+    /// TUM: the associations file (default: associate rgb.txt and depth.txt).
+    #[arg(long)]
+    pub associations: Option<PathBuf>,
     #[arg(long)]
     pub out: PathBuf,
     /// Also write overlays with kept (green) and removed (red) keypoints.
@@ -82,51 +87,99 @@ pub fn run(args: &MasksArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Frames of the sequence, from a dataset reader or a video.
 struct Source {
     width: u32,
     height: u32,
     intrinsics: Option<Intrinsics>,
     depth: DepthSource,
+    depth_factor: f64,
+    sequence: Option<Sequence>,
+    next_index: usize,
     video: Option<VideoFrames>,
 }
 
 impl Source {
-    fn next(&mut self) -> anyhow::Result<Option<FrameInput>> {
+    fn next(&mut self) -> anyhow::Result<Option<Frame>> {
         if let Some(v) = &mut self.video {
-            return Ok(v.next_frame()?.map(|(index, stem, stamp, rgb)| {
-                let gray = image::DynamicImage::ImageRgb8(rgb.clone()).to_luma8();
-                FrameInput {
-                    index,
-                    stem,
-                    stamp,
-                    rgb,
-                    gray,
-                    right: None,
-                    depth: None,
-                }
-            }));
+            return Ok(v.next_frame()?.map(|(index, stem, stamp, rgb)| Frame::from_rgb(index, stem, stamp, rgb)));
         }
-        Ok(None)
+        let Some(seq) = &self.sequence else { return Ok(None) };
+        let Some(record) = seq.frames.get(self.next_index) else { return Ok(None) };
+        self.next_index += 1;
+        Ok(Some(record.load(self.depth_factor)?))
     }
 }
 
+/// Default frame rate of an image folder without settings.
+const IMAGES_FPS: f64 = 30.0;
+
 fn open_source(args: &MasksArgs) -> anyhow::Result<Source> {
-    match args.format {
+    let settings = args.settings.as_deref().map(Settings::load).transpose()?;
+    let intrinsics = settings.as_ref().map(|s| Intrinsics {
+        fx: s.camera.fx,
+        fy: s.camera.fy,
+        cx: s.camera.cx,
+        cy: s.camera.cy,
+    });
+    let mono = DepthSource::Monocular(MonoResidual::Homography);
+    let need_settings = || {
+        settings
+            .as_ref()
+            .with_context(|| format!("--format {:?} needs --settings (the ORB-SLAM2 settings file)", args.format))
+    };
+    let (sequence, depth, depth_factor) = match args.format {
         SequenceFormat::Video => {
             let mut probe = VideoFrames::open(&args.sequence)?;
             let (_, _, _, first) = probe
                 .next_frame()?
                 .with_context(|| format!("{}: the video has no frames", args.sequence.display()))?;
-            Ok(Source {
+            return Ok(Source {
                 width: first.width(),
                 height: first.height(),
-                intrinsics: None,
-                depth: DepthSource::Monocular(MonoResidual::Homography),
+                intrinsics,
+                depth: mono,
+                depth_factor: 0.0,
+                sequence: None,
+                next_index: 0,
                 video: Some(VideoFrames::open(&args.sequence)?),
-            })
+            });
         }
-        other => anyhow::bail!("--format {other:?} is not supported yet"),
-    }
+        SequenceFormat::Images => {
+            let fps = settings.as_ref().map_or(IMAGES_FPS, |s| s.camera.fps);
+            (images::open(&args.sequence, fps)?, mono, 0.0)
+        }
+        SequenceFormat::Tum => {
+            let s = need_settings()?;
+            let seq = match &args.associations {
+                Some(a) => tum::open_associations(&args.sequence, a)?,
+                None => tum::open_rgbd(&args.sequence)?,
+            };
+            (seq, DepthSource::Given, s.depth_map_factor)
+        }
+        SequenceFormat::Kitti => {
+            let s = need_settings()?;
+            (kitti::open_stereo(&args.sequence)?, DepthSource::Stereo { bf: s.camera.bf }, 0.0)
+        }
+        // EuRoC images are raw (distorted, unrectified): SGBM would need the online
+        // rectification first, so its masks use the depth-free residual.
+        SequenceFormat::Euroc => (euroc::open_mono(&args.sequence)?, mono, 0.0),
+    };
+    let first = sequence
+        .frames
+        .first()
+        .with_context(|| format!("{}: the sequence has no frames", args.sequence.display()))?;
+    let (width, height) = first.load_gray()?.dimensions();
+    Ok(Source {
+        width,
+        height,
+        intrinsics,
+        depth,
+        depth_factor,
+        sequence: Some(sequence),
+        next_index: 0,
+        video: None,
+    })
 }
 
 fn write_frame(dir: &Path, out: &MaskOutput, overlay: bool) -> anyhow::Result<()> {

@@ -33,6 +33,7 @@
 //! ```
 
 pub mod euroc;
+pub mod frame;
 pub mod images;
 pub mod kitti;
 pub mod tum;
@@ -41,6 +42,8 @@ pub mod video;
 use std::path::{Path, PathBuf};
 
 use image::{GrayImage, ImageBuffer, Luma, RgbImage};
+
+pub use frame::Frame;
 
 /// Depth in metres per pixel; 0 where the sensor has no measurement.
 pub type DepthImage = ImageBuffer<Luma<f32>, Vec<f32>>;

@@ -9,7 +9,7 @@ use super::nanodet::{Detection, NanoDet};
 use super::person_seg::PersonSegmenter;
 use super::InferError;
 use crate::motion::instances::InstanceMap;
-use crate::motion::rigid::DepthMap;
+use crate::dataset::DepthImage;
 use crate::motion::semantic::{SegmentInput, Segmenter};
 use crate::motion::MotionError;
 
@@ -43,7 +43,7 @@ impl EmbeddedSegmenter {
     pub fn instances(
         &mut self,
         rgb: &RgbImage,
-        depth: Option<&DepthMap>,
+        depth: Option<&DepthImage>,
     ) -> Result<(InstanceMap, Vec<Detection>), InferError> {
         let (w, h) = rgb.dimensions();
         let mut dets = self.detector.detect(rgb)?;
@@ -86,7 +86,7 @@ impl EmbeddedSegmenter {
                     d.class,
                     |x, y| match (band, depth) {
                         (Some((lo, hi)), Some(dm)) => {
-                            let z = dm.at(x, y);
+                            let z = dm.get_pixel(x, y).0[0];
                             z > 0.0 && z >= lo && z <= hi
                         }
                         _ => true,
@@ -100,12 +100,12 @@ impl EmbeddedSegmenter {
 }
 
 /// Depth interval of a box's foreground: around the median depth of its central half.
-fn box_depth_band(depth: &DepthMap, [x0, y0, x1, y1]: [u32; 4]) -> Option<(f32, f32)> {
+fn box_depth_band(depth: &DepthImage, [x0, y0, x1, y1]: [u32; 4]) -> Option<(f32, f32)> {
     let (qx, qy) = ((x1 - x0) / 4, (y1 - y0) / 4);
     let mut zs: Vec<f32> = Vec::new();
     for y in y0 + qy..y1 - qy {
         for x in x0 + qx..x1 - qx {
-            let z = depth.at(x, y);
+            let z = depth.get_pixel(x, y).0[0];
             if z > 0.0 && z.is_finite() {
                 zs.push(z);
             }

@@ -13,14 +13,15 @@ use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::thread::JoinHandle;
 use std::time::Instant;
 
-use image::{GrayImage, RgbImage};
+use image::GrayImage;
 use nalgebra::{Isometry3, Matrix3};
 
 use super::flow::{FlowEstimator, FlowField};
 use super::fusion::{dilate, flow_mask, fuse, FlowMask, InstanceDecision, MaskConfig, Variant};
 use super::instances::InstanceMap;
 use super::pose::{estimate_motion, MotionEstimate};
-use super::rigid::{epipolar_residual, homography_residual, rigid_residual, DepthMap, Residual};
+use super::rigid::{epipolar_residual, homography_residual, rigid_residual, Residual};
+use crate::dataset::{DepthImage, Frame};
 use super::semantic::{SegmentInput, Segmenter};
 use super::{Intrinsics, MotionError};
 use crate::bridge::vision::ffi;
@@ -66,22 +67,10 @@ pub enum DepthSource {
     Monocular(MonoResidual),
 }
 
-/// One frame going into the pipeline.
-#[derive(Debug, Clone)]
-pub struct FrameInput {
-    pub index: usize,
-    pub stem: String,
-    pub stamp: f64,
-    pub rgb: RgbImage,
-    pub gray: GrayImage,
-    pub right: Option<GrayImage>,
-    pub depth: Option<DepthMap>,
-}
-
 /// One frame coming out: the input, passed through for tracking, and its mask.
 #[derive(Debug, Clone)]
 pub struct MaskOutput {
-    pub frame: FrameInput,
+    pub frame: Frame,
     /// 255 on moving pixels (after dilation), 0 elsewhere.
     pub mask: Vec<u8>,
     pub instances: Option<InstanceMap>,
@@ -101,7 +90,7 @@ pub struct MotionRemoval {
     segmenter: Option<Box<dyn Segmenter>>,
     flow: Option<Box<dyn FlowEstimator>>,
     /// The frame waiting for its partner (forward) or the previous one (backward).
-    held: Option<FrameInput>,
+    held: Option<Frame>,
     /// Last motion estimate: the constant-velocity prediction for the next one.
     last_motion: Isometry3<f64>,
 }
@@ -145,7 +134,7 @@ impl MotionRemoval {
 
     /// Feeds a frame; returns the frames whose masks are complete (none, one, or, in
     /// forward mode, the held one).
-    pub fn push(&mut self, frame: FrameInput) -> Result<Option<MaskOutput>, MotionError> {
+    pub fn push(&mut self, frame: Frame) -> Result<Option<MaskOutput>, MotionError> {
         let uses_pair = self.config.variant.needs_flow();
         match (self.direction, uses_pair) {
             (_, false) => self.compute(frame, None).map(Some),
@@ -181,8 +170,8 @@ impl MotionRemoval {
 
     fn compute(
         &mut self,
-        frame: FrameInput,
-        partner: Option<&FrameInput>,
+        frame: Frame,
+        partner: Option<&Frame>,
     ) -> Result<MaskOutput, MotionError> {
         let start = Instant::now();
         let (w, h) = frame.gray.dimensions();
@@ -237,7 +226,7 @@ impl MotionRemoval {
 
     fn residual(
         &mut self,
-        frame: &FrameInput,
+        frame: &Frame,
         flow: &FlowField,
     ) -> Result<(Residual, Option<MotionEstimate>), MotionError> {
         let (w, h) = frame.gray.dimensions();
@@ -254,7 +243,7 @@ impl MotionRemoval {
             DepthSource::Monocular(_) => None,
         };
         if let Some(depth) = depth {
-            if (depth.width, depth.height) != (w, h) {
+            if depth.dimensions() != (w, h) {
                 return Err(MotionError::Size(format!(
                     "depth of frame {} is not the image size",
                     frame.stem
@@ -314,7 +303,7 @@ fn flow_samples(flow: &FlowField) -> (Vec<f32>, Vec<f32>) {
 }
 
 /// Depth from SGBM disparity: z = bf / d.
-pub fn stereo_depth(left: &GrayImage, right: &GrayImage, bf: f64) -> Result<DepthMap, MotionError> {
+pub fn stereo_depth(left: &GrayImage, right: &GrayImage, bf: f64) -> Result<DepthImage, MotionError> {
     let (w, h) = left.dimensions();
     if right.dimensions() != (w, h) {
         return Err(MotionError::Size(
@@ -341,23 +330,19 @@ pub fn stereo_depth(left: &GrayImage, right: &GrayImage, bf: f64) -> Result<Dept
             }
         })
         .collect();
-    Ok(DepthMap {
-        width: w,
-        height: h,
-        data,
-    })
+    DepthImage::from_raw(w, h, data).ok_or_else(|| MotionError::Size("disparity buffer".into()))
 }
 
 /// The mask thread: frames in through a bounded queue, masks out in order.
 pub struct Pipeline {
-    input: Option<SyncSender<FrameInput>>,
+    input: Option<SyncSender<Frame>>,
     output: Receiver<Result<MaskOutput, MotionError>>,
     worker: Option<JoinHandle<()>>,
 }
 
 /// Starts `removal` in its own thread.
 pub fn spawn(mut removal: MotionRemoval) -> Pipeline {
-    let (in_tx, in_rx) = sync_channel::<FrameInput>(QUEUE_CAPACITY);
+    let (in_tx, in_rx) = sync_channel::<Frame>(QUEUE_CAPACITY);
     let (out_tx, out_rx) = sync_channel(QUEUE_CAPACITY);
     let worker = std::thread::Builder::new()
         .name("motion-removal".into())
@@ -396,7 +381,7 @@ pub fn spawn(mut removal: MotionRemoval) -> Pipeline {
 
 impl Pipeline {
     /// Queues a frame (blocks while the queue is full). Fails when the thread stopped.
-    pub fn send(&self, frame: FrameInput) -> Result<(), MotionError> {
+    pub fn send(&self, frame: Frame) -> Result<(), MotionError> {
         let input = self
             .input
             .as_ref()
@@ -428,7 +413,7 @@ impl Pipeline {
 pub fn process_stream<E, I, F>(removal: MotionRemoval, frames: I, mut sink: F) -> Result<(), E>
 where
     E: From<MotionError>,
-    I: IntoIterator<Item = Result<FrameInput, E>>,
+    I: IntoIterator<Item = Result<Frame, E>>,
     F: FnMut(MaskOutput) -> Result<(), E>,
 {
     let mut pipe = spawn(removal);

@@ -7,7 +7,7 @@
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
 use super::flow::FlowField;
-use super::rigid::DepthMap;
+use crate::dataset::DepthImage;
 use super::{Intrinsics, MotionError};
 use crate::bridge::vision::ffi;
 
@@ -48,7 +48,7 @@ pub struct MotionEstimate {
 /// when the geometric estimate fails.
 pub fn estimate_motion(
     flow: &FlowField,
-    depth: &DepthMap,
+    depth: &DepthImage,
     k: &Intrinsics,
     prediction: Isometry3<f64>,
 ) -> Result<MotionEstimate, MotionError> {
@@ -59,7 +59,7 @@ pub fn estimate_motion(
     while y + SAMPLE_BORDER < h {
         let mut x = SAMPLE_BORDER;
         while x + SAMPLE_BORDER < w {
-            let z = depth.at(x, y);
+            let z = depth.get_pixel(x, y).0[0];
             let (fx, fy) = flow.at(x, y);
             let (u2, v2) = (x as f32 + fx, y as f32 + fy);
             if z > 0.0 && z.is_finite() && u2 >= 0.0 && v2 >= 0.0 && u2 < w as f32 && v2 < h as f32
@@ -125,13 +125,9 @@ mod tests {
             UnitQuaternion::from_euler_angles(0.01, 0.015, -0.005),
         );
         let (w, h) = (640u32, 480u32);
-        let depth = DepthMap {
-            width: w,
-            height: h,
-            data: (0..w * h)
+        let depth = DepthImage::from_raw(w, h, (0..w * h)
                 .map(|i| 1.5 + ((i % w) as f32 * 0.01).sin() * 0.5 + (i / w) as f32 * 0.002)
-                .collect(),
-        };
+                .collect()).unwrap();
         let mut flow = FlowField::zeros(w, h);
         for y in 0..h {
             for x in 0..w {
@@ -140,7 +136,7 @@ mod tests {
                     &truth,
                     f64::from(x),
                     f64::from(y),
-                    f64::from(depth.at(x, y)),
+                    f64::from(depth.get_pixel(x, y).0[0]),
                 )
                 .unwrap();
                 let i = 2 * (y * w + x) as usize;
@@ -163,11 +159,7 @@ mod tests {
     #[test]
     fn falls_back_to_the_prediction_without_depth() {
         let k = Intrinsics::guess(64, 48);
-        let depth = DepthMap {
-            width: 64,
-            height: 48,
-            data: vec![0.0; 64 * 48],
-        };
+        let depth = DepthImage::from_raw(64, 48, vec![0.0; 64 * 48]).unwrap();
         let pred = Isometry3::translation(0.1, 0.0, 0.0);
         let est = estimate_motion(&FlowField::zeros(64, 48), &depth, &k, pred).unwrap();
         assert_eq!(est.source, MotionSource::ConstantVelocity);

@@ -11,21 +11,7 @@ use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
 
 use super::flow::FlowField;
 use super::Intrinsics;
-
-/// Depth in metres per pixel, 0 where unknown.
-#[derive(Debug, Clone, PartialEq)]
-pub struct DepthMap {
-    pub width: u32,
-    pub height: u32,
-    pub data: Vec<f32>,
-}
-
-impl DepthMap {
-    #[inline]
-    pub fn at(&self, x: u32, y: u32) -> f32 {
-        self.data[(y * self.width + x) as usize]
-    }
-}
+use crate::dataset::DepthImage;
 
 /// Per-pixel residual in pixels; NaN where it is unknown (no depth, or the rigid
 /// projection falls behind the camera).
@@ -71,7 +57,7 @@ pub fn rigid_target(
 /// `||f_full - f_rig||` per pixel (eqs. 2-3 before normalisation).
 pub fn rigid_residual(
     flow: &FlowField,
-    depth: &DepthMap,
+    depth: &DepthImage,
     k: &Intrinsics,
     t_other_from_this: &Isometry3<f64>,
 ) -> Residual {
@@ -79,7 +65,7 @@ pub fn rigid_residual(
     let mut data = vec![f32::NAN; (w * h) as usize];
     for y in 0..h {
         for x in 0..w {
-            let z = depth.at(x, y);
+            let z = depth.get_pixel(x, y).0[0];
             if z <= 0.0 || !z.is_finite() {
                 continue;
             }
@@ -164,20 +150,16 @@ mod tests {
 
     /// A slanted plane's depth and the exact flow a camera motion induces on it,
     /// with a square "object" that moves on its own.
-    fn scene(t: &Isometry3<f64>, object_shift: f32) -> (DepthMap, FlowField) {
+    fn scene(t: &Isometry3<f64>, object_shift: f32) -> (DepthImage, FlowField) {
         let (w, h) = (160u32, 120u32);
-        let depth = DepthMap {
-            width: w,
-            height: h,
-            data: (0..w * h)
+        let depth = DepthImage::from_raw(w, h, (0..w * h)
                 .map(|i| 2.0 + 0.004 * (i % w) as f32 + 0.003 * (i / w) as f32)
-                .collect(),
-        };
+                .collect()).unwrap();
         let mut flow = FlowField::zeros(w, h);
         for y in 0..h {
             for x in 0..w {
                 let (tu, tv) =
-                    rigid_target(&K, t, f64::from(x), f64::from(y), f64::from(depth.at(x, y)))
+                    rigid_target(&K, t, f64::from(x), f64::from(y), f64::from(depth.get_pixel(x, y).0[0]))
                         .unwrap();
                 let i = 2 * (y * w + x) as usize;
                 flow.data[i] = (tu - f64::from(x)) as f32;

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use image::RgbImage;
 
 use super::instances::{read_folder, FolderFormat, InstanceMap};
-use super::rigid::DepthMap;
+use crate::dataset::DepthImage;
 use super::MotionError;
 
 /// What a segmenter sees of a frame.
@@ -18,7 +18,7 @@ pub struct SegmentInput<'a> {
     /// File stem of the frame's image (the key of precomputed masks).
     pub stem: &'a str,
     pub rgb: &'a RgbImage,
-    pub depth: Option<&'a DepthMap>,
+    pub depth: Option<&'a DepthImage>,
 }
 
 pub trait Segmenter: Send {

@@ -1,0 +1,131 @@
+//! Motion masks on the synthetic walking sequences against their ground truth: the
+//! flow-guided mask alone, and semantic-flow with the ground-truth instances; static
+//! objects of movable classes (the seated person) must not be flagged.
+
+use std::collections::BTreeMap;
+
+use sfgslam::dataset::tum;
+use sfgslam::motion::flow::{DisFlow, DisPreset};
+use sfgslam::motion::pipeline::{DepthSource, FlowDirection, MotionRemoval};
+use sfgslam::motion::semantic::FolderSegmenter;
+use sfgslam::motion::{Intrinsics, MaskConfig, Variant};
+use sfgslam::settings::Settings;
+use sfgslam::synth::{render_tum, SynthSummary, TumPreset};
+
+const FRAMES: usize = 30;
+
+struct Scores {
+    ious: Vec<f64>,
+    /// Per static movable object: frames seen, frames flagged moving.
+    static_flags: BTreeMap<u16, (usize, usize)>,
+}
+
+fn iou(a: &[bool], b: &[bool]) -> Option<f64> {
+    let (mut inter, mut union) = (0usize, 0usize);
+    for (&x, &y) in a.iter().zip(b) {
+        inter += usize::from(x && y);
+        union += usize::from(x || y);
+    }
+    (union > 0).then(|| inter as f64 / union as f64)
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn score(summary: &SynthSummary, variant: Variant) -> Scores {
+    let settings = Settings::load(&summary.settings).unwrap();
+    let seq = tum::open_associations(&summary.sequence_dir, &summary.sequence_dir.join("associations.txt")).unwrap();
+    let k = Intrinsics {
+        fx: settings.camera.fx,
+        fy: settings.camera.fy,
+        cx: settings.camera.cx,
+        cy: settings.camera.cy,
+    };
+    let config = MaskConfig {
+        variant,
+        ..MaskConfig::default()
+    };
+    let instances = summary.gt_dir.join("instances");
+    let mut removal = MotionRemoval::new(
+        config,
+        k,
+        DepthSource::Given,
+        FlowDirection::Backward,
+        Some(Box::new(FolderSegmenter::new(&instances).unwrap())),
+        Some(Box::new(DisFlow::new(DisPreset::Fast).unwrap())),
+    )
+    .unwrap();
+    let static_movable: Vec<u16> = summary
+        .objects
+        .iter()
+        .filter(|o| !o.moving && MaskConfig::default().is_movable(&o.class))
+        .map(|o| o.id)
+        .collect();
+    let mut scores = Scores {
+        ious: Vec::new(),
+        static_flags: BTreeMap::new(),
+    };
+    for rec in &seq.frames {
+        let frame = rec.load(settings.depth_map_factor).unwrap();
+        let out = removal.push(frame).unwrap().unwrap();
+        if rec.index == 0 {
+            continue; // no flow partner yet
+        }
+        let gt = image::open(summary.gt_dir.join("dynamic").join(format!("{}.png", rec.stem)))
+            .unwrap()
+            .to_luma8();
+        let gt: Vec<bool> = gt.as_raw().iter().map(|&v| v != 0).collect();
+        let ours: Vec<bool> = out.mask.iter().map(|&v| v != 0).collect();
+        if gt.iter().any(|&g| g) {
+            if let Some(v) = iou(&ours, &gt) {
+                scores.ious.push(v);
+            }
+        }
+        for d in &out.decisions {
+            if static_movable.contains(&d.id) {
+                let e = scores.static_flags.entry(d.id).or_insert((0, 0));
+                e.0 += 1;
+                e.1 += usize::from(d.moving);
+            }
+        }
+    }
+    scores
+}
+
+fn check_preset(preset: TumPreset, seed: u64) {
+    let dir = tempfile::tempdir().unwrap();
+    let summary = render_tum(preset, FRAMES, seed, dir.path()).unwrap();
+    let flow = score(&summary, Variant::Flow);
+    let sf = score(&summary, Variant::SemanticFlow);
+    let (f, s) = (median(flow.ious.clone()), median(sf.ious.clone()));
+    eprintln!("{preset:?}: median IoU flow {f:.3}, semantic-flow {s:.3}; static movable {:?}", sf.static_flags);
+    assert!(flow.ious.len() >= FRAMES / 2, "moving objects visible in too few frames");
+    assert!(f >= 0.5, "{preset:?}: flow IoU {f}");
+    assert!(s >= 0.85, "{preset:?}: semantic-flow IoU {s}");
+    for (id, (seen, flagged)) in &sf.static_flags {
+        assert!((*flagged as f64) < 0.05 * *seen as f64, "{preset:?}: static object {id} flagged in {flagged}/{seen} frames");
+    }
+}
+
+#[test]
+fn walking_xyz_masks_match_ground_truth() {
+    check_preset(TumPreset::WalkingXyz, 11);
+}
+
+#[test]
+fn walking_rpy_masks_match_ground_truth() {
+    check_preset(TumPreset::WalkingRpy, 12);
+}
+
+#[test]
+fn walking_halfsphere_masks_match_ground_truth() {
+    check_preset(TumPreset::WalkingHalfsphere, 13);
+}
+
+#[test]
+fn walking_static_masks_match_ground_truth() {
+    check_preset(TumPreset::WalkingStatic, 14);
+}
+
