@@ -6,10 +6,15 @@
 //! with the crate; the adapters read the ONNX exports users have of Mask R-CNN,
 //! YOLO-seg, RAFT / PWC-style flow and monocular depth networks.
 
+pub mod adapter_io;
+pub mod depth_onnx;
 pub mod embedded;
+pub mod flow_onnx;
+pub mod maskrcnn;
 pub mod nanodet;
 pub mod person_seg;
 pub mod runtime;
+pub mod yolo_seg;
 
 pub use embedded::EmbeddedSegmenter;
 pub use person_seg::PersonSegmenter;
