@@ -10,8 +10,7 @@
 use std::fmt;
 use std::path::{Path, PathBuf};
 
-use image::imageops::FilterType;
-use image::{GrayImage, ImageBuffer, Luma, RgbImage};
+use image::{GrayImage, RgbImage};
 use ort::session::{Session, SessionOutputs};
 use ort::value::{Outlet, PrimitiveTensorElementType, TensorElementType, ValueType};
 
@@ -91,7 +90,11 @@ impl Signature {
     pub fn of(session: &Session, path: &Path) -> Self {
         Self {
             path: path.to_path_buf(),
-            inputs: session.inputs().iter().map(TensorInfo::from_outlet).collect(),
+            inputs: session
+                .inputs()
+                .iter()
+                .map(TensorInfo::from_outlet)
+                .collect(),
             outputs: session
                 .outputs()
                 .iter()
@@ -208,19 +211,46 @@ pub fn planar_grey3(image: &GrayImage, norm: &PixelNorm) -> Vec<f32> {
     out
 }
 
-/// A `w x h` float plane resampled (bilinear, area-averaged when shrinking) to
-/// `to_w x to_h`.
+/// A `w x h` float plane resampled bilinearly to `to_w x to_h` (pixel centres
+/// aligned, as `align_corners = false`). Not `image`'s resize: it clamps float pixels
+/// to 0..1.
 pub fn resize_plane(
     data: &[f32],
     (w, h): (u32, u32),
     (to_w, to_h): (u32, u32),
 ) -> Result<Vec<f32>, InferError> {
-    if (w, h) == (to_w, to_h) {
+    let (w, h) = (w as usize, h as usize);
+    if data.len() != w * h || w * h == 0 {
+        return Err(InferError::Run(format!(
+            "a {w}x{h} plane holds {} values",
+            data.len()
+        )));
+    }
+    if (w, h) == (to_w as usize, to_h as usize) {
         return Ok(data.to_vec());
     }
-    let plane = ImageBuffer::<Luma<f32>, Vec<f32>>::from_raw(w, h, data.to_vec())
-        .ok_or_else(|| InferError::Run(format!("a {w}x{h} plane holds {} values", data.len())))?;
-    Ok(image::imageops::resize(&plane, to_w, to_h, FilterType::Triangle).into_raw())
+    let (gx, gy) = (w as f32 / to_w as f32, h as f32 / to_h as f32);
+    let mut out = Vec::with_capacity((to_w * to_h) as usize);
+    for y in 0..to_h {
+        let sy = (y as f32 + 0.5) * gy - 0.5;
+        for x in 0..to_w {
+            out.push(bilinear(data, w, h, (x as f32 + 0.5) * gx - 0.5, sy));
+        }
+    }
+    Ok(out)
+}
+
+/// Bilinear sample of a non-empty `w x h` grid at cell coordinates (cell centres at
+/// integers), clamped at the borders.
+#[inline]
+pub fn bilinear(grid: &[f32], w: usize, h: usize, x: f32, y: f32) -> f32 {
+    let x = x.clamp(0.0, (w - 1) as f32);
+    let y = y.clamp(0.0, (h - 1) as f32);
+    let (xi, yi) = (x.floor() as usize, y.floor() as usize);
+    let (x1, y1) = ((xi + 1).min(w - 1), (yi + 1).min(h - 1));
+    let (fx, fy) = (x - xi as f32, y - yi as f32);
+    let row = |yy: usize| grid[yy * w + xi] * (1.0 - fx) + grid[yy * w + x1] * fx;
+    row(yi) * (1.0 - fy) + row(y1) * fy
 }
 
 /// Adds an instance of `class` over the pixels of `bbox` (x0, y0, x1, y1, clamped to
@@ -292,8 +322,14 @@ mod tests {
 
     #[test]
     fn input_size_is_fixed_or_rounded_up() {
-        assert_eq!(input_size(&info(&[1, 3, 48, 64]), 2, (100, 60), 8), (64, 48));
-        assert_eq!(input_size(&info(&[1, 3, -1, -1]), 2, (100, 60), 8), (104, 64));
+        assert_eq!(
+            input_size(&info(&[1, 3, 48, 64]), 2, (100, 60), 8),
+            (64, 48)
+        );
+        assert_eq!(
+            input_size(&info(&[1, 3, -1, -1]), 2, (100, 60), 8),
+            (104, 64)
+        );
         assert_eq!(input_size(&info(&[3, -1, -1]), 1, (100, 60), 1), (100, 60));
         assert_eq!(info(&[1, 3, -1, 7]).to_string(), "x: f32[1, 3, ?, 7]");
     }
@@ -308,7 +344,11 @@ mod tests {
             planar_grey3(&g, &PixelNorm::BYTE),
             vec![0.0, 255.0, 0.0, 255.0, 0.0, 255.0]
         );
-        let up = resize_plane(&[0.0, 1.0], (2, 1), (4, 1)).unwrap();
-        assert!(up.windows(2).all(|w| w[0] <= w[1]), "{up:?}");
+        // Values beyond 0..1 survive; centres align: [0, 4] -> [0, 1, 3, 4].
+        let up = resize_plane(&[0.0, 4.0], (2, 1), (4, 1)).unwrap();
+        assert_eq!(up, vec![0.0, 1.0, 3.0, 4.0]);
+        let g = [0.0, 1.0, 2.0, 3.0];
+        assert!((bilinear(&g, 2, 2, 0.5, 0.5) - 1.5).abs() < 1e-6);
+        assert_eq!(bilinear(&g, 2, 2, -3.0, 9.0), 2.0);
     }
 }

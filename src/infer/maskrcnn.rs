@@ -17,9 +17,7 @@ use image::RgbImage;
 use ort::session::Session;
 use ort::value::{TensorElementType, TensorRef};
 
-use super::adapter_io::{
-    add_instance, input_size, planar_rgb, PixelNorm, Signature, TensorInfo,
-};
+use super::adapter_io::{add_instance, input_size, planar_rgb, PixelNorm, Signature, TensorInfo};
 use super::nanodet::{Detection, COCO_CLASSES};
 use super::runtime::load_session;
 use super::InferError;
@@ -126,7 +124,8 @@ impl MaskRcnn {
     }
 
     /// Instances of the movable classes in `rgb` and their detections (image pixels,
-    /// `class_id` = torchvision label), most confident first.
+    /// `class_id` = torchvision label), most confident first; detections whose mask is
+    /// empty are left out.
     pub fn instances(
         &mut self,
         rgb: &RgbImage,
@@ -200,18 +199,22 @@ impl MaskRcnn {
         // Paint the least confident first so that the most confident wins overlaps.
         kept.sort_by(|a, b| a.0.score.total_cmp(&b.0.score));
         let mut map = InstanceMap::empty(w, h);
+        let mut detections = Vec::with_capacity(kept.len());
         let plane = ph * pw;
-        for (d, i) in &kept {
+        for (d, i) in kept {
             let mask = &masks[i * plane..(i + 1) * plane];
             // torchvision pastes masks a little beyond the box: look at the whole frame.
-            add_instance(&mut map, d.class, [0, 0, w, h], |x, y| {
+            let added = add_instance(&mut map, d.class, [0, 0, w, h], |x, y| {
                 let mx = (((x as f32 + 0.5) * pw as f32 / w as f32) as usize).min(pw - 1);
                 let my = (((y as f32 + 0.5) * ph as f32 / h as f32) as usize).min(ph - 1);
                 mask[my * pw + mx] > self.mask_threshold
             });
+            if added {
+                detections.push(d);
+            }
         }
-        drop(outputs);
-        Ok((map, kept.into_iter().rev().map(|(d, _)| d).collect()))
+        detections.reverse();
+        Ok((map, detections))
     }
 }
 

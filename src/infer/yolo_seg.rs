@@ -16,7 +16,9 @@ use image::{Rgb, RgbImage};
 use ort::session::Session;
 use ort::value::{TensorElementType, TensorRef};
 
-use super::adapter_io::{add_instance, pixel_box, planar_rgb, PixelNorm, Signature, TensorInfo};
+use super::adapter_io::{
+    add_instance, bilinear, pixel_box, planar_rgb, PixelNorm, Signature, TensorInfo,
+};
 use super::nanodet::{nms, Detection, COCO_CLASSES};
 use super::runtime::load_session;
 use super::InferError;
@@ -67,7 +69,8 @@ impl Letterbox {
 
     fn apply(&self, image: &RgbImage, (sw, sh): (u32, u32)) -> RgbImage {
         let mut canvas = RgbImage::from_pixel(sw, sh, Rgb([PAD_GREY; 3]));
-        let resized = image::imageops::resize(image, self.size.0, self.size.1, FilterType::Triangle);
+        let resized =
+            image::imageops::resize(image, self.size.0, self.size.1, FilterType::Triangle);
         image::imageops::replace(
             &mut canvas,
             &resized,
@@ -79,7 +82,7 @@ impl Letterbox {
 
     /// Input coordinates of frame coordinates.
     #[inline]
-    fn to_input(&self, x: f32, y: f32) -> (f32, f32) {
+    fn to_input(self, x: f32, y: f32) -> (f32, f32) {
         (
             x * self.scale.0 + self.offset.0 as f32,
             y * self.scale.1 + self.offset.1 as f32,
@@ -88,7 +91,7 @@ impl Letterbox {
 
     /// Frame coordinates of input coordinates.
     #[inline]
-    fn to_frame(&self, u: f32, v: f32) -> (f32, f32) {
+    fn to_frame(self, u: f32, v: f32) -> (f32, f32) {
         (
             (u - self.offset.0 as f32) / self.scale.0,
             (v - self.offset.1 as f32) / self.scale.1,
@@ -167,7 +170,7 @@ impl YoloSeg {
     }
 
     /// Instances of the movable classes in `rgb` and their detections (frame pixels),
-    /// most confident first.
+    /// most confident first; detections whose mask is empty are left out.
     pub fn instances(
         &mut self,
         rgb: &RgbImage,
@@ -218,7 +221,10 @@ impl YoloSeg {
             };
             candidates.push((detection, anchor));
         }
-        let mut kept = nms(candidates.iter().map(|c| c.0.clone()).collect(), self.nms_iou);
+        let mut kept = nms(
+            candidates.iter().map(|c| c.0.clone()).collect(),
+            self.nms_iou,
+        );
         kept.truncate(MAX_DETECTIONS);
 
         let mut map = InstanceMap::empty(w, h);
@@ -237,12 +243,15 @@ impl YoloSeg {
             let (x1, y1) = lb.to_frame(u1, v1);
             let frame_box = pixel_box([x0, y0, x1, y1], w, h);
             let (gx, gy) = (pw as f32 / sw as f32, ph as f32 / sh as f32);
-            add_instance(&mut map, d.class, frame_box, |x, y| {
+            let added = add_instance(&mut map, d.class, frame_box, |x, y| {
                 let (u, v) = lb.to_input(x as f32 + 0.5, y as f32 + 0.5);
                 // Cropped to the box in input pixels, as ultralytics' `crop_mask`.
                 let inside = u >= u0 && u < u1 && v >= v0 && v < v1;
                 inside && bilinear(&prob, pw, ph, u * gx - 0.5, v * gy - 0.5) > self.mask_threshold
             });
+            if !added {
+                continue;
+            }
             detections.push(Detection {
                 bbox: [
                     x0.clamp(0.0, w as f32),
@@ -282,18 +291,6 @@ fn mask_probability(coefs: &[f32], protos: &[f32], plane: usize) -> Vec<f32> {
     logit.iter().map(|&l| 1.0 / (1.0 + (-l).exp())).collect()
 }
 
-/// Bilinear sample of a `w x h` grid at cell coordinates (cell centres at integers),
-/// clamped at the borders like `align_corners = false` upsampling.
-fn bilinear(grid: &[f32], w: usize, h: usize, x: f32, y: f32) -> f32 {
-    let x = x.clamp(0.0, (w - 1) as f32);
-    let y = y.clamp(0.0, (h - 1) as f32);
-    let (xi, yi) = (x.floor() as usize, y.floor() as usize);
-    let (x1, y1) = ((xi + 1).min(w - 1), (yi + 1).min(h - 1));
-    let (fx, fy) = (x - xi as f32, y - yi as f32);
-    let row = |yy: usize| grid[yy * w + xi] * (1.0 - fx) + grid[yy * w + x1] * fx;
-    row(yi) * (1.0 - fy) + row(y1) * fy
-}
-
 impl Segmenter for YoloSeg {
     fn segment(&mut self, input: &SegmentInput<'_>) -> Result<InstanceMap, MotionError> {
         Ok(self.instances(input.rgb)?.0)
@@ -314,16 +311,16 @@ mod tests {
         assert!((u - 40.0).abs() < 1e-4 && (v - 40.0).abs() < 1e-4);
         let (x, y) = lb.to_frame(u, v);
         assert!((x - 100.0).abs() < 1e-3 && (y - 40.0).abs() < 1e-3);
-        let img = lb.apply(&RgbImage::from_pixel(320, 200, Rgb([255, 0, 0])), (128, 128));
+        let img = lb.apply(
+            &RgbImage::from_pixel(320, 200, Rgb([255, 0, 0])),
+            (128, 128),
+        );
         assert_eq!(img.get_pixel(64, 10).0, [PAD_GREY; 3]);
         assert_eq!(img.get_pixel(64, 64).0, [255, 0, 0]);
     }
 
     #[test]
-    fn bilinear_interpolates_between_cell_centres() {
-        let g = [0.0, 1.0, 2.0, 3.0];
-        assert!((bilinear(&g, 2, 2, 0.5, 0.5) - 1.5).abs() < 1e-6);
-        assert_eq!(bilinear(&g, 2, 2, -3.0, 9.0), 2.0);
+    fn mask_probability_is_the_sigmoid_of_the_dot_product() {
         let p = mask_probability(&[1.0, -1.0], &[2.0, 0.0, 2.0, 0.0], 2);
         assert!((p[0] - 0.5).abs() < 1e-6 && (p[1] - 0.5).abs() < 1e-6);
     }
