@@ -136,9 +136,10 @@ impl OnnxDepth {
         };
         let data = planar_rgb(src, &self.options.norm);
         let shape = [1, 3, i64::from(mh), i64::from(mw)];
-        let outputs = self.session.run(ort::inputs![
-            self.sig.inputs[0].name.as_str() => TensorRef::from_array_view((shape, data.as_slice()))?
-        ])?;
+        let tensor = TensorRef::from_array_view((shape, data.as_slice()))?;
+        let outputs = self
+            .session
+            .run(ort::inputs![self.sig.inputs[0].name.as_str() => tensor])?;
         let (dims, map) = self.sig.tensor::<f32>(&outputs, &self.output)?;
         let (oh, ow) = match dims.as_slice() {
             &[1, 1, oh, ow] | &[1, oh, ow] => (oh, ow),

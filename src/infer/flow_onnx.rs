@@ -100,9 +100,7 @@ impl OnnxFlow {
             options,
         })
     }
-}
 
-impl OnnxFlow {
     /// Flow from `from` to `to` (same size) in frame pixels.
     pub fn estimate(&mut self, from: &GrayImage, to: &GrayImage) -> Result<FlowField, InferError> {
         let (w, h) = from.dimensions();
@@ -124,10 +122,15 @@ impl OnnxFlow {
         };
         let (a, b) = (prepare(from), prepare(to));
         let shape = [1, 3, i64::from(mh), i64::from(mw)];
-        let outputs = self.session.run(ort::inputs![
-            self.sig.inputs[0].name.as_str() => TensorRef::from_array_view((shape, a.as_slice()))?,
-            self.sig.inputs[1].name.as_str() => TensorRef::from_array_view((shape, b.as_slice()))?,
-        ])?;
+        let (ta, tb) = (
+            TensorRef::from_array_view((shape, a.as_slice()))?,
+            TensorRef::from_array_view((shape, b.as_slice()))?,
+        );
+        let (na, nb) = (
+            self.sig.inputs[0].name.as_str(),
+            self.sig.inputs[1].name.as_str(),
+        );
+        let outputs = self.session.run(ort::inputs![na => ta, nb => tb])?;
         let (dims, data) = self.sig.tensor::<f32>(&outputs, &self.output)?;
         let &[1, 2, fh, fw] = dims.as_slice() else {
             return Err(self

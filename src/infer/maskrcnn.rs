@@ -149,9 +149,10 @@ impl MaskRcnn {
         if batched {
             shape.insert(0, 1);
         }
-        let outputs = self.session.run(ort::inputs![
-            input.name.as_str() => TensorRef::from_array_view((shape, data.as_slice()))?
-        ])?;
+        let tensor = TensorRef::from_array_view((shape, data.as_slice()))?;
+        let outputs = self
+            .session
+            .run(ort::inputs![input.name.as_str() => tensor])?;
         let sig = &self.sig;
         let (_, boxes) = sig.tensor::<f32>(&outputs, &self.outputs.boxes)?;
         let (_, labels) = sig.tensor::<i64>(&outputs, &self.outputs.labels)?;
@@ -175,9 +176,9 @@ impl MaskRcnn {
             if scores[i] < self.score_threshold {
                 continue;
             }
-            let class = usize::try_from(labels[i])
+            let (class_id, class) = usize::try_from(labels[i])
                 .ok()
-                .and_then(|l| COCO91_CLASSES.get(l).copied())
+                .and_then(|l| Some((l, *COCO91_CLASSES.get(l)?)))
                 .ok_or_else(|| {
                     sig.error(format!(
                         "label {} is not one of torchvision's 91 COCO ids",
@@ -189,7 +190,7 @@ impl MaskRcnn {
             }
             let b = &boxes[4 * i..4 * i + 4];
             let detection = Detection {
-                class_id: labels[i] as usize,
+                class_id,
                 class,
                 score: scores[i],
                 bbox: [b[0] * sx, b[1] * sy, b[2] * sx, b[3] * sy],

@@ -183,9 +183,10 @@ impl YoloSeg {
         let lb = Letterbox::fit((w, h), (sw, sh));
         let data = planar_rgb(&lb.apply(rgb, (sw, sh)), &PixelNorm::UNIT);
         let shape = [1, 3, i64::from(sh), i64::from(sw)];
-        let outputs = self.session.run(ort::inputs![
-            self.sig.inputs[0].name.as_str() => TensorRef::from_array_view((shape, data.as_slice()))?
-        ])?;
+        let tensor = TensorRef::from_array_view((shape, data.as_slice()))?;
+        let outputs = self
+            .session
+            .run(ort::inputs![self.sig.inputs[0].name.as_str() => tensor])?;
         let (d0, out0) = self.sig.tensor::<f32>(&outputs, &self.output0)?;
         let (d1, protos) = self.sig.tensor::<f32>(&outputs, &self.output1)?;
         let (&[1, c, n], &[1, nm, ph, pw]) = (d0.as_slice(), d1.as_slice()) else {
@@ -202,12 +203,18 @@ impl YoloSeg {
         // Candidates: best class per anchor above the threshold, movable classes only
         // (NMS is per class, so dropping other classes first changes nothing).
         let at = |row: usize, anchor: usize| out0[row * n + anchor];
+        // Best class per anchor, row by row (each row is contiguous over the anchors).
+        let mut best = vec![(0usize, f32::NEG_INFINITY); n];
+        for k in 0..COCO_CLASSES.len() {
+            let row = &out0[(BOX_VALUES + k) * n..(BOX_VALUES + k + 1) * n];
+            for (b, &score) in best.iter_mut().zip(row) {
+                if score > b.1 {
+                    *b = (k, score);
+                }
+            }
+        }
         let mut candidates: Vec<(Detection, usize)> = Vec::new();
-        for anchor in 0..n {
-            let (class_id, score) = (0..COCO_CLASSES.len())
-                .map(|k| (k, at(BOX_VALUES + k, anchor)))
-                .max_by(|a, b| a.1.total_cmp(&b.1))
-                .unwrap_or((0, 0.0));
+        for (anchor, &(class_id, score)) in best.iter().enumerate() {
             let class = COCO_CLASSES[class_id];
             if score < self.score_threshold || !self.movable.iter().any(|m| m == class) {
                 continue;
@@ -231,6 +238,7 @@ impl YoloSeg {
         let mut detections = Vec::with_capacity(kept.len());
         // Least confident first, so that the most confident wins overlaps.
         for d in kept.into_iter().rev() {
+            // `nms` returns copies: find the anchor (and so the coefficients) again.
             let Some(&(_, anchor)) = candidates.iter().find(|c| c.0 == d) else {
                 continue;
             };
