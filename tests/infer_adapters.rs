@@ -206,24 +206,30 @@ const ANCHORS: [([f32; 4], usize, f32); 6] = [
 /// expanded to 32 prototypes; `output0` constant with [`ANCHORS`], all coefficients
 /// 20 / 32, so a mask's logit is 20 * (brightness - 0.5).
 fn yolo_model(path: &Path, classes: usize) {
+    yolo_model_sized(path, classes, S, ANCHORS.len());
+}
+
+/// [`yolo_model`] with input side `side` (boxes scaled by side / [`S`]) and `n` anchors,
+/// those after [`ANCHORS`] empty.
+fn yolo_model_sized(path: &Path, classes: usize, side: i64, n: usize) {
     let rows = 4 + classes + NM;
-    let n = ANCHORS.len();
+    let zoom = side as f32 / S as f32;
     let mut out0 = vec![0.0f32; rows * n];
     for (a, (b, class, score)) in ANCHORS.iter().enumerate() {
         for k in 0..4 {
-            out0[k * n + a] = b[k];
+            out0[k * n + a] = b[k] * zoom;
         }
         out0[(4 + class.min(&(classes - 1))) * n + a] = *score;
         for k in 0..NM {
             out0[(4 + classes + k) * n + a] = 20.0 / NM as f32;
         }
     }
-    let p = S / 4;
+    let p = side / 4;
     let mut g = Graph::default();
     g.input(
         "images",
         Elem::F32,
-        &[Fixed(1), Fixed(3), Fixed(S), Fixed(S)],
+        &[Fixed(1), Fixed(3), Fixed(side), Fixed(side)],
     )
     .constant_f32("half", &[1], &[0.5])
     .constant_i64("proto_shape", &[4], &[1, NM as i64, 1, 1])
@@ -551,4 +557,69 @@ fn wrong_signatures_are_clear_errors() {
     let missing = dir.path().join("absent.onnx");
     let err = MaskRcnn::open(&missing, 1, &m).err().unwrap().to_string();
     assert_names(&err, &missing, "not found");
+}
+
+// ---------------------------------------------------------------- timings
+
+/// Mean milliseconds of `f` over `runs` runs after one warm-up.
+fn time_ms(runs: u32, mut f: impl FnMut()) -> f64 {
+    f();
+    let start = std::time::Instant::now();
+    for _ in 0..runs {
+        f();
+    }
+    start.elapsed().as_secs_f64() * 1e3 / f64::from(runs)
+}
+
+/// What the adapters add around a network at 640 x 480 (the test networks themselves
+/// cost next to nothing). Timing only: `cargo test --release --test infer_adapters --
+/// --ignored --nocapture`.
+#[test]
+#[ignore]
+fn adapter_overhead_timings() {
+    let dir = tempfile::tempdir().unwrap();
+    let m = movable();
+    let frame = image::imageops::resize(
+        &yolo_frame(),
+        640,
+        480,
+        image::imageops::FilterType::Nearest,
+    );
+    let yolo_path = dir.path().join("yolo640.onnx");
+    // Ultralytics' 640 input: 80x80 + 40x40 + 20x20 = 8400 anchors.
+    yolo_model_sized(&yolo_path, NC, 640, 8400);
+    let mut yolo = YoloSeg::open(&yolo_path, 1, &m).unwrap();
+    let ms = time_ms(10, || {
+        assert_eq!(yolo.instances(&frame).unwrap().1.len(), 2)
+    });
+    println!("YOLO-seg 640 letterbox + decode + masks, 640x480: {ms:.1} ms");
+
+    let rcnn_path = dir.path().join("maskrcnn.onnx");
+    maskrcnn_model(&rcnn_path, [Named("H"), Named("W")], 1.0, TORCHVISION_NAMES);
+    let mut rcnn = MaskRcnn::open(&rcnn_path, 1, &m).unwrap();
+    let ms = time_ms(10, || {
+        rcnn.instances(&frame).unwrap();
+    });
+    println!("Mask R-CNN decode + 6 masks of 640x480: {ms:.1} ms");
+
+    let flow_path = dir.path().join("flow.onnx");
+    flow_model(&flow_path, [Fixed(440), Fixed(1024)], 0.01, 0.01);
+    let mut flow = OnnxFlow::open(&flow_path, 1, OnnxFlowOptions::RAFT).unwrap();
+    let grey = image::imageops::grayscale(&frame);
+    let ms = time_ms(10, || {
+        flow.estimate(&grey, &grey).unwrap();
+    });
+    println!("flow, 640x480 frames resized to a 1024x440 export: {ms:.1} ms");
+
+    let depth_path = dir.path().join("depth.onnx");
+    depth_model(&depth_path, [Fixed(192), Fixed(640)], 1.0, true);
+    let mut depth = open_depth(
+        &depth_path,
+        DepthKind::Metric { scale: 1.0 },
+        PixelNorm::UNIT,
+    );
+    let ms = time_ms(10, || {
+        depth.depth(&frame).unwrap();
+    });
+    println!("depth, 640x480 frame resized to a 640x192 export: {ms:.1} ms");
 }

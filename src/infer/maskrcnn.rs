@@ -17,7 +17,9 @@ use image::RgbImage;
 use ort::session::Session;
 use ort::value::{TensorElementType, TensorRef};
 
-use super::adapter_io::{add_instance, input_size, planar_rgb, PixelNorm, Signature, TensorInfo};
+use super::adapter_io::{
+    add_instance, input_size, pixel_box, planar_rgb, PixelNorm, Signature, TensorInfo,
+};
 use super::nanodet::{Detection, COCO_CLASSES};
 use super::runtime::load_session;
 use super::InferError;
@@ -30,6 +32,11 @@ use crate::motion::MotionError;
 pub const DEFAULT_SCORE_THRESHOLD: f32 = 0.5;
 /// Mask probability threshold of torchvision's reference evaluation (`masks > 0.5`).
 pub const DEFAULT_MASK_THRESHOLD: f32 = 0.5;
+
+/// torchvision pastes each 28 x 28 mask into its box grown by one mask cell per side
+/// (`expand_masks`, 30 / 28): beyond 1/28 of the box size per side masks are zero.
+/// The painted region keeps a little more.
+pub const PASTE_MARGIN: f32 = 0.05;
 
 /// COCO category ids that the 2017 annotations leave unused; torchvision keeps them in
 /// its 91-entry list as "N/A", so its label ids are the original category ids.
@@ -204,8 +211,13 @@ impl MaskRcnn {
         let plane = ph * pw;
         for (d, i) in kept {
             let mask = &masks[i * plane..(i + 1) * plane];
-            // torchvision pastes masks a little beyond the box: look at the whole frame.
-            let added = add_instance(&mut map, d.class, [0, 0, w, h], |x, y| {
+            let [x0, y0, x1, y1] = d.bbox;
+            let (gx, gy) = (
+                (x1 - x0) * PASTE_MARGIN + 1.0,
+                (y1 - y0) * PASTE_MARGIN + 1.0,
+            );
+            let region = pixel_box([x0 - gx, y0 - gy, x1 + gx, y1 + gy], w, h);
+            let added = add_instance(&mut map, d.class, region, |x, y| {
                 let mx = (((x as f32 + 0.5) * pw as f32 / w as f32) as usize).min(pw - 1);
                 let my = (((y as f32 + 0.5) * ph as f32 / h as f32) as usize).min(ph - 1);
                 mask[my * pw + mx] > self.mask_threshold
