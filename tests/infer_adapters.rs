@@ -36,7 +36,7 @@ fn fill(img: &mut RgbImage, [x0, y0, x1, y1]: Rect, colour: [u8; 3]) {
 }
 
 /// IoU of the pixels of the (only) instance of `class` with a rectangle.
-fn iou_with(map: &InstanceMap, class: &str, [x0, y0, x1, y1]: Rect) -> f64 {
+fn iou_with(map: &InstanceMap, class: &str, rect: Rect) -> f64 {
     let ids: Vec<u16> = map
         .classes
         .iter()
@@ -44,10 +44,15 @@ fn iou_with(map: &InstanceMap, class: &str, [x0, y0, x1, y1]: Rect) -> f64 {
         .map(|(&id, _)| id)
         .collect();
     assert_eq!(ids.len(), 1, "one {class} instance in {:?}", map.classes);
+    iou_with_id(map, ids[0], rect)
+}
+
+/// IoU of the pixels of instance `id` with a rectangle.
+fn iou_with_id(map: &InstanceMap, id: u16, [x0, y0, x1, y1]: Rect) -> f64 {
     let (mut inter, mut union) = (0usize, 0usize);
     for y in 0..map.height {
         for x in 0..map.width {
-            let a = map.ids[(y * map.width + x) as usize] == ids[0];
+            let a = map.ids[(y * map.width + x) as usize] == id;
             let b = x >= x0 && x < x1 && y >= y0 && y < y1;
             inter += usize::from(a && b);
             union += usize::from(a || b);
@@ -189,15 +194,16 @@ const NM: usize = 32;
 /// White rectangles of the 320 x 200 YOLO frame.
 const BRIGHT_A: Rect = [100, 40, 200, 120];
 const BRIGHT_B: Rect = [240, 140, 300, 190];
+const BRIGHT_C: Rect = [20, 150, 60, 190];
 
 /// Anchors: (cx, cy, w, h) in input pixels, class, score. The frame is letterboxed
 /// at 0.4 with 24 rows of padding above: A is at u 40..80, v 40..72; B at u 96..120,
-/// v 80..100.
+/// v 80..100; C at u 8..24, v 84..100.
 const ANCHORS: [([f32; 4], usize, f32); 6] = [
     ([60.0, 56.0, 48.0, 40.0], 0, 0.9),  // person around A
     ([62.0, 56.0, 48.0, 40.0], 0, 0.7),  // the same person, shifted: NMS drops it
     ([108.0, 90.0, 32.0, 28.0], 2, 0.8), // car around B
-    ([10.0, 40.0, 20.0, 20.0], 2, 0.1),  // car below the score threshold
+    ([16.0, 92.0, 24.0, 24.0], 2, 0.1),  // car around C, below the score threshold
     ([60.0, 56.0, 48.0, 40.0], 56, 0.9), // chair: not movable
     ([15.0, 45.0, 30.0, 30.0], 1, 0.5),  // bicycle over the dark background: empty mask
 ];
@@ -219,7 +225,7 @@ fn yolo_model_sized(path: &Path, classes: usize, side: i64, n: usize) {
         for k in 0..4 {
             out0[k * n + a] = b[k] * zoom;
         }
-        out0[(4 + class.min(&(classes - 1))) * n + a] = *score;
+        out0[(4 + (*class).min(classes - 1)) * n + a] = *score;
         for k in 0..NM {
             out0[(4 + classes + k) * n + a] = 20.0 / NM as f32;
         }
@@ -269,6 +275,7 @@ fn yolo_frame() -> RgbImage {
     let mut img = RgbImage::new(320, 200);
     fill(&mut img, BRIGHT_A, [255; 3]);
     fill(&mut img, BRIGHT_B, [255; 3]);
+    fill(&mut img, BRIGHT_C, [255; 3]);
     img
 }
 
@@ -294,12 +301,16 @@ fn yolo_seg_unletterboxes_masks_on_a_wide_frame() {
         "{b:?}"
     );
     // Without suppression the shifted duplicate survives; a lower threshold admits
-    // the faint car, whose mask over the dark background is empty.
+    // the faint car on C. The bicycle's mask over the dark background stays empty.
     seg.nms_iou = 1.0;
     seg.score_threshold = 0.05;
-    let (_, dets) = seg.instances(&frame).unwrap();
+    let (map, dets) = seg.instances(&frame).unwrap();
     let scores: Vec<f32> = dets.iter().map(|d| d.score).collect();
-    assert_eq!(scores, vec![0.9, 0.8, 0.7]);
+    assert_eq!(scores, vec![0.9, 0.8, 0.7, 0.1]);
+    assert!(
+        iou_with_id(&map, 1, BRIGHT_C) > 0.9,
+        "faint car painted first"
+    );
     let mut seg = YoloSeg::open(&path, 1, &movable()).unwrap();
     let map = seg
         .segment(&SegmentInput {
