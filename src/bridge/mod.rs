@@ -6,3 +6,4 @@
 //! these files and `cpp/`).
 
 pub mod features;
+pub mod optim;
