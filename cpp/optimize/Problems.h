@@ -37,7 +37,8 @@ struct PoseObservation {
 // Motion-only BA as ORB-SLAM2's PoseOptimization: 4 rounds of 10 LM iterations,
 // Huber loss with delta = sqrt(chi2), observations above chi2 switched off for the
 // next round (and back on if they fall under it). Returns the number of inliers;
-// Tcw is updated in place.
+// Tcw is updated in place. Observations flagged outlier on entry start switched off.
+// Throws std::invalid_argument on non-finite input or a non-rotation in Tcw.
 int OptimizePose(const Pinhole& cam, Eigen::Matrix4d& Tcw, std::vector<PoseObservation>& obs);
 
 struct BAPose {
@@ -55,6 +56,7 @@ struct BAObservation {
   double uR = -1;
   double invSigma2 = 1;
   bool outlier = false;   // out: chi2 above threshold after the last pass
+                          // (or the point behind the camera); ignored on input
 };
 
 struct BAOptions {
@@ -68,12 +70,15 @@ struct BAOptions {
 // local BA (ORB-SLAM2's LocalBundleAdjustment: the local keyframes free, the others
 // that see the points fixed) and for global BA. Observations whose chi2 exceeds the
 // threshold after the first pass are excluded from the second pass and flagged.
-// Returns false when stopped early.
+// Returns false when stopped early (a flag already set on entry returns at once).
+// Throws std::invalid_argument on an index out of range or non-finite input.
 bool BundleAdjust(const Pinhole& cam, std::vector<BAPose>& poses, std::vector<BAPoint>& points,
                   std::vector<BAObservation>& obs, const BAOptions& options);
 
 // Pose-graph (essential graph) edge: the measured relative transform Tij = Ti * Tj^-1
 // (Tcw convention), weighted by the number of shared observations or 1.
+// For Sim(3) the 3x3 block of Tij may be s * R (a loop edge's similarity; s = cbrt(det)).
+// ORB-SLAM2 uses unit information for every edge: weight 1 reproduces it.
 struct GraphEdge {
   std::size_t i = 0, j = 0;
   Eigen::Matrix4d Tij = Eigen::Matrix4d::Identity();
@@ -83,6 +88,10 @@ struct GraphEdge {
 // Essential-graph optimisation over SE(3) (stereo / RGB-D: scale fixed) or Sim(3)
 // (monocular: per-pose scale free, scales written to `scales`). Poses with fixed = true
 // (the loop keyframe's anchor) are held constant. 20 iterations as ORB-SLAM2.
+// Sim(3): when *scales holds one entry per pose on entry, those are the initial scales
+// (the loop-corrected keyframes' Sim3 scale s, with Tcw = [R | t/s]); otherwise 1. On
+// return Tcw = [R | t/s] and (*scales)[i] = s, as ORB-SLAM2 writes corrected poses back.
+// Throws std::invalid_argument on an edge out of range or a non-rigid pose.
 void OptimizeEssentialGraph(std::vector<BAPose>& poses, const std::vector<GraphEdge>& edges,
                             bool fixScale, std::vector<double>* scales, int iterations = 20);
 
