@@ -7,3 +7,4 @@
 
 pub mod features;
 pub mod optim;
+pub mod vocab;

@@ -3,6 +3,7 @@
 pub mod demo;
 pub mod eval;
 pub mod synth;
+pub mod vocab;
 
 use clap::{Parser, Subcommand};
 
@@ -25,6 +26,8 @@ pub enum Command {
     Eval(eval::EvalArgs),
     /// Render synthetic dynamic-scene sequences with full ground truth.
     Synth(synth::SynthArgs),
+    /// Train, convert (text <-> binary) and inspect bag-of-words vocabularies.
+    Vocab(vocab::VocabArgs),
 }
 
 /// Parses the process arguments and runs the chosen subcommand.
@@ -33,5 +36,6 @@ pub fn main() -> anyhow::Result<()> {
         Command::Demo(args) => demo::run(&args),
         Command::Eval(args) => eval::run(&args),
         Command::Synth(args) => synth::run(&args),
+        Command::Vocab(args) => vocab::run(&args),
     }
 }

@@ -1,0 +1,684 @@
+#include "Vocabulary.h"
+
+#include <algorithm>
+#include <cerrno>
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <memory>
+#include <numeric>
+#include <random>
+#include <stdexcept>
+#include <thread>
+
+namespace sfgslam {
+
+namespace {
+
+// DBoW2 bounds on the header (TemplatedVocabulary::loadFromTextFile accepts k <= 20 and
+// L <= 10; we allow the same).
+constexpr int kMaxBranching = 20;
+constexpr int kMaxLevels = 10;
+
+// Binary format: magic, version, then the header fields and the per-node arrays,
+// little-endian as written by x86 / ARM.
+constexpr char kBinaryMagic[8] = {'S', 'F', 'G', 'V', 'O', 'C', 'B', '\n'};
+constexpr uint32_t kBinaryVersion = 1;
+
+// Text parsing is split into chunks of at least this size, one thread each (at most one
+// per core): below it the thread start costs more than the parsing.
+constexpr std::size_t kMinChunkBytes = 1 << 20;
+
+// k-medians stops when no descriptor changes cluster, or after this many rounds
+// (DBoW2 runs to convergence; the cap only guards against oscillation).
+constexpr int kMaxKMediansRounds = 100;
+
+struct FileCloser {
+  void operator()(std::FILE* f) const { std::fclose(f); }
+};
+using File = std::unique_ptr<std::FILE, FileCloser>;
+
+File Open(const std::string& path, const char* mode) {
+  File f(std::fopen(path.c_str(), mode));
+  if (!f) {
+    throw std::runtime_error(path + ": cannot open (" + std::strerror(errno) + ")");
+  }
+  return f;
+}
+
+std::string ReadAll(const std::string& path) {
+  File f = Open(path, "rb");
+  std::fseek(f.get(), 0, SEEK_END);
+  const long size = std::ftell(f.get());
+  std::fseek(f.get(), 0, SEEK_SET);
+  if (size < 0) throw std::runtime_error(path + ": cannot determine the file size");
+  std::string data(static_cast<std::size_t>(size), '\0');
+  if (std::fread(data.data(), 1, data.size(), f.get()) != data.size()) {
+    throw std::runtime_error(path + ": read error");
+  }
+  return data;
+}
+
+unsigned Workers(std::size_t bytes) {
+  const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
+  return static_cast<unsigned>(std::clamp<std::size_t>(bytes / kMinChunkBytes, 1, cores));
+}
+
+// Runs fn(0) .. fn(n - 1) on n threads (the calling thread takes the last one).
+template <typename Fn>
+void Parallel(unsigned n, Fn fn) {
+  std::vector<std::thread> threads;
+  for (unsigned i = 0; i + 1 < n; ++i) threads.emplace_back(fn, i);
+  fn(n - 1);
+  for (auto& t : threads) t.join();
+}
+
+inline int Hamming(const uint8_t* a, const uint8_t* b) {
+  int d = 0;
+  for (int i = 0; i < ORBVocabulary::kDescriptorBytes; i += 8) {
+    uint64_t x, y;
+    std::memcpy(&x, a + i, 8);
+    std::memcpy(&y, b + i, 8);
+    d += __builtin_popcountll(x ^ y);
+  }
+  return d;
+}
+
+// --- text parsing ---------------------------------------------------------------------
+
+struct ParseError {
+  std::size_t line = 0;  // 0: none
+  std::string message;
+};
+
+inline bool IsBlank(char c) { return c == ' ' || c == '\t' || c == '\r'; }
+
+// A cursor over one line; each Read* skips leading blanks and fails without a number.
+struct LineCursor {
+  const char* p;
+  const char* end;
+
+  void SkipBlanks() {
+    while (p < end && IsBlank(*p)) ++p;
+  }
+  bool ReadUnsigned(uint64_t max, uint64_t& out) {
+    SkipBlanks();
+    const char* start = p;
+    uint64_t v = 0;
+    while (p < end && *p >= '0' && *p <= '9') {
+      v = v * 10 + static_cast<uint64_t>(*p - '0');
+      if (v > max) return false;
+      ++p;
+    }
+    out = v;
+    return p != start && (p == end || IsBlank(*p));
+  }
+  bool ReadDouble(double& out) {
+    SkipBlanks();
+    const auto [next, ec] = std::from_chars(p, end, out);
+    if (ec != std::errc() || (next != end && !IsBlank(*next))) return false;
+    p = next;
+    return std::isfinite(out);
+  }
+  bool AtEnd() {
+    SkipBlanks();
+    return p == end;
+  }
+};
+
+}  // namespace
+
+// --- loading --------------------------------------------------------------------------
+
+ORBVocabulary ORBVocabulary::Load(const std::string& path) {
+  File f = Open(path, "rb");
+  char magic[sizeof(kBinaryMagic)] = {};
+  const std::size_t n = std::fread(magic, 1, sizeof(magic), f.get());
+  f.reset();
+  if (n == sizeof(magic) && std::memcmp(magic, kBinaryMagic, sizeof(magic)) == 0) {
+    return LoadBinary(path);
+  }
+  return LoadText(path);
+}
+
+ORBVocabulary ORBVocabulary::LoadText(const std::string& path) {
+  const std::string data = ReadAll(path);
+  const char* const begin = data.data();
+  const char* end = begin + data.size();
+  while (end > begin && (IsBlank(end[-1]) || end[-1] == '\n')) --end;  // trailing blank lines
+
+  // Header: `k L scoring weighting`.
+  const char* headerEnd = static_cast<const char*>(std::memchr(begin, '\n', end - begin));
+  if (!headerEnd) headerEnd = end;
+  ORBVocabulary voc;
+  {
+    LineCursor c{begin, headerEnd};
+    uint64_t k = 0, L = 0, scoring = 0, weighting = 0;
+    if (!c.ReadUnsigned(kMaxBranching, k) || !c.ReadUnsigned(kMaxLevels, L) ||
+        !c.ReadUnsigned(UINT32_MAX, scoring) || !c.ReadUnsigned(UINT32_MAX, weighting) ||
+        !c.AtEnd() || k < 2 || L < 1) {
+      throw std::runtime_error(path + ":1: expected the header `k L scoring weighting` with 2 <= k <= " +
+                               std::to_string(kMaxBranching) + " and 1 <= L <= " +
+                               std::to_string(kMaxLevels));
+    }
+    if (scoring != kScoringL1 || weighting != kWeightingTfIdf) {
+      throw std::runtime_error(path + ":1: scoring " + std::to_string(scoring) + " / weighting " +
+                               std::to_string(weighting) +
+                               " not supported (only 0 0: L1 scoring, TF-IDF, as ORBvoc.txt)");
+    }
+    voc.k_ = static_cast<int>(k);
+    voc.L_ = static_cast<int>(L);
+    voc.scoring_ = static_cast<int>(scoring);
+    voc.weighting_ = static_cast<int>(weighting);
+  }
+  const char* body = headerEnd < end ? headerEnd + 1 : end;
+
+  // Chunks on line boundaries; pass 1 counts their lines so that pass 2 knows the node
+  // id (and file line) each chunk starts at.
+  const unsigned workers = Workers(static_cast<std::size_t>(end - body));
+  std::vector<const char*> cuts(workers + 1, end);
+  cuts[0] = body;
+  for (unsigned i = 1; i < workers; ++i) {
+    const char* guess = body + (end - body) * static_cast<std::ptrdiff_t>(i) / workers;
+    guess = std::max(guess, cuts[i - 1]);
+    const char* nl = static_cast<const char*>(std::memchr(guess, '\n', end - guess));
+    cuts[i] = nl ? nl + 1 : end;
+  }
+  std::vector<std::size_t> lines(workers, 0);
+  Parallel(workers, [&](unsigned w) {
+    std::size_t n = 0;
+    for (const char* p = cuts[w]; p < cuts[w + 1]; ++n) {
+      const char* nl = static_cast<const char*>(std::memchr(p, '\n', cuts[w + 1] - p));
+      p = nl ? nl + 1 : cuts[w + 1];
+    }
+    lines[w] = n;
+  });
+  std::vector<std::size_t> firstNode(workers, 1);
+  for (unsigned w = 1; w < workers; ++w) firstNode[w] = firstNode[w - 1] + lines[w - 1];
+  const std::size_t nodes = 1 + std::accumulate(lines.begin(), lines.end(), std::size_t{0});
+  if (nodes > UINT32_MAX) throw std::runtime_error(path + ": too many nodes");
+  if (nodes == 1) throw std::runtime_error(path + ": no nodes after the header");
+
+  voc.parent_.assign(nodes, 0);
+  voc.isLeaf_.assign(nodes, 0);
+  voc.descriptors_.assign(nodes * kDescriptorBytes, 0);
+  voc.weight_.assign(nodes, 0.0);
+
+  std::vector<ParseError> errors(workers);
+  Parallel(workers, [&](unsigned w) {
+    std::size_t nid = firstNode[w];
+    for (const char* p = cuts[w]; p < cuts[w + 1]; ++nid) {
+      const char* nl = static_cast<const char*>(std::memchr(p, '\n', cuts[w + 1] - p));
+      const char* lineEnd = nl ? nl : cuts[w + 1];
+      LineCursor c{p, lineEnd};
+      p = nl ? nl + 1 : cuts[w + 1];
+      auto fail = [&](std::string message) {
+        errors[w] = ParseError{nid + 1, std::move(message)};  // file line = node id + 1
+      };
+      uint64_t parent = 0, leaf = 0;
+      if (!c.ReadUnsigned(UINT32_MAX, parent)) {
+        fail("expected `parent is_leaf d0 .. d31 weight`, no parent id");
+        return;
+      }
+      if (parent >= nid) {
+        fail("parent " + std::to_string(parent) + " does not precede node " + std::to_string(nid));
+        return;
+      }
+      if (!c.ReadUnsigned(1, leaf)) {
+        fail("is_leaf must be 0 or 1");
+        return;
+      }
+      uint8_t* d = &voc.descriptors_[nid * kDescriptorBytes];
+      for (int b = 0; b < kDescriptorBytes; ++b) {
+        uint64_t v = 0;
+        if (!c.ReadUnsigned(255, v)) {
+          fail("descriptor byte " + std::to_string(b) + " missing or not in 0..255");
+          return;
+        }
+        d[b] = static_cast<uint8_t>(v);
+      }
+      double weight = 0;
+      if (!c.ReadDouble(weight)) {
+        fail("weight missing or not a finite number");
+        return;
+      }
+      if (!c.AtEnd()) {
+        fail("unexpected text after the weight");
+        return;
+      }
+      voc.parent_[nid] = static_cast<NodeId>(parent);
+      voc.isLeaf_[nid] = static_cast<uint8_t>(leaf);
+      voc.weight_[nid] = weight;
+    }
+  });
+  for (const ParseError& e : errors) {  // chunks are in file order: the first is the earliest
+    if (e.line != 0) throw std::runtime_error(path + ":" + std::to_string(e.line) + ": " + e.message);
+  }
+  voc.Index(path);
+  return voc;
+}
+
+ORBVocabulary ORBVocabulary::LoadBinary(const std::string& path) {
+  File f = Open(path, "rb");
+  char magic[sizeof(kBinaryMagic)];
+  uint32_t header[5];  // version, k, L, scoring, weighting
+  uint64_t nodes = 0;
+  if (std::fread(magic, 1, sizeof(magic), f.get()) != sizeof(magic) ||
+      std::memcmp(magic, kBinaryMagic, sizeof(magic)) != 0) {
+    throw std::runtime_error(path + ": not an sfgslam binary vocabulary (bad magic)");
+  }
+  if (std::fread(header, sizeof(uint32_t), 5, f.get()) != 5 ||
+      std::fread(&nodes, sizeof(nodes), 1, f.get()) != 1) {
+    throw std::runtime_error(path + ": truncated header");
+  }
+  if (header[0] != kBinaryVersion) {
+    throw std::runtime_error(path + ": binary vocabulary version " + std::to_string(header[0]) +
+                             ", this build reads version " + std::to_string(kBinaryVersion));
+  }
+  if (header[1] < 2 || header[1] > kMaxBranching || header[2] < 1 || header[2] > kMaxLevels ||
+      header[3] != kScoringL1 || header[4] != kWeightingTfIdf || nodes < 2 || nodes > UINT32_MAX) {
+    throw std::runtime_error(path + ": corrupt header (k, L, scoring, weighting or node count)");
+  }
+  ORBVocabulary voc;
+  voc.k_ = static_cast<int>(header[1]);
+  voc.L_ = static_cast<int>(header[2]);
+  voc.scoring_ = static_cast<int>(header[3]);
+  voc.weighting_ = static_cast<int>(header[4]);
+  voc.parent_.resize(nodes);
+  voc.isLeaf_.resize(nodes);
+  voc.descriptors_.resize(nodes * kDescriptorBytes);
+  voc.weight_.resize(nodes);
+  auto read = [&](void* dst, std::size_t size, std::size_t count) {
+    if (std::fread(dst, size, count, f.get()) != count) {
+      throw std::runtime_error(path + ": truncated (expected " + std::to_string(nodes) + " nodes)");
+    }
+  };
+  read(voc.parent_.data(), sizeof(NodeId), nodes);
+  read(voc.isLeaf_.data(), 1, nodes);
+  read(voc.descriptors_.data(), 1, voc.descriptors_.size());
+  read(voc.weight_.data(), sizeof(double), nodes);
+  if (std::fgetc(f.get()) != EOF) throw std::runtime_error(path + ": trailing bytes after the nodes");
+  for (std::size_t n = 1; n < nodes; ++n) {
+    if (voc.parent_[n] >= n || voc.isLeaf_[n] > 1 || !std::isfinite(voc.weight_[n])) {
+      throw std::runtime_error(path + ": corrupt node " + std::to_string(n));
+    }
+  }
+  voc.Index(path);
+  return voc;
+}
+
+void ORBVocabulary::Index(const std::string& what) {
+  const std::size_t n = parent_.size();
+  isLeaf_[0] = 0;
+  childStart_.assign(n + 1, 0);
+  for (std::size_t i = 1; i < n; ++i) ++childStart_[parent_[i] + 1];
+  for (std::size_t i = 0; i < n; ++i) childStart_[i + 1] += childStart_[i];
+  childList_.resize(n > 0 ? n - 1 : 0);
+  std::vector<uint32_t> fill(childStart_.begin(), childStart_.end() - 1);
+  for (std::size_t i = 1; i < n; ++i) childList_[fill[parent_[i]]++] = static_cast<NodeId>(i);
+  words_.clear();
+  wordOfNode_.assign(n, 0);
+  for (std::size_t i = 0; i < n; ++i) {
+    const bool hasChildren = childStart_[i + 1] > childStart_[i];
+    if (isLeaf_[i] && hasChildren) {
+      throw std::runtime_error(what + ": node " + std::to_string(i) + " is a leaf with children");
+    }
+    if (!isLeaf_[i] && !hasChildren) {
+      throw std::runtime_error(what + ": node " + std::to_string(i) + " is not a leaf but has no children");
+    }
+    if (isLeaf_[i]) {
+      wordOfNode_[i] = static_cast<WordId>(words_.size());
+      words_.push_back(static_cast<NodeId>(i));
+    }
+  }
+}
+
+// --- saving ---------------------------------------------------------------------------
+
+void ORBVocabulary::Save(const std::string& path) const {
+  auto endsWith = [&](const char* ext) {
+    const std::size_t n = std::strlen(ext);
+    return path.size() >= n && path.compare(path.size() - n, n, ext) == 0;
+  };
+  if (endsWith(".bin")) {
+    SaveBinary(path);
+  } else if (endsWith(".txt")) {
+    SaveText(path);
+  } else {
+    throw std::runtime_error(path + ": unknown vocabulary extension (use .txt or .bin)");
+  }
+}
+
+void ORBVocabulary::SaveText(const std::string& path) const {
+  if (Empty()) throw std::runtime_error(path + ": refusing to save an empty vocabulary");
+  const std::size_t n = NodeCount();
+  const unsigned workers = Workers(n * 128);  // ~128 bytes per line
+  std::vector<std::string> parts(workers);
+  Parallel(workers, [&](unsigned w) {
+    const std::size_t from = 1 + (n - 1) * w / workers, to = 1 + (n - 1) * (w + 1) / workers;
+    std::string& out = parts[w];
+    out.reserve((to - from) * 140);
+    char buf[32];
+    for (std::size_t i = from; i < to; ++i) {
+      out.append(buf, std::to_chars(buf, buf + sizeof(buf), parent_[i]).ptr);
+      out += isLeaf_[i] ? " 1" : " 0";
+      const uint8_t* d = &descriptors_[i * kDescriptorBytes];
+      for (int b = 0; b < kDescriptorBytes; ++b) {
+        out += ' ';
+        out.append(buf, std::to_chars(buf, buf + sizeof(buf), static_cast<unsigned>(d[b])).ptr);
+      }
+      out += ' ';
+      // Shortest representation that reads back to the same double: lossless.
+      out.append(buf, std::to_chars(buf, buf + sizeof(buf), weight_[i]).ptr);
+      out += '\n';
+    }
+  });
+  File f = Open(path, "wb");
+  const std::string header = std::to_string(k_) + " " + std::to_string(L_) + " " +
+                             std::to_string(scoring_) + " " + std::to_string(weighting_) + "\n";
+  bool ok = std::fwrite(header.data(), 1, header.size(), f.get()) == header.size();
+  for (const std::string& part : parts) {
+    ok = ok && std::fwrite(part.data(), 1, part.size(), f.get()) == part.size();
+  }
+  if (!ok || std::fclose(f.release()) != 0) throw std::runtime_error(path + ": write error");
+}
+
+void ORBVocabulary::SaveBinary(const std::string& path) const {
+  if (Empty()) throw std::runtime_error(path + ": refusing to save an empty vocabulary");
+  File f = Open(path, "wb");
+  const uint32_t header[5] = {kBinaryVersion, static_cast<uint32_t>(k_), static_cast<uint32_t>(L_),
+                              static_cast<uint32_t>(scoring_), static_cast<uint32_t>(weighting_)};
+  const uint64_t nodes = NodeCount();
+  bool ok = std::fwrite(kBinaryMagic, 1, sizeof(kBinaryMagic), f.get()) == sizeof(kBinaryMagic);
+  ok = ok && std::fwrite(header, sizeof(uint32_t), 5, f.get()) == 5;
+  ok = ok && std::fwrite(&nodes, sizeof(nodes), 1, f.get()) == 1;
+  ok = ok && std::fwrite(parent_.data(), sizeof(NodeId), nodes, f.get()) == nodes;
+  ok = ok && std::fwrite(isLeaf_.data(), 1, nodes, f.get()) == nodes;
+  ok = ok && std::fwrite(descriptors_.data(), 1, descriptors_.size(), f.get()) == descriptors_.size();
+  ok = ok && std::fwrite(weight_.data(), sizeof(double), nodes, f.get()) == nodes;
+  if (!ok || std::fclose(f.release()) != 0) throw std::runtime_error(path + ": write error");
+}
+
+bool ORBVocabulary::operator==(const ORBVocabulary& o) const {
+  return k_ == o.k_ && L_ == o.L_ && scoring_ == o.scoring_ && weighting_ == o.weighting_ &&
+         parent_ == o.parent_ && isLeaf_ == o.isLeaf_ && descriptors_ == o.descriptors_ &&
+         weight_ == o.weight_;
+}
+
+// --- bag of words ---------------------------------------------------------------------
+
+WordId ORBVocabulary::Quantize(const uint8_t* descriptor, WordValue* weight, NodeId* ancestor,
+                               int levelsUp) const {
+  const int ancestorLevel = L_ - levelsUp;
+  NodeId node = 0;
+  NodeId atLevel = 0;
+  for (int level = 1; !isLeaf_[node]; ++level) {
+    NodeId best = childList_[childStart_[node]];
+    int bestDistance = INT32_MAX;
+    for (uint32_t c = childStart_[node]; c < childStart_[node + 1]; ++c) {
+      const NodeId child = childList_[c];
+      const int d = Hamming(descriptor, &descriptors_[child * kDescriptorBytes]);
+      if (d < bestDistance) {  // ties: the first child, as DBoW2
+        bestDistance = d;
+        best = child;
+      }
+    }
+    node = best;
+    if (level <= ancestorLevel) atLevel = node;  // a shallow branch ends at its leaf
+  }
+  if (weight) *weight = weight_[node];
+  if (ancestor) *ancestor = atLevel;
+  return wordOfNode_[node];
+}
+
+namespace {
+void CheckDescriptors(const cv::Mat& descriptors) {
+  if (!descriptors.empty() &&
+      (descriptors.type() != CV_8UC1 || descriptors.cols != ORBVocabulary::kDescriptorBytes)) {
+    throw std::invalid_argument("descriptors must be N x 32 CV_8U, got " +
+                                std::to_string(descriptors.rows) + " x " +
+                                std::to_string(descriptors.cols) + " of type " +
+                                std::to_string(descriptors.type()));
+  }
+}
+
+void NormalizeL1(BowVector& bow) {
+  double norm = 0;
+  for (const auto& [word, value] : bow) norm += std::abs(value);
+  if (norm > 0) {
+    for (auto& entry : bow) entry.second /= norm;
+  }
+}
+}  // namespace
+
+void ORBVocabulary::Transform(const cv::Mat& descriptors, BowVector& bow, FeatureVector& features,
+                              int levelsUp) const {
+  CheckDescriptors(descriptors);
+  bow.clear();
+  features.clear();
+  if (Empty()) throw std::logic_error("Transform on an empty vocabulary");
+  for (int i = 0; i < descriptors.rows; ++i) {
+    WordValue w = 0;
+    NodeId ancestor = 0;
+    const WordId word = Quantize(descriptors.ptr<uint8_t>(i), &w, &ancestor, levelsUp);
+    if (w > 0) {  // a word of weight 0 (seen in every training image) carries nothing
+      bow[word] += w;
+      features[ancestor].push_back(static_cast<unsigned>(i));
+    }
+  }
+  NormalizeL1(bow);
+}
+
+void ORBVocabulary::Transform(const cv::Mat& descriptors, BowVector& bow) const {
+  FeatureVector unused;
+  Transform(descriptors, bow, unused, kDefaultLevelsUp);
+}
+
+double ORBVocabulary::Score(const BowVector& a, const BowVector& b) {
+  double na = 0, nb = 0;
+  for (const auto& e : a) na += std::abs(e.second);
+  for (const auto& e : b) nb += std::abs(e.second);
+  if (na == 0 || nb == 0) return 0;
+  // Only common words change |x - y| from |x| + |y|: 1 - 0.5 |a - b|_1 becomes
+  // -0.5 * sum over common words of (|x - y| - |x| - |y|).
+  double sum = 0;
+  auto ia = a.begin(), ib = b.begin();
+  while (ia != a.end() && ib != b.end()) {
+    if (ia->first < ib->first) {
+      ++ia;
+    } else if (ib->first < ia->first) {
+      ++ib;
+    } else {
+      const double x = ia->second / na, y = ib->second / nb;
+      sum += std::abs(x - y) - std::abs(x) - std::abs(y);
+      ++ia;
+      ++ib;
+    }
+  }
+  return std::clamp(-0.5 * sum, 0.0, 1.0);
+}
+
+// --- training -------------------------------------------------------------------------
+
+namespace {
+
+// Hierarchical k-medians over rows of a packed N x 32 descriptor array.
+class KMediansTree {
+ public:
+  KMediansTree(const std::vector<uint8_t>& data, int k, int levels, unsigned seed)
+      : data_(data), k_(k), levels_(levels), rng_(seed) {}
+
+  std::vector<NodeId> parent{0};
+  std::vector<uint8_t> isLeaf{0};
+  std::vector<uint8_t> descriptors = std::vector<uint8_t>(ORBVocabulary::kDescriptorBytes, 0);
+
+  // Clusters `members` into up to k children of `node` (at depth `level` - 1) and
+  // recurses while the children are above the leaves and hold more than one descriptor.
+  void Grow(NodeId node, const std::vector<uint32_t>& members, int level) {
+    std::vector<std::vector<uint32_t>> clusters;
+    std::vector<uint8_t> centers;
+    Cluster(members, clusters, centers);
+    const NodeId first = static_cast<NodeId>(parent.size());
+    for (std::size_t c = 0; c < clusters.size(); ++c) {
+      parent.push_back(node);
+      isLeaf.push_back(1);
+      descriptors.insert(descriptors.end(), centers.begin() + c * kBytes,
+                         centers.begin() + (c + 1) * kBytes);
+    }
+    if (level >= levels_) return;
+    for (std::size_t c = 0; c < clusters.size(); ++c) {
+      if (clusters[c].size() > 1) {
+        isLeaf[first + c] = 0;
+        Grow(static_cast<NodeId>(first + c), clusters[c], level + 1);
+      }
+    }
+  }
+
+ private:
+  static constexpr int kBytes = ORBVocabulary::kDescriptorBytes;
+
+  static double Squared(int d) { return static_cast<double>(d) * d; }
+
+  const uint8_t* Row(uint32_t i) const { return &data_[static_cast<std::size_t>(i) * kBytes]; }
+
+  // Uniform double in [0, 1) from the 64-bit generator (the same on every platform,
+  // unlike std::uniform_real_distribution).
+  double Uniform() { return static_cast<double>(rng_() >> 11) * 0x1.0p-53; }
+
+  void Cluster(const std::vector<uint32_t>& members, std::vector<std::vector<uint32_t>>& clusters,
+               std::vector<uint8_t>& centers) {
+    const std::size_t n = members.size();
+    if (n <= static_cast<std::size_t>(k_)) {  // one cluster per descriptor (DBoW2)
+      for (uint32_t m : members) {
+        clusters.push_back({m});
+        centers.insert(centers.end(), Row(m), Row(m) + kBytes);
+      }
+      return;
+    }
+    // k-means++ seeding: the next center is drawn with probability ~ D(x)^2.
+    std::vector<uint32_t> seeds{members[static_cast<std::size_t>(Uniform() * n)]};
+    std::vector<double> d2(n);
+    for (std::size_t i = 0; i < n; ++i) d2[i] = Squared(Hamming(Row(members[i]), Row(seeds[0])));
+    while (seeds.size() < static_cast<std::size_t>(k_)) {
+      const double total = std::accumulate(d2.begin(), d2.end(), 0.0);
+      if (total == 0) break;  // every descriptor equals a seed: fewer distinct clusters
+      double r = Uniform() * total;
+      std::size_t pick = 0;
+      while (pick + 1 < n && (r -= d2[pick]) >= 0) ++pick;
+      while (d2[pick] == 0) pick = (pick + n - 1) % n;  // r landed on a zero at the end
+      seeds.push_back(members[pick]);
+      for (std::size_t i = 0; i < n; ++i) {
+        d2[i] = std::min(d2[i], Squared(Hamming(Row(members[i]), Row(seeds.back()))));
+      }
+    }
+    const std::size_t kc = seeds.size();
+    centers.resize(kc * kBytes);
+    for (std::size_t c = 0; c < kc; ++c) std::memcpy(&centers[c * kBytes], Row(seeds[c]), kBytes);
+
+    std::vector<uint32_t> assign(n, UINT32_MAX);
+    for (int round = 0; round < kMaxKMediansRounds; ++round) {
+      bool changed = false;
+      for (std::size_t i = 0; i < n; ++i) {
+        uint32_t best = 0;
+        int bestD = INT32_MAX;
+        for (std::size_t c = 0; c < kc; ++c) {
+          const int d = Hamming(Row(members[i]), &centers[c * kBytes]);
+          if (d < bestD) {
+            bestD = d;
+            best = static_cast<uint32_t>(c);
+          }
+        }
+        changed = changed || assign[i] != best;
+        assign[i] = best;
+      }
+      if (!changed) break;
+      // Median of binary vectors: each bit set when more than half the members have it.
+      std::vector<uint32_t> counts(kc * kBytes * 8, 0), sizes(kc, 0);
+      for (std::size_t i = 0; i < n; ++i) {
+        const uint8_t* row = Row(members[i]);
+        uint32_t* cnt = &counts[assign[i] * kBytes * 8];
+        ++sizes[assign[i]];
+        for (int b = 0; b < kBytes * 8; ++b) cnt[b] += (row[b >> 3] >> (7 - (b & 7))) & 1u;
+      }
+      for (std::size_t c = 0; c < kc; ++c) {
+        if (sizes[c] == 0) continue;  // an emptied cluster keeps its center
+        uint8_t* center = &centers[c * kBytes];
+        std::memset(center, 0, kBytes);
+        for (int b = 0; b < kBytes * 8; ++b) {
+          if (2 * counts[c * kBytes * 8 + b] > sizes[c]) center[b >> 3] |= uint8_t(1u << (7 - (b & 7)));
+        }
+      }
+    }
+    // Keep the non-empty clusters, in center order.
+    std::vector<std::vector<uint32_t>> all(kc);
+    for (std::size_t i = 0; i < n; ++i) all[assign[i]].push_back(members[i]);
+    std::vector<uint8_t> kept;
+    for (std::size_t c = 0; c < kc; ++c) {
+      if (all[c].empty()) continue;
+      clusters.push_back(std::move(all[c]));
+      kept.insert(kept.end(), centers.begin() + c * kBytes, centers.begin() + (c + 1) * kBytes);
+    }
+    centers.swap(kept);
+  }
+
+  const std::vector<uint8_t>& data_;
+  int k_, levels_;
+  std::mt19937_64 rng_;
+};
+
+}  // namespace
+
+ORBVocabulary ORBVocabulary::Train(const std::vector<cv::Mat>& documents, const TrainOptions& options) {
+  if (options.k < 2 || options.k > kMaxBranching || options.levels < 1 ||
+      options.levels > kMaxLevels) {
+    throw std::invalid_argument("vocabulary training: need 2 <= k <= " +
+                                std::to_string(kMaxBranching) + " and 1 <= levels <= " +
+                                std::to_string(kMaxLevels));
+  }
+  std::vector<uint8_t> data;
+  for (const cv::Mat& doc : documents) {
+    CheckDescriptors(doc);
+    for (int r = 0; r < doc.rows; ++r) data.insert(data.end(), doc.ptr<uint8_t>(r), doc.ptr<uint8_t>(r) + kDescriptorBytes);
+  }
+  const std::size_t total = data.size() / kDescriptorBytes;
+  if (total == 0) throw std::invalid_argument("vocabulary training: no descriptors");
+  if (total > UINT32_MAX) throw std::invalid_argument("vocabulary training: too many descriptors");
+
+  KMediansTree tree(data, options.k, options.levels, options.seed);
+  std::vector<uint32_t> all(total);
+  std::iota(all.begin(), all.end(), 0u);
+  tree.Grow(0, all, 1);
+
+  ORBVocabulary voc;
+  voc.k_ = options.k;
+  voc.L_ = options.levels;
+  voc.parent_ = std::move(tree.parent);
+  voc.isLeaf_ = std::move(tree.isLeaf);
+  voc.descriptors_ = std::move(tree.descriptors);
+  voc.weight_.assign(voc.parent_.size(), 0.0);
+  voc.Index("trained vocabulary");
+
+  // idf = ln(N_docs / N_docs_with_word) over the training images, by descending the tree
+  // as Transform does; a word no image reaches keeps weight 0.
+  std::vector<uint32_t> docsWithWord(voc.WordCount(), 0);
+  std::vector<uint32_t> lastDoc(voc.WordCount(), UINT32_MAX);
+  for (std::size_t d = 0; d < documents.size(); ++d) {
+    for (int r = 0; r < documents[d].rows; ++r) {
+      const WordId w = voc.Quantize(documents[d].ptr<uint8_t>(r), nullptr, nullptr, 0);
+      if (lastDoc[w] != d) {
+        lastDoc[w] = static_cast<uint32_t>(d);
+        ++docsWithWord[w];
+      }
+    }
+  }
+  for (WordId w = 0; w < voc.WordCount(); ++w) {
+    if (docsWithWord[w] > 0) {
+      voc.weight_[voc.words_[w]] =
+          std::log(static_cast<double>(documents.size()) / docsWithWord[w]);
+    }
+  }
+  return voc;
+}
+
+}  // namespace sfgslam

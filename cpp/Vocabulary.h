@@ -1,0 +1,108 @@
+// The ORB bag-of-words vocabulary: a DBoW2-compatible tree of binary words.
+//
+// Reads ORB-SLAM2's ORBvoc.txt (the DBoW2 text format) in parallel, reads and writes a
+// compact binary format of our own that loads in tens of milliseconds, writes the text
+// format back losslessly, turns a frame's descriptors into its BoW vector and feature
+// vector, scores two BoW vectors (L1, TF-IDF), and trains a new vocabulary by
+// hierarchical k-medians.
+//
+// Storage is flat arrays indexed by node id (root = 0, then the text file's line order),
+// so that loading is a handful of bulk reads and a descent touches contiguous memory.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+namespace sfgslam {
+
+using WordId = uint32_t;
+using NodeId = uint32_t;
+using WordValue = double;
+
+// Word -> weight, L1-normalised (DBoW2's BowVector).
+using BowVector = std::map<WordId, WordValue>;
+// Node `levelsup` levels above the leaves -> indices of the descriptors under it
+// (DBoW2's FeatureVector); ORBmatcher compares only descriptors under the same node.
+using FeatureVector = std::map<NodeId, std::vector<unsigned int>>;
+
+class ORBVocabulary {
+ public:
+  static constexpr int kDescriptorBytes = 32;  // ORB: 256 bits
+  // ORB-SLAM2 groups features 4 levels above the leaves.
+  static constexpr int kDefaultLevelsUp = 4;
+  // DBoW2 enum values as written in the text header (`k L scoring weighting`).
+  static constexpr int kScoringL1 = 0;
+  static constexpr int kWeightingTfIdf = 0;
+
+  struct TrainOptions {
+    int k = 10;          // branching factor (ORBvoc: 10)
+    int levels = 6;      // depth L (ORBvoc: 6)
+    unsigned seed = 0;   // k-means++ seeding: a fixed seed gives the same tree every run
+  };
+
+  ORBVocabulary() = default;
+
+  // Reads a vocabulary, text or binary (told apart by the binary magic). Throws
+  // std::runtime_error naming the file (and, for text, the line) on any problem.
+  static ORBVocabulary Load(const std::string& path);
+  static ORBVocabulary LoadText(const std::string& path);
+  static ORBVocabulary LoadBinary(const std::string& path);
+  // Writes by extension: ".bin" binary, ".txt" text; anything else throws.
+  void Save(const std::string& path) const;
+  void SaveText(const std::string& path) const;
+  void SaveBinary(const std::string& path) const;
+
+  // Hierarchical k-medians over binary descriptors (k-means++ seeding, bitwise majority
+  // as the median); leaves become words with idf = ln(N_docs / N_docs_with_word), one
+  // document per entry of `documents` (each an N x 32 CV_8U matrix).
+  static ORBVocabulary Train(const std::vector<cv::Mat>& documents, const TrainOptions& options);
+
+  // BoW vector (sum of word idf per descriptor, L1-normalised) and feature vector of a
+  // frame's descriptors (N x 32 CV_8U; empty gives empty vectors).
+  void Transform(const cv::Mat& descriptors, BowVector& bow, FeatureVector& features,
+                 int levelsUp = kDefaultLevelsUp) const;
+  void Transform(const cv::Mat& descriptors, BowVector& bow) const;
+  // Word and its weight for one descriptor (32 bytes), and the ancestor node at depth
+  // L - levelsUp (or the leaf, in a branch shallower than that).
+  WordId Quantize(const uint8_t* descriptor, WordValue* weight, NodeId* ancestor,
+                  int levelsUp) const;
+
+  // L1 score 1 - 0.5 * | a/|a| - b/|b| |_1, in [0, 1]; 0 if either is empty.
+  static double Score(const BowVector& a, const BowVector& b);
+
+  bool Empty() const { return words_.empty(); }
+  int BranchingFactor() const { return k_; }
+  int DepthLevels() const { return L_; }
+  int Scoring() const { return scoring_; }
+  int Weighting() const { return weighting_; }
+  std::size_t NodeCount() const { return parent_.size(); }
+  std::size_t WordCount() const { return words_.size(); }
+  WordValue WordWeight(WordId w) const { return weight_[words_.at(w)]; }
+  // Node ids in the order a file lists them, for tests and tools.
+  NodeId WordNode(WordId w) const { return words_.at(w); }
+
+  bool operator==(const ORBVocabulary& o) const;
+
+ private:
+  // Rebuilds children lists and the word table from parent_ / isLeaf_; throws on a
+  // structure that is not a tree (a leaf with children, an inner node without any).
+  void Index(const std::string& what);
+
+  int k_ = 0, L_ = 0, scoring_ = kScoringL1, weighting_ = kWeightingTfIdf;
+  // Per node (index = node id; the root has parent 0 and no descriptor of its own).
+  std::vector<NodeId> parent_;
+  std::vector<uint8_t> isLeaf_;
+  std::vector<uint8_t> descriptors_;  // NodeCount() x 32
+  std::vector<double> weight_;        // idf for words, 0 (as written) for inner nodes
+  // Derived: children of node n are childList_[childStart_[n] .. childStart_[n + 1]).
+  std::vector<uint32_t> childStart_;
+  std::vector<NodeId> childList_;
+  std::vector<NodeId> words_;         // word id -> node id, leaves in node order
+  std::vector<WordId> wordOfNode_;    // node id -> word id (leaves only)
+};
+
+}  // namespace sfgslam
