@@ -12,6 +12,11 @@
 #include <stdexcept>
 #include <thread>
 
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 namespace sfgslam {
 
 namespace {
@@ -47,18 +52,41 @@ File Open(const std::string& path, const char* mode) {
   return f;
 }
 
-std::string ReadAll(const std::string& path) {
-  File f = Open(path, "rb");
-  std::fseek(f.get(), 0, SEEK_END);
-  const long size = std::ftell(f.get());
-  std::fseek(f.get(), 0, SEEK_SET);
-  if (size < 0) throw std::runtime_error(path + ": cannot determine the file size");
-  std::string data(static_cast<std::size_t>(size), '\0');
-  if (std::fread(data.data(), 1, data.size(), f.get()) != data.size()) {
-    throw std::runtime_error(path + ": read error");
+// A read-only view of a whole file. mmap with MAP_POPULATE maps the page cache directly:
+// no zero-filled buffer and no copy of ~150 MB, which is a fifth of a text load.
+class MappedFile {
+ public:
+  explicit MappedFile(const std::string& path) {
+    const int fd = ::open(path.c_str(), O_RDONLY);
+    if (fd < 0) throw std::runtime_error(path + ": cannot open (" + std::strerror(errno) + ")");
+    struct stat st {};
+    if (::fstat(fd, &st) != 0) {
+      ::close(fd);
+      throw std::runtime_error(path + ": cannot determine the file size");
+    }
+    size_ = static_cast<std::size_t>(st.st_size);
+    if (size_ > 0) {
+      void* m = ::mmap(nullptr, size_, PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, 0);
+      if (m == MAP_FAILED) {
+        ::close(fd);
+        throw std::runtime_error(path + ": cannot map (" + std::strerror(errno) + ")");
+      }
+      data_ = static_cast<const char*>(m);
+    }
+    ::close(fd);
   }
-  return data;
-}
+  ~MappedFile() {
+    if (data_) ::munmap(const_cast<char*>(data_), size_);
+  }
+  MappedFile(const MappedFile&) = delete;
+  MappedFile& operator=(const MappedFile&) = delete;
+  const char* data() const { return data_; }
+  std::size_t size() const { return size_; }
+
+ private:
+  const char* data_ = nullptr;
+  std::size_t size_ = 0;
+};
 
 unsigned Workers(std::size_t bytes) {
   const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
@@ -114,6 +142,23 @@ struct LineCursor {
     out = v;
     return p != start && (p == end || IsBlank(*p));
   }
+  // A descriptor byte: 1-3 digits, at most 255 (the bulk of a text vocabulary, hence
+  // unrolled rather than the general loop above).
+  bool ReadByte(uint8_t& out) {
+    SkipBlanks();
+    if (p == end) return false;
+    unsigned v = static_cast<unsigned>(*p - '0');
+    if (v > 9) return false;
+    ++p;
+    for (int i = 0; i < 2 && p < end; ++i) {
+      const unsigned d = static_cast<unsigned>(*p - '0');
+      if (d > 9) break;
+      v = v * 10 + d;
+      ++p;
+    }
+    out = static_cast<uint8_t>(v);
+    return v <= 255 && (p == end || IsBlank(*p));
+  }
   bool ReadDouble(double& out) {
     SkipBlanks();
     const auto [next, ec] = std::from_chars(p, end, out);
@@ -143,7 +188,8 @@ ORBVocabulary ORBVocabulary::Load(const std::string& path) {
 }
 
 ORBVocabulary ORBVocabulary::LoadText(const std::string& path) {
-  const std::string data = ReadAll(path);
+  const MappedFile data(path);
+  if (data.size() == 0) throw std::runtime_error(path + ":1: empty file");
   const char* const begin = data.data();
   const char* end = begin + data.size();
   while (end > begin && (IsBlank(end[-1]) || end[-1] == '\n')) --end;  // trailing blank lines
@@ -200,10 +246,16 @@ ORBVocabulary ORBVocabulary::LoadText(const std::string& path) {
   if (nodes > UINT32_MAX) throw std::runtime_error(path + ": too many nodes");
   if (nodes == 1) throw std::runtime_error(path + ": no nodes after the header");
 
-  voc.parent_.assign(nodes, 0);
-  voc.isLeaf_.assign(nodes, 0);
-  voc.descriptors_.assign(nodes * kDescriptorBytes, 0);
-  voc.weight_.assign(nodes, 0.0);
+  // Left uninitialised (NodeArray): the parsing threads write every node but the root.
+  Arrays& a = voc.owned_;
+  a.parent.resize(nodes);
+  a.isLeaf.resize(nodes);
+  a.descriptors.resize(nodes * kDescriptorBytes);
+  a.weight.resize(nodes);
+  a.parent[0] = 0;
+  a.isLeaf[0] = 0;
+  std::memset(a.descriptors.data(), 0, kDescriptorBytes);
+  a.weight[0] = 0;
 
   std::vector<ParseError> errors(workers);
   Parallel(workers, [&](unsigned w) {
@@ -229,14 +281,12 @@ ORBVocabulary ORBVocabulary::LoadText(const std::string& path) {
         fail("is_leaf must be 0 or 1");
         return;
       }
-      uint8_t* d = &voc.descriptors_[nid * kDescriptorBytes];
+      uint8_t* d = &a.descriptors[nid * kDescriptorBytes];
       for (int b = 0; b < kDescriptorBytes; ++b) {
-        uint64_t v = 0;
-        if (!c.ReadUnsigned(255, v)) {
+        if (!c.ReadByte(d[b])) {
           fail("descriptor byte " + std::to_string(b) + " missing or not in 0..255");
           return;
         }
-        d[b] = static_cast<uint8_t>(v);
       }
       double weight = 0;
       if (!c.ReadDouble(weight)) {
@@ -247,9 +297,9 @@ ORBVocabulary ORBVocabulary::LoadText(const std::string& path) {
         fail("unexpected text after the weight");
         return;
       }
-      voc.parent_[nid] = static_cast<NodeId>(parent);
-      voc.isLeaf_[nid] = static_cast<uint8_t>(leaf);
-      voc.weight_[nid] = weight;
+      a.parent[nid] = static_cast<NodeId>(parent);
+      a.isLeaf[nid] = static_cast<uint8_t>(leaf);
+      a.weight[nid] = weight;
     }
   });
   for (const ParseError& e : errors) {  // chunks are in file order: the first is the earliest
@@ -259,79 +309,148 @@ ORBVocabulary ORBVocabulary::LoadText(const std::string& path) {
   return voc;
 }
 
+namespace {
+
+// Binary layout: a 64-byte header, then the arrays, 8-byte ones first so that every
+// array is aligned in the (page-aligned) mapping:
+//   weight f64[N] | parent u32[N] | childStart u32[N+1] | childList u32[N-1] |
+//   wordOfNode u32[N] | words u32[W] | descriptors u8[32 N] | isLeaf u8[N]
+struct BinaryHeader {
+  char magic[8];
+  uint32_t version, k, L, scoring, weighting, reserved;
+  uint64_t nodes, words;
+  char pad[16];
+};
+static_assert(sizeof(BinaryHeader) == 64, "the header is 64 bytes on disk");
+
+struct BinaryLayout {
+  std::size_t weight, parent, childStart, childList, wordOfNode, words, descriptors, isLeaf, end;
+  BinaryLayout(std::size_t n, std::size_t w) {
+    weight = sizeof(BinaryHeader);
+    parent = weight + 8 * n;
+    childStart = parent + 4 * n;
+    childList = childStart + 4 * (n + 1);
+    wordOfNode = childList + 4 * (n - 1);
+    words = wordOfNode + 4 * n;
+    descriptors = words + 4 * w;
+    isLeaf = descriptors + ORBVocabulary::kDescriptorBytes * n;
+    end = isLeaf + n;
+  }
+};
+
+}  // namespace
+
 ORBVocabulary ORBVocabulary::LoadBinary(const std::string& path) {
-  File f = Open(path, "rb");
-  char magic[sizeof(kBinaryMagic)];
-  uint32_t header[5];  // version, k, L, scoring, weighting
-  uint64_t nodes = 0;
-  if (std::fread(magic, 1, sizeof(magic), f.get()) != sizeof(magic) ||
-      std::memcmp(magic, kBinaryMagic, sizeof(magic)) != 0) {
+  auto file = std::make_shared<MappedFile>(path);
+  BinaryHeader h{};
+  if (file->size() < sizeof(h) || std::memcmp(file->data(), kBinaryMagic, sizeof(kBinaryMagic)) != 0) {
     throw std::runtime_error(path + ": not an sfgslam binary vocabulary (bad magic)");
   }
-  if (std::fread(header, sizeof(uint32_t), 5, f.get()) != 5 ||
-      std::fread(&nodes, sizeof(nodes), 1, f.get()) != 1) {
-    throw std::runtime_error(path + ": truncated header");
-  }
-  if (header[0] != kBinaryVersion) {
-    throw std::runtime_error(path + ": binary vocabulary version " + std::to_string(header[0]) +
+  std::memcpy(&h, file->data(), sizeof(h));
+  if (h.version != kBinaryVersion) {
+    throw std::runtime_error(path + ": binary vocabulary version " + std::to_string(h.version) +
                              ", this build reads version " + std::to_string(kBinaryVersion));
   }
-  if (header[1] < 2 || header[1] > kMaxBranching || header[2] < 1 || header[2] > kMaxLevels ||
-      header[3] != kScoringL1 || header[4] != kWeightingTfIdf || nodes < 2 || nodes > UINT32_MAX) {
-    throw std::runtime_error(path + ": corrupt header (k, L, scoring, weighting or node count)");
+  if (h.k < 2 || h.k > kMaxBranching || h.L < 1 || h.L > kMaxLevels || h.scoring != kScoringL1 ||
+      h.weighting != kWeightingTfIdf || h.nodes < 2 || h.nodes > UINT32_MAX || h.words == 0 ||
+      h.words >= h.nodes) {
+    throw std::runtime_error(path + ": corrupt header (k, L, scoring, weighting or counts)");
+  }
+  const std::size_t n = h.nodes, w = h.words;
+  const BinaryLayout at(n, w);
+  if (file->size() != at.end) {
+    throw std::runtime_error(path + ": truncated or oversized (" + std::to_string(file->size()) +
+                             " bytes, " + std::to_string(at.end) + " expected for " +
+                             std::to_string(n) + " nodes)");
   }
   ORBVocabulary voc;
-  voc.k_ = static_cast<int>(header[1]);
-  voc.L_ = static_cast<int>(header[2]);
-  voc.scoring_ = static_cast<int>(header[3]);
-  voc.weighting_ = static_cast<int>(header[4]);
-  voc.parent_.resize(nodes);
-  voc.isLeaf_.resize(nodes);
-  voc.descriptors_.resize(nodes * kDescriptorBytes);
-  voc.weight_.resize(nodes);
-  auto read = [&](void* dst, std::size_t size, std::size_t count) {
-    if (std::fread(dst, size, count, f.get()) != count) {
-      throw std::runtime_error(path + ": truncated (expected " + std::to_string(nodes) + " nodes)");
-    }
+  voc.k_ = static_cast<int>(h.k);
+  voc.L_ = static_cast<int>(h.L);
+  voc.scoring_ = static_cast<int>(h.scoring);
+  voc.weighting_ = static_cast<int>(h.weighting);
+  voc.nodeCount_ = n;
+  voc.wordCount_ = w;
+  const char* base = file->data();
+  voc.weight_ = reinterpret_cast<const double*>(base + at.weight);
+  voc.parent_ = reinterpret_cast<const NodeId*>(base + at.parent);
+  voc.childStart_ = reinterpret_cast<const uint32_t*>(base + at.childStart);
+  voc.childList_ = reinterpret_cast<const NodeId*>(base + at.childList);
+  voc.wordOfNode_ = reinterpret_cast<const WordId*>(base + at.wordOfNode);
+  voc.words_ = reinterpret_cast<const NodeId*>(base + at.words);
+  voc.descriptors_ = reinterpret_cast<const uint8_t*>(base + at.descriptors);
+  voc.isLeaf_ = reinterpret_cast<const uint8_t*>(base + at.isLeaf);
+  voc.mapping_ = std::move(file);
+
+  // Everything a descent or a save reads is checked, so that a damaged file is an error
+  // rather than an out-of-bounds read: a tree (each node's parent precedes it), children
+  // lists that are exactly the inverse of the parents, leaves <-> words one to one.
+  auto corrupt = [&](const std::string& what) {
+    throw std::runtime_error(path + ": corrupt binary vocabulary (" + what + ")");
   };
-  read(voc.parent_.data(), sizeof(NodeId), nodes);
-  read(voc.isLeaf_.data(), 1, nodes);
-  read(voc.descriptors_.data(), 1, voc.descriptors_.size());
-  read(voc.weight_.data(), sizeof(double), nodes);
-  if (std::fgetc(f.get()) != EOF) throw std::runtime_error(path + ": trailing bytes after the nodes");
-  for (std::size_t n = 1; n < nodes; ++n) {
-    if (voc.parent_[n] >= n || voc.isLeaf_[n] > 1 || !std::isfinite(voc.weight_[n])) {
-      throw std::runtime_error(path + ": corrupt node " + std::to_string(n));
-    }
+  if (voc.isLeaf_[0] != 0 || voc.parent_[0] != 0 || voc.childStart_[0] != 0 ||
+      voc.childStart_[n] != n - 1) {
+    corrupt("root");
   }
-  voc.Index(path);
+  std::size_t leaves = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const uint32_t from = voc.childStart_[i], to = voc.childStart_[i + 1];
+    if (to < from || to > n - 1 || voc.isLeaf_[i] > 1 || (voc.isLeaf_[i] == 1) != (from == to) ||
+        !std::isfinite(voc.weight_[i]) || (i > 0 && voc.parent_[i] >= i)) {
+      corrupt("node " + std::to_string(i));
+    }
+    NodeId previous = 0;
+    for (uint32_t c = from; c < to; ++c) {
+      const NodeId child = voc.childList_[c];
+      if (child >= n || child <= previous || voc.parent_[child] != i) {
+        corrupt("children of node " + std::to_string(i));
+      }
+      previous = child;
+    }
+    leaves += voc.isLeaf_[i];
+  }
+  if (leaves != w) corrupt("word count");
+  for (std::size_t j = 0; j < w; ++j) {
+    const NodeId leaf = voc.words_[j];
+    if (leaf >= n || !voc.isLeaf_[leaf] || voc.wordOfNode_[leaf] != j) corrupt("word " + std::to_string(j));
+  }
   return voc;
 }
 
 void ORBVocabulary::Index(const std::string& what) {
-  const std::size_t n = parent_.size();
-  isLeaf_[0] = 0;
-  childStart_.assign(n + 1, 0);
-  for (std::size_t i = 1; i < n; ++i) ++childStart_[parent_[i] + 1];
-  for (std::size_t i = 0; i < n; ++i) childStart_[i + 1] += childStart_[i];
-  childList_.resize(n > 0 ? n - 1 : 0);
-  std::vector<uint32_t> fill(childStart_.begin(), childStart_.end() - 1);
-  for (std::size_t i = 1; i < n; ++i) childList_[fill[parent_[i]]++] = static_cast<NodeId>(i);
-  words_.clear();
-  wordOfNode_.assign(n, 0);
+  Arrays& a = owned_;
+  const std::size_t n = a.parent.size();
+  a.isLeaf[0] = 0;
+  a.childStart.assign(n + 1, 0);
+  for (std::size_t i = 1; i < n; ++i) ++a.childStart[a.parent[i] + 1];
+  for (std::size_t i = 0; i < n; ++i) a.childStart[i + 1] += a.childStart[i];
+  a.childList.resize(n - 1);
+  NodeArray<uint32_t> fill(a.childStart.begin(), a.childStart.end() - 1);
+  for (std::size_t i = 1; i < n; ++i) a.childList[fill[a.parent[i]]++] = static_cast<NodeId>(i);
+  a.words.clear();
+  a.words.reserve(static_cast<std::size_t>(std::count(a.isLeaf.begin(), a.isLeaf.end(), 1)));
+  a.wordOfNode.resize(n);
   for (std::size_t i = 0; i < n; ++i) {
-    const bool hasChildren = childStart_[i + 1] > childStart_[i];
-    if (isLeaf_[i] && hasChildren) {
+    const bool hasChildren = a.childStart[i + 1] > a.childStart[i];
+    if (a.isLeaf[i] && hasChildren) {
       throw std::runtime_error(what + ": node " + std::to_string(i) + " is a leaf with children");
     }
-    if (!isLeaf_[i] && !hasChildren) {
+    if (!a.isLeaf[i] && !hasChildren) {
       throw std::runtime_error(what + ": node " + std::to_string(i) + " is not a leaf but has no children");
     }
-    if (isLeaf_[i]) {
-      wordOfNode_[i] = static_cast<WordId>(words_.size());
-      words_.push_back(static_cast<NodeId>(i));
-    }
+    // Inner nodes get 0 too: the array is written whole, as the binary format stores it.
+    a.wordOfNode[i] = a.isLeaf[i] ? static_cast<WordId>(a.words.size()) : 0;
+    if (a.isLeaf[i]) a.words.push_back(static_cast<NodeId>(i));
   }
+  nodeCount_ = n;
+  wordCount_ = a.words.size();
+  parent_ = a.parent.data();
+  isLeaf_ = a.isLeaf.data();
+  descriptors_ = a.descriptors.data();
+  weight_ = a.weight.data();
+  childStart_ = a.childStart.data();
+  childList_ = a.childList.data();
+  wordOfNode_ = a.wordOfNode.data();
+  words_ = a.words.data();
 }
 
 // --- saving ---------------------------------------------------------------------------
@@ -353,26 +472,32 @@ void ORBVocabulary::Save(const std::string& path) const {
 void ORBVocabulary::SaveText(const std::string& path) const {
   if (Empty()) throw std::runtime_error(path + ": refusing to save an empty vocabulary");
   const std::size_t n = NodeCount();
-  const unsigned workers = Workers(n * 128);  // ~128 bytes per line
+  const unsigned workers = Workers(n * 128);  // ~128 bytes per line on average
+  // Longest line: a 10-digit parent, the leaf flag, 32 three-digit bytes, a 24-character
+  // double, separators and the newline.
+  constexpr std::size_t kMaxLine = 10 + 2 + kDescriptorBytes * 4 + 1 + 24 + 1;
   std::vector<std::string> parts(workers);
   Parallel(workers, [&](unsigned w) {
     const std::size_t from = 1 + (n - 1) * w / workers, to = 1 + (n - 1) * (w + 1) / workers;
     std::string& out = parts[w];
-    out.reserve((to - from) * 140);
-    char buf[32];
+    out.resize((to - from) * kMaxLine);
+    char* p = out.data();
+    char* const limit = out.data() + out.size();
     for (std::size_t i = from; i < to; ++i) {
-      out.append(buf, std::to_chars(buf, buf + sizeof(buf), parent_[i]).ptr);
-      out += isLeaf_[i] ? " 1" : " 0";
+      p = std::to_chars(p, limit, parent_[i]).ptr;
+      *p++ = ' ';
+      *p++ = isLeaf_[i] ? '1' : '0';
       const uint8_t* d = &descriptors_[i * kDescriptorBytes];
       for (int b = 0; b < kDescriptorBytes; ++b) {
-        out += ' ';
-        out.append(buf, std::to_chars(buf, buf + sizeof(buf), static_cast<unsigned>(d[b])).ptr);
+        *p++ = ' ';
+        p = std::to_chars(p, limit, static_cast<unsigned>(d[b])).ptr;
       }
-      out += ' ';
+      *p++ = ' ';
       // Shortest representation that reads back to the same double: lossless.
-      out.append(buf, std::to_chars(buf, buf + sizeof(buf), weight_[i]).ptr);
-      out += '\n';
+      p = std::to_chars(p, limit, weight_[i]).ptr;
+      *p++ = '\n';
     }
+    out.resize(static_cast<std::size_t>(p - out.data()));
   });
   File f = Open(path, "wb");
   const std::string header = std::to_string(k_) + " " + std::to_string(L_) + " " +
@@ -386,24 +511,34 @@ void ORBVocabulary::SaveText(const std::string& path) const {
 
 void ORBVocabulary::SaveBinary(const std::string& path) const {
   if (Empty()) throw std::runtime_error(path + ": refusing to save an empty vocabulary");
+  const std::size_t n = nodeCount_, w = wordCount_;
+  BinaryHeader h{};
+  std::memcpy(h.magic, kBinaryMagic, sizeof(h.magic));
+  h.version = kBinaryVersion;
+  h.k = static_cast<uint32_t>(k_);
+  h.L = static_cast<uint32_t>(L_);
+  h.scoring = static_cast<uint32_t>(scoring_);
+  h.weighting = static_cast<uint32_t>(weighting_);
+  h.nodes = n;
+  h.words = w;
   File f = Open(path, "wb");
-  const uint32_t header[5] = {kBinaryVersion, static_cast<uint32_t>(k_), static_cast<uint32_t>(L_),
-                              static_cast<uint32_t>(scoring_), static_cast<uint32_t>(weighting_)};
-  const uint64_t nodes = NodeCount();
-  bool ok = std::fwrite(kBinaryMagic, 1, sizeof(kBinaryMagic), f.get()) == sizeof(kBinaryMagic);
-  ok = ok && std::fwrite(header, sizeof(uint32_t), 5, f.get()) == 5;
-  ok = ok && std::fwrite(&nodes, sizeof(nodes), 1, f.get()) == 1;
-  ok = ok && std::fwrite(parent_.data(), sizeof(NodeId), nodes, f.get()) == nodes;
-  ok = ok && std::fwrite(isLeaf_.data(), 1, nodes, f.get()) == nodes;
-  ok = ok && std::fwrite(descriptors_.data(), 1, descriptors_.size(), f.get()) == descriptors_.size();
-  ok = ok && std::fwrite(weight_.data(), sizeof(double), nodes, f.get()) == nodes;
+  auto put = [&](const void* data, std::size_t bytes) {
+    return std::fwrite(data, 1, bytes, f.get()) == bytes;
+  };
+  const bool ok = put(&h, sizeof(h)) && put(weight_, 8 * n) && put(parent_, 4 * n) &&
+                  put(childStart_, 4 * (n + 1)) && put(childList_, 4 * (n - 1)) &&
+                  put(wordOfNode_, 4 * n) && put(words_, 4 * w) &&
+                  put(descriptors_, kDescriptorBytes * n) && put(isLeaf_, n);
   if (!ok || std::fclose(f.release()) != 0) throw std::runtime_error(path + ": write error");
 }
 
 bool ORBVocabulary::operator==(const ORBVocabulary& o) const {
+  const std::size_t n = nodeCount_;
   return k_ == o.k_ && L_ == o.L_ && scoring_ == o.scoring_ && weighting_ == o.weighting_ &&
-         parent_ == o.parent_ && isLeaf_ == o.isLeaf_ && descriptors_ == o.descriptors_ &&
-         weight_ == o.weight_;
+         n == o.nodeCount_ && std::equal(parent_, parent_ + n, o.parent_) &&
+         std::equal(isLeaf_, isLeaf_ + n, o.isLeaf_) &&
+         std::equal(descriptors_, descriptors_ + kDescriptorBytes * n, o.descriptors_) &&
+         std::equal(weight_, weight_ + n, o.weight_);
 }
 
 // --- bag of words ---------------------------------------------------------------------
@@ -653,10 +788,11 @@ ORBVocabulary ORBVocabulary::Train(const std::vector<cv::Mat>& documents, const 
   ORBVocabulary voc;
   voc.k_ = options.k;
   voc.L_ = options.levels;
-  voc.parent_ = std::move(tree.parent);
-  voc.isLeaf_ = std::move(tree.isLeaf);
-  voc.descriptors_ = std::move(tree.descriptors);
-  voc.weight_.assign(voc.parent_.size(), 0.0);
+  Arrays& a = voc.owned_;
+  a.parent.assign(tree.parent.begin(), tree.parent.end());
+  a.isLeaf.assign(tree.isLeaf.begin(), tree.isLeaf.end());
+  a.descriptors.assign(tree.descriptors.begin(), tree.descriptors.end());
+  a.weight.assign(a.parent.size(), 0.0);
   voc.Index("trained vocabulary");
 
   // idf = ln(N_docs / N_docs_with_word) over the training images, by descending the tree
@@ -674,8 +810,7 @@ ORBVocabulary ORBVocabulary::Train(const std::vector<cv::Mat>& documents, const 
   }
   for (WordId w = 0; w < voc.WordCount(); ++w) {
     if (docsWithWord[w] > 0) {
-      voc.weight_[voc.words_[w]] =
-          std::log(static_cast<double>(documents.size()) / docsWithWord[w]);
+      a.weight[a.words[w]] = std::log(static_cast<double>(documents.size()) / docsWithWord[w]);
     }
   }
   return voc;

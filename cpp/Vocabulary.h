@@ -12,7 +12,9 @@
 
 #include <cstdint>
 #include <map>
+#include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -28,6 +30,31 @@ using BowVector = std::map<WordId, WordValue>;
 // Node `levelsup` levels above the leaves -> indices of the descriptors under it
 // (DBoW2's FeatureVector); ORBmatcher compares only descriptors under the same node.
 using FeatureVector = std::map<NodeId, std::vector<unsigned int>>;
+
+// A std::allocator whose value-initialising construct() default-initialises instead, so
+// that resize() leaves numbers unwritten: the loaders overwrite every element, and
+// zero-filling ~50 MB of node arrays first would cost a pass over memory (and its page
+// faults on one thread rather than on the parsing threads).
+template <typename T>
+struct UninitializedAllocator : std::allocator<T> {
+  template <typename U>
+  struct rebind {
+    using other = UninitializedAllocator<U>;
+  };
+  UninitializedAllocator() = default;
+  template <typename U>
+  UninitializedAllocator(const UninitializedAllocator<U>&) noexcept {}
+  template <typename U>
+  void construct(U* p) noexcept {
+    ::new (static_cast<void*>(p)) U;
+  }
+  template <typename U, typename... Args>
+  void construct(U* p, Args&&... args) {
+    ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
+  }
+};
+template <typename T>
+using NodeArray = std::vector<T, UninitializedAllocator<T>>;
 
 class ORBVocabulary {
  public:
@@ -45,6 +72,10 @@ class ORBVocabulary {
   };
 
   ORBVocabulary() = default;
+  ORBVocabulary(ORBVocabulary&&) = default;
+  ORBVocabulary& operator=(ORBVocabulary&&) = default;
+  ORBVocabulary(const ORBVocabulary&) = delete;
+  ORBVocabulary& operator=(const ORBVocabulary&) = delete;
 
   // Reads a vocabulary, text or binary (told apart by the binary magic). Throws
   // std::runtime_error naming the file (and, for text, the line) on any problem.
@@ -74,35 +105,49 @@ class ORBVocabulary {
   // L1 score 1 - 0.5 * | a/|a| - b/|b| |_1, in [0, 1]; 0 if either is empty.
   static double Score(const BowVector& a, const BowVector& b);
 
-  bool Empty() const { return words_.empty(); }
+  bool Empty() const { return wordCount_ == 0; }
   int BranchingFactor() const { return k_; }
   int DepthLevels() const { return L_; }
   int Scoring() const { return scoring_; }
   int Weighting() const { return weighting_; }
-  std::size_t NodeCount() const { return parent_.size(); }
-  std::size_t WordCount() const { return words_.size(); }
-  WordValue WordWeight(WordId w) const { return weight_[words_.at(w)]; }
-  // Node ids in the order a file lists them, for tests and tools.
-  NodeId WordNode(WordId w) const { return words_.at(w); }
+  std::size_t NodeCount() const { return nodeCount_; }
+  std::size_t WordCount() const { return wordCount_; }
 
   bool operator==(const ORBVocabulary& o) const;
 
  private:
-  // Rebuilds children lists and the word table from parent_ / isLeaf_; throws on a
-  // structure that is not a tree (a leaf with children, an inner node without any).
+  // Views of the node arrays, into owned_ (text load, training) or into the mapped
+  // binary file (zero-copy load). Moving keeps them valid (vector buffers and the
+  // mapping move along); copying would not, hence move-only.
+  struct Arrays {
+    NodeArray<NodeId> parent;
+    NodeArray<uint8_t> isLeaf;
+    NodeArray<uint8_t> descriptors;  // NodeCount() x 32
+    NodeArray<double> weight;        // idf for words, 0 (as written) for inner nodes
+    // Derived: children of node n are childList[childStart[n] .. childStart[n + 1]).
+    NodeArray<uint32_t> childStart;
+    NodeArray<NodeId> childList;
+    NodeArray<WordId> wordOfNode;    // node id -> word id (leaves only)
+    NodeArray<NodeId> words;         // word id -> node id, leaves in node order
+  };
+
+  // Computes the derived arrays of owned_ from parent / isLeaf and points the views at
+  // owned_; throws on a structure that is not a tree (a leaf with children, an inner
+  // node without any).
   void Index(const std::string& what);
 
   int k_ = 0, L_ = 0, scoring_ = kScoringL1, weighting_ = kWeightingTfIdf;
-  // Per node (index = node id; the root has parent 0 and no descriptor of its own).
-  std::vector<NodeId> parent_;
-  std::vector<uint8_t> isLeaf_;
-  std::vector<uint8_t> descriptors_;  // NodeCount() x 32
-  std::vector<double> weight_;        // idf for words, 0 (as written) for inner nodes
-  // Derived: children of node n are childList_[childStart_[n] .. childStart_[n + 1]).
-  std::vector<uint32_t> childStart_;
-  std::vector<NodeId> childList_;
-  std::vector<NodeId> words_;         // word id -> node id, leaves in node order
-  std::vector<WordId> wordOfNode_;    // node id -> word id (leaves only)
+  std::size_t nodeCount_ = 0, wordCount_ = 0;
+  Arrays owned_;
+  std::shared_ptr<const void> mapping_;
+  const NodeId* parent_ = nullptr;
+  const uint8_t* isLeaf_ = nullptr;
+  const uint8_t* descriptors_ = nullptr;
+  const double* weight_ = nullptr;
+  const uint32_t* childStart_ = nullptr;
+  const NodeId* childList_ = nullptr;
+  const WordId* wordOfNode_ = nullptr;
+  const NodeId* words_ = nullptr;
 };
 
 }  // namespace sfgslam

@@ -1,0 +1,51 @@
+//! Loading speed on a vocabulary of ORBvoc.txt's size (k = 10, L = 6: 10^6 words,
+//! ~1.1 M lines, ~150 MB), generated into a temporary directory at run time:
+//! `cargo test --release --test vocab_bench -- --ignored --nocapture`.
+//! Timings are reported, never asserted.
+
+mod vocab_synth;
+
+use sfgslam::bridge::vocab::ffi::{load_vocabulary, save_vocabulary, vocabulary_info};
+use std::time::Instant;
+
+fn best_of<T>(runs: usize, mut f: impl FnMut() -> T) -> f64 {
+    (0..runs)
+        .map(|_| {
+            let t = Instant::now();
+            std::hint::black_box(f());
+            t.elapsed().as_secs_f64()
+        })
+        .fold(f64::MAX, f64::min)
+}
+
+#[test]
+#[ignore]
+fn bench_orbvoc_sized_text_and_binary_load() {
+    let dir = tempfile::tempdir_in("/tmp").unwrap();
+    let txt = dir.path().join("orbvoc_random.txt");
+    let bin = dir.path().join("orbvoc_random.bin");
+    let t = Instant::now();
+    let nodes = vocab_synth::write_random_text_vocabulary(&txt, 10, 6, 1);
+    let mb = std::fs::metadata(&txt).unwrap().len() as f64 / 1e6;
+    println!(
+        "generated {nodes} nodes, {mb:.0} MB in {:.1} s",
+        t.elapsed().as_secs_f64()
+    );
+    let (txt_s, bin_s) = (txt.to_str().unwrap(), bin.to_str().unwrap());
+
+    let voc = load_vocabulary(txt_s).unwrap();
+    assert_eq!(vocabulary_info(&voc).words, 1_000_000);
+    save_vocabulary(&voc, bin_s).unwrap();
+    let bin_mb = std::fs::metadata(&bin).unwrap().len() as f64 / 1e6;
+    let text = best_of(3, || load_vocabulary(txt_s).unwrap());
+    let binary = best_of(5, || load_vocabulary(bin_s).unwrap());
+    let t = Instant::now();
+    save_vocabulary(&voc, dir.path().join("back.txt").to_str().unwrap()).unwrap();
+    let save_text = t.elapsed().as_secs_f64();
+    println!("text load   {text:.3} s ({mb:.0} MB, best of 3)");
+    println!(
+        "binary load {binary:.4} s ({bin_mb:.0} MB, best of 5): {:.0}x faster",
+        text / binary
+    );
+    println!("text save   {save_text:.3} s");
+}
