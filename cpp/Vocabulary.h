@@ -79,6 +79,9 @@ class ORBVocabulary {
 
   // Reads a vocabulary, text or binary (told apart by the binary magic). Throws
   // std::runtime_error naming the file (and, for text, the line) on any problem.
+  // A binary file is mapped, not copied (every array is checked once on load): it must
+  // not be truncated or rewritten in place while the vocabulary lives (write a new file
+  // and rename it over the old one instead, as SaveBinary's callers should).
   static ORBVocabulary Load(const std::string& path);
   static ORBVocabulary LoadText(const std::string& path);
   static ORBVocabulary LoadBinary(const std::string& path);

@@ -8,14 +8,28 @@ mod vocab_synth;
 use sfgslam::bridge::vocab::ffi::{load_vocabulary, save_vocabulary, vocabulary_info};
 use std::time::Instant;
 
-fn best_of<T>(runs: usize, mut f: impl FnMut() -> T) -> f64 {
-    (0..runs)
+/// CPU time of the whole process (all threads), from /proc/self/stat (utime + stime, in
+/// the kernel's 100 Hz USER_HZ ticks): on a shared machine wall time alone says more
+/// about the neighbours than about the code.
+fn cpu_seconds() -> f64 {
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap();
+    let after_name = &stat[stat.rfind(')').unwrap() + 2..];
+    let f: Vec<&str> = after_name.split_whitespace().collect();
+    // Fields 14 and 15 of stat(5); after the name they are at 11 and 12.
+    (f[11].parse::<f64>().unwrap() + f[12].parse::<f64>().unwrap()) / 100.0
+}
+
+/// Best wall time of `runs` calls, and the mean CPU time per call.
+fn best_of<T>(runs: usize, mut f: impl FnMut() -> T) -> (f64, f64) {
+    let cpu0 = cpu_seconds();
+    let best = (0..runs)
         .map(|_| {
             let t = Instant::now();
             std::hint::black_box(f());
             t.elapsed().as_secs_f64()
         })
-        .fold(f64::MAX, f64::min)
+        .fold(f64::MAX, f64::min);
+    (best, (cpu_seconds() - cpu0) / runs as f64)
 }
 
 #[test]
@@ -37,14 +51,14 @@ fn bench_orbvoc_sized_text_and_binary_load() {
     assert_eq!(vocabulary_info(&voc).words, 1_000_000);
     save_vocabulary(&voc, bin_s).unwrap();
     let bin_mb = std::fs::metadata(&bin).unwrap().len() as f64 / 1e6;
-    let text = best_of(3, || load_vocabulary(txt_s).unwrap());
-    let binary = best_of(5, || load_vocabulary(bin_s).unwrap());
+    let (text, text_cpu) = best_of(5, || load_vocabulary(txt_s).unwrap());
+    let (binary, binary_cpu) = best_of(20, || load_vocabulary(bin_s).unwrap());
     let t = Instant::now();
     save_vocabulary(&voc, dir.path().join("back.txt").to_str().unwrap()).unwrap();
     let save_text = t.elapsed().as_secs_f64();
-    println!("text load   {text:.3} s ({mb:.0} MB, best of 3)");
+    println!("text load   {text:.3} s wall, {text_cpu:.3} s CPU ({mb:.0} MB, best of 5)");
     println!(
-        "binary load {binary:.4} s ({bin_mb:.0} MB, best of 5): {:.0}x faster",
+        "binary load {binary:.4} s wall, {binary_cpu:.4} s CPU ({bin_mb:.0} MB, best of 20): {:.0}x faster",
         text / binary
     );
     println!("text save   {save_text:.3} s");

@@ -68,3 +68,10 @@ pub mod ffi {
         fn score(a: &BowVector, b: &BowVector) -> Result<f64>;
     }
 }
+
+// SAFETY: the C++ ORBVocabulary owns plain arrays (or a read-only file mapping) and has
+// no interior mutability: moving it to another thread is fine, and every method callable
+// through `&ORBVocabulary` is const and reentrant (loop closing and tracking threads
+// share one vocabulary in ORB-SLAM2 too).
+unsafe impl Send for ffi::ORBVocabulary {}
+unsafe impl Sync for ffi::ORBVocabulary {}
