@@ -88,6 +88,17 @@ class MappedFile {
   std::size_t size_ = 0;
 };
 
+// Closes a file written next to `path` and renames it over `path`: a vocabulary mapped
+// from the old file (a binary load) keeps its inode, so `convert v.bin v.bin` cannot pull
+// the pages out from under itself, and a failed write leaves the old file intact.
+void Commit(File f, bool ok, const std::string& partial, const std::string& path) {
+  ok = std::fclose(f.release()) == 0 && ok;
+  if (!ok || std::rename(partial.c_str(), path.c_str()) != 0) {
+    std::remove(partial.c_str());
+    throw std::runtime_error(path + ": write error");
+  }
+}
+
 unsigned Workers(std::size_t bytes) {
   const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
   return static_cast<unsigned>(std::clamp<std::size_t>(bytes / kMinChunkBytes, 1, cores));
@@ -499,14 +510,15 @@ void ORBVocabulary::SaveText(const std::string& path) const {
     }
     out.resize(static_cast<std::size_t>(p - out.data()));
   });
-  File f = Open(path, "wb");
+  const std::string partial = path + ".partial";
+  File f = Open(partial, "wb");
   const std::string header = std::to_string(k_) + " " + std::to_string(L_) + " " +
                              std::to_string(scoring_) + " " + std::to_string(weighting_) + "\n";
   bool ok = std::fwrite(header.data(), 1, header.size(), f.get()) == header.size();
   for (const std::string& part : parts) {
     ok = ok && std::fwrite(part.data(), 1, part.size(), f.get()) == part.size();
   }
-  if (!ok || std::fclose(f.release()) != 0) throw std::runtime_error(path + ": write error");
+  Commit(std::move(f), ok, partial, path);
 }
 
 void ORBVocabulary::SaveBinary(const std::string& path) const {
@@ -521,7 +533,8 @@ void ORBVocabulary::SaveBinary(const std::string& path) const {
   h.weighting = static_cast<uint32_t>(weighting_);
   h.nodes = n;
   h.words = w;
-  File f = Open(path, "wb");
+  const std::string partial = path + ".partial";
+  File f = Open(partial, "wb");
   auto put = [&](const void* data, std::size_t bytes) {
     return std::fwrite(data, 1, bytes, f.get()) == bytes;
   };
@@ -529,7 +542,7 @@ void ORBVocabulary::SaveBinary(const std::string& path) const {
                   put(childStart_, 4 * (n + 1)) && put(childList_, 4 * (n - 1)) &&
                   put(wordOfNode_, 4 * n) && put(words_, 4 * w) &&
                   put(descriptors_, kDescriptorBytes * n) && put(isLeaf_, n);
-  if (!ok || std::fclose(f.release()) != 0) throw std::runtime_error(path + ": write error");
+  Commit(std::move(f), ok, partial, path);
 }
 
 bool ORBVocabulary::operator==(const ORBVocabulary& o) const {

@@ -47,6 +47,14 @@ fn train_convert_and_info() {
     assert!(ok, "{out}");
     let header = std::fs::read_to_string(&txt).unwrap();
     assert!(header.starts_with("5 3 0 0\n"), "{}", &header[..20]);
+    // Converting a (memory-mapped) binary file onto itself is safe.
+    let (ok, out) = sfgslam(&[
+        "vocab",
+        "convert",
+        bin.to_str().unwrap(),
+        bin.to_str().unwrap(),
+    ]);
+    assert!(ok, "{out}");
     let (ok, info_bin) = sfgslam(&["vocab", "info", bin.to_str().unwrap()]);
     assert!(ok, "{info_bin}");
     let (ok, info_txt) = sfgslam(&["vocab", "info", txt.to_str().unwrap()]);
