@@ -281,7 +281,7 @@ ORBVocabulary ORBVocabulary::LoadText(const std::string& path) {
       };
       uint64_t parent = 0, leaf = 0;
       if (!c.ReadUnsigned(UINT32_MAX, parent)) {
-        fail("expected `parent is_leaf d0 .. d31 weight`, no parent id");
+        fail("expected `parent is_leaf d0 .. d31 weight`: parent id missing or too large");
         return;
       }
       if (parent >= nid) {
