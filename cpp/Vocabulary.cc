@@ -1,6 +1,7 @@
 #include "Vocabulary.h"
 
 #include <algorithm>
+#include <array>
 #include <cerrno>
 #include <charconv>
 #include <cmath>
@@ -113,13 +114,26 @@ void Parallel(unsigned n, Fn fn) {
   for (auto& t : threads) t.join();
 }
 
+// Without -mpopcnt (the default build is portable), __builtin_popcountll is a call into
+// libgcc; the inline SWAR count is faster than that call and exact.
+inline int PopCount(uint64_t x) {
+#if defined(__POPCNT__)
+  return __builtin_popcountll(x);
+#else
+  x = x - ((x >> 1) & 0x5555555555555555ull);
+  x = (x & 0x3333333333333333ull) + ((x >> 2) & 0x3333333333333333ull);
+  x = (x + (x >> 4)) & 0x0f0f0f0f0f0f0f0full;
+  return static_cast<int>((x * 0x0101010101010101ull) >> 56);
+#endif
+}
+
 inline int Hamming(const uint8_t* a, const uint8_t* b) {
   int d = 0;
   for (int i = 0; i < ORBVocabulary::kDescriptorBytes; i += 8) {
     uint64_t x, y;
     std::memcpy(&x, a + i, 8);
     std::memcpy(&y, b + i, 8);
-    d += __builtin_popcountll(x ^ y);
+    d += PopCount(x ^ y);
   }
   return d;
 }
@@ -651,6 +665,72 @@ double ORBVocabulary::Score(const BowVector& a, const BowVector& b) {
 
 namespace {
 
+// Members at which a k-medians step splits its assignment over the cores: below, the
+// threads cost more than they save.
+constexpr std::size_t kMinParallelMembers = 20000;
+
+// Per-cluster counts of each of the 256 bits over the members assigned to it. Bits are
+// added eight at a time: a byte is spread into eight 8-bit lanes of a 64-bit word (lane j
+// = bit 7 - j, most significant first) and lanes are flushed to 32-bit counters before
+// they can overflow, 32 additions per descriptor instead of 256.
+class BitCounts {
+ public:
+  static constexpr int kBits = ORBVocabulary::kDescriptorBytes * 8;
+  static constexpr uint32_t kLaneMax = 255;
+
+  explicit BitCounts(std::size_t clusters)
+      : count(clusters * kBits), size(clusters), lanes_(clusters * 32), pending_(clusters) {}
+
+  void Clear() {
+    std::fill(count.begin(), count.end(), 0);
+    std::fill(size.begin(), size.end(), 0);
+    std::fill(lanes_.begin(), lanes_.end(), 0);
+    std::fill(pending_.begin(), pending_.end(), 0);
+  }
+  void Add(std::size_t c, const uint8_t* row) {
+    uint64_t* lane = &lanes_[c * 32];
+    for (int b = 0; b < 32; ++b) lane[b] += Spread()[row[b]];
+    ++size[c];
+    if (++pending_[c] == kLaneMax) Flush(c);
+  }
+  void FlushAll() {
+    for (std::size_t c = 0; c < size.size(); ++c) Flush(c);
+  }
+  void Merge(const BitCounts& o) {
+    for (std::size_t i = 0; i < count.size(); ++i) count[i] += o.count[i];
+    for (std::size_t c = 0; c < size.size(); ++c) size[c] += o.size[c];
+  }
+
+  std::vector<uint32_t> count;  // cluster x bit (byte-major, most significant bit first)
+  std::vector<uint32_t> size;   // members per cluster
+
+ private:
+  static const std::array<uint64_t, 256>& Spread() {
+    static const std::array<uint64_t, 256> table = [] {
+      std::array<uint64_t, 256> t{};
+      for (int v = 0; v < 256; ++v) {
+        for (int j = 0; j < 8; ++j) {
+          if ((v >> (7 - j)) & 1) t[v] |= uint64_t{1} << (8 * j);
+        }
+      }
+      return t;
+    }();
+    return table;
+  }
+  void Flush(std::size_t c) {
+    uint64_t* lane = &lanes_[c * 32];
+    uint32_t* out = &count[c * kBits];
+    for (int b = 0; b < 32; ++b) {
+      for (int j = 0; j < 8; ++j) out[b * 8 + j] += (lane[b] >> (8 * j)) & 0xff;
+      lane[b] = 0;
+    }
+    pending_[c] = 0;
+  }
+
+  std::vector<uint64_t> lanes_;
+  std::vector<uint32_t> pending_;
+};
+
 // Hierarchical k-medians over rows of a packed N x 32 descriptor array.
 class KMediansTree {
  public:
@@ -725,36 +805,49 @@ class KMediansTree {
     for (std::size_t c = 0; c < kc; ++c) std::memcpy(&centers[c * kBytes], Row(seeds[c]), kBytes);
 
     std::vector<uint32_t> assign(n, UINT32_MAX);
+    // Above kMinParallelMembers the assignment and the bit counts are split over the
+    // cores; each part counts into its own table and the tables are summed, so the
+    // result does not depend on the split.
+    const unsigned parts =
+        n >= kMinParallelMembers ? std::max(1u, std::thread::hardware_concurrency()) : 1u;
+    std::vector<BitCounts> tables(parts, BitCounts(kc));
+    std::vector<char> changedIn(parts, 0);
     for (int round = 0; round < kMaxKMediansRounds; ++round) {
-      bool changed = false;
-      for (std::size_t i = 0; i < n; ++i) {
-        uint32_t best = 0;
-        int bestD = INT32_MAX;
-        for (std::size_t c = 0; c < kc; ++c) {
-          const int d = Hamming(Row(members[i]), &centers[c * kBytes]);
-          if (d < bestD) {
-            bestD = d;
-            best = static_cast<uint32_t>(c);
+      Parallel(parts, [&](unsigned part) {
+        const std::size_t from = n * part / parts, to = n * (part + 1) / parts;
+        BitCounts& t = tables[part];
+        t.Clear();
+        bool changed = false;
+        for (std::size_t i = from; i < to; ++i) {
+          const uint8_t* row = Row(members[i]);
+          uint32_t best = 0;
+          int bestD = INT32_MAX;
+          for (std::size_t c = 0; c < kc; ++c) {
+            const int d = Hamming(row, &centers[c * kBytes]);
+            if (d < bestD) {
+              bestD = d;
+              best = static_cast<uint32_t>(c);
+            }
           }
+          changed = changed || assign[i] != best;
+          assign[i] = best;
+          t.Add(best, row);
         }
-        changed = changed || assign[i] != best;
-        assign[i] = best;
-      }
-      if (!changed) break;
+        t.FlushAll();
+        changedIn[part] = changed;
+      });
+      if (std::none_of(changedIn.begin(), changedIn.end(), [](char c) { return c != 0; })) break;
+      for (unsigned part = 1; part < parts; ++part) tables[0].Merge(tables[part]);
       // Median of binary vectors: each bit set when more than half the members have it.
-      std::vector<uint32_t> counts(kc * kBytes * 8, 0), sizes(kc, 0);
-      for (std::size_t i = 0; i < n; ++i) {
-        const uint8_t* row = Row(members[i]);
-        uint32_t* cnt = &counts[assign[i] * kBytes * 8];
-        ++sizes[assign[i]];
-        for (int b = 0; b < kBytes * 8; ++b) cnt[b] += (row[b >> 3] >> (7 - (b & 7))) & 1u;
-      }
+      const BitCounts& t = tables[0];
       for (std::size_t c = 0; c < kc; ++c) {
-        if (sizes[c] == 0) continue;  // an emptied cluster keeps its center
+        if (t.size[c] == 0) continue;  // an emptied cluster keeps its center
         uint8_t* center = &centers[c * kBytes];
         std::memset(center, 0, kBytes);
         for (int b = 0; b < kBytes * 8; ++b) {
-          if (2 * counts[c * kBytes * 8 + b] > sizes[c]) center[b >> 3] |= uint8_t(1u << (7 - (b & 7)));
+          if (2 * t.count[c * kBytes * 8 + b] > t.size[c]) {
+            center[b >> 3] |= static_cast<uint8_t>(1u << (7 - (b & 7)));
+          }
         }
       }
     }

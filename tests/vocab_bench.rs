@@ -5,7 +5,9 @@
 
 mod vocab_synth;
 
-use sfgslam::bridge::vocab::ffi::{load_vocabulary, save_vocabulary, vocabulary_info};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use sfgslam::bridge::vocab::ffi::{load_vocabulary, save_vocabulary, transform, vocabulary_info};
 use std::time::Instant;
 
 /// CPU time of the whole process (all threads), from /proc/self/stat (utime + stime, in
@@ -62,4 +64,12 @@ fn bench_orbvoc_sized_text_and_binary_load() {
         text / binary
     );
     println!("text save   {save_text:.3} s");
+    // One frame's worth of descriptors (ORB-SLAM2 TUM: 1000) into BoW + feature vectors.
+    let mut r = ChaCha8Rng::seed_from_u64(2);
+    let frame: Vec<u8> = (0..1000 * 32).map(|_| r.gen()).collect();
+    let (bow, _) = best_of(50, || transform(&voc, &frame, 4).unwrap());
+    println!(
+        "transform   {:.3} ms per 1000-descriptor frame (10^6 words)",
+        bow * 1e3
+    );
 }
