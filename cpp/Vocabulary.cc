@@ -632,11 +632,6 @@ void ORBVocabulary::Transform(const cv::Mat& descriptors, BowVector& bow, Featur
   NormalizeL1(bow);
 }
 
-void ORBVocabulary::Transform(const cv::Mat& descriptors, BowVector& bow) const {
-  FeatureVector unused;
-  Transform(descriptors, bow, unused, kDefaultLevelsUp);
-}
-
 double ORBVocabulary::Score(const BowVector& a, const BowVector& b) {
   double na = 0, nb = 0;
   for (const auto& e : a) na += std::abs(e.second);

@@ -99,7 +99,6 @@ class ORBVocabulary {
   // frame's descriptors (N x 32 CV_8U; empty gives empty vectors).
   void Transform(const cv::Mat& descriptors, BowVector& bow, FeatureVector& features,
                  int levelsUp = kDefaultLevelsUp) const;
-  void Transform(const cv::Mat& descriptors, BowVector& bow) const;
   // Word and its weight for one descriptor (32 bytes), and the ancestor node at depth
   // L - levelsUp (or the leaf, in a branch shallower than that).
   WordId Quantize(const uint8_t* descriptor, WordValue* weight, NodeId* ancestor,

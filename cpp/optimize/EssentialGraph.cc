@@ -23,6 +23,9 @@ namespace sfgslam::optimize {
 
 namespace {
 
+// Ceres' LM damping is 1 / radius: 1e16 (its maximum) is ORB-SLAM2's lambda of 1e-16.
+constexpr double kInitialTrustRegionRadius = 1e16;
+
 // The 3x3 block of a Sim(3) measurement is s R; its determinant s^3 must be positive.
 constexpr double kMinMeasurementDet = 1e-12;
 
@@ -179,6 +182,9 @@ void OptimizeEssentialGraph(std::vector<BAPose>& poses, const std::vector<GraphE
   if (!edges.empty() && iterations > 0) {
     ceres::Solver::Options options = DeterministicOptions(iterations);
     options.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
+    // ORB-SLAM2 starts this LM with lambda 1e-16, i.e. a Gauss-Newton step: the graph
+    // comes in already corrected by the propagated loop Sim3, near its optimum.
+    options.initial_trust_region_radius = kInitialTrustRegionRadius;
     ceres::Solver::Summary summary;
     ceres::Solve(options, &problem, &summary);
   }

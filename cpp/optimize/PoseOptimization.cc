@@ -47,6 +47,7 @@ int OptimizePose(const Pinhole& cam, Eigen::Matrix4d& Tcw, std::vector<PoseObser
   ceres::Problem::Options po;
   po.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   po.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  po.disable_all_safety_checks = true;  // one parameter block, ours: nothing to check
   ceres::Problem problem(po);
 
   std::vector<PoseOnlyReprojection<2>*> mono(obs.size(), nullptr);
