@@ -135,3 +135,19 @@ fn bad_input_is_an_error() {
     let e = optimize_pose(&CAM, &mut to_row_major(&truth), &mut obs).unwrap_err();
     assert!(e.what().contains("observation 3"), "{}", e.what());
 }
+
+#[test]
+fn a_point_on_the_camera_centre_is_an_outlier_not_a_failure() {
+    let truth = truth_pose();
+    let mut obs = pose_scene(18, &truth, 100, 0);
+    let start = random_pose(&mut rng(7), 0.01, 0.02) * truth;
+    // Depth 0 at the starting pose: its residual is not finite there.
+    let centre = start.inverse().translation.vector;
+    obs[0].xw = [centre.x, centre.y, centre.z];
+    let mut tcw = to_row_major(&start);
+    let inliers = optimize_pose(&CAM, &mut tcw, &mut obs).unwrap();
+    let (dr, dt) = pose_error(&truth, &from_row_major(&tcw));
+    assert!(dr < 1e-6 && dt < 1e-6, "{dr} rad, {dt} m");
+    assert!(obs[0].outlier);
+    assert_eq!(inliers, 99);
+}

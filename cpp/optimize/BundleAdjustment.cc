@@ -39,7 +39,8 @@ struct Edge {
     bool depthPositive = false;
     const double chi2 = mono ? mono->Chi2(pose, point, &depthPositive)
                              : stereo->Chi2(pose, point, &depthPositive);
-    return chi2 > (mono ? kChi2Mono : kChi2Stereo) || !depthPositive;
+    // Written so that a NaN chi2 (a point on the camera centre) counts as an outlier.
+    return !(chi2 <= (mono ? kChi2Mono : kChi2Stereo)) || !depthPositive;
   }
 };
 

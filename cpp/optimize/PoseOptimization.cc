@@ -86,7 +86,8 @@ int OptimizePose(const Pinhole& cam, Eigen::Matrix4d& Tcw, std::vector<PoseObser
     for (std::size_t i = 0; i < obs.size(); ++i) {
       const bool isMono = mono[i] != nullptr;
       const double chi2 = isMono ? mono[i]->Chi2(pose.data()) : stereo[i]->Chi2(pose.data());
-      const bool bad = chi2 > (isMono ? kChi2Mono : kChi2Stereo);
+      // NaN (a point on the camera centre) counts as an outlier.
+      const bool bad = !(chi2 <= (isMono ? kChi2Mono : kChi2Stereo));
       obs[i].outlier = bad;
       if (isMono) {
         mono[i]->enabled = !bad;
