@@ -6,4 +6,9 @@
 //! these files and `cpp/`).
 
 pub mod features;
+<<<<<<< HEAD
 pub mod vision;
+=======
+pub mod optim;
+pub mod vocab;
+>>>>>>> optim

@@ -5,6 +5,7 @@ pub mod eval;
 pub mod masks;
 pub mod motion_args;
 pub mod synth;
+pub mod vocab;
 
 use clap::{Parser, Subcommand};
 
@@ -29,6 +30,8 @@ pub enum Command {
     Masks(masks::MasksArgs),
     /// Render synthetic dynamic-scene sequences with full ground truth.
     Synth(synth::SynthArgs),
+    /// Train, convert (text <-> binary) and inspect bag-of-words vocabularies.
+    Vocab(vocab::VocabArgs),
 }
 
 /// Parses the process arguments and runs the chosen subcommand.
@@ -38,5 +41,6 @@ pub fn main() -> anyhow::Result<()> {
         Command::Eval(args) => eval::run(&args),
         Command::Synth(args) => synth::run(&args),
         Command::Masks(args) => masks::run(&args),
+        Command::Vocab(args) => vocab::run(&args),
     }
 }
