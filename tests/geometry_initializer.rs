@@ -51,7 +51,13 @@ fn gaussian(rng: &mut ChaCha8Rng) -> f64 {
     (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
 }
 
-fn render(scene: Scene, r21: Rotation3<f64>, t21: Vector3<f64>, noise_px: f64, seed: u64) -> TwoViews {
+fn render(
+    scene: Scene,
+    r21: Rotation3<f64>,
+    t21: Vector3<f64>,
+    noise_px: f64,
+    seed: u64,
+) -> TwoViews {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut pairs = Vec::new();
     let mut truth = Vec::new();
@@ -67,7 +73,10 @@ fn render(scene: Scene, r21: Rotation3<f64>, t21: Vector3<f64>, noise_px: f64, s
             continue;
         };
         let mut jitter = || noise_px * gaussian(&mut rng);
-        pairs.push(((a.0 + jitter(), a.1 + jitter()), (b.0 + jitter(), b.1 + jitter())));
+        pairs.push((
+            (a.0 + jitter(), a.1 + jitter()),
+            (b.0 + jitter(), b.1 + jitter()),
+        ));
         truth.push(p1);
     }
     // Current keypoints in a shuffled order, plus unmatched clutter in both views.
@@ -81,7 +90,10 @@ fn render(scene: Scene, r21: Rotation3<f64>, t21: Vector3<f64>, noise_px: f64, s
         ref_keys.extend([a.0 as f32, a.1 as f32]);
     }
     for _ in 0..25 {
-        ref_keys.extend([rng.gen_range(0.0..WIDTH) as f32, rng.gen_range(0.0..HEIGHT) as f32]);
+        ref_keys.extend([
+            rng.gen_range(0.0..WIDTH) as f32,
+            rng.gen_range(0.0..HEIGHT) as f32,
+        ]);
     }
     let mut cur_keys = vec![0f32; 2 * order.len()];
     let mut matches = Vec::new();
@@ -99,7 +111,14 @@ fn render(scene: Scene, r21: Rotation3<f64>, t21: Vector3<f64>, noise_px: f64, s
     let mut by_ref: Vec<(u32, u32)> = matches.chunks(2).map(|c| (c[0], c[1])).collect();
     by_ref.sort();
     let matches = by_ref.iter().flat_map(|&(a, b)| [a, b]).collect();
-    TwoViews { ref_keys, cur_keys, matches, truth, r21, t21 }
+    TwoViews {
+        ref_keys,
+        cur_keys,
+        matches,
+        truth,
+        r21,
+        t21,
+    }
 }
 
 /// A sideways move of 0.6 m with a small rotation: ~5 deg of parallax at 7 m.
@@ -121,8 +140,18 @@ fn plane_motion() -> (Rotation3<f64>, Vector3<f64>) {
 }
 
 fn run(v: &TwoViews, ref_masked: &[u8], cur_masked: &[u8]) -> InitializerResult {
-    initialize(&v.ref_keys, &v.cur_keys, ref_masked, cur_masked, &v.matches, K, SIGMA, ITERATIONS, 0)
-        .unwrap()
+    initialize(
+        &v.ref_keys,
+        &v.cur_keys,
+        ref_masked,
+        cur_masked,
+        &v.matches,
+        K,
+        SIGMA,
+        ITERATIONS,
+        0,
+    )
+    .unwrap()
 }
 
 fn rotation(r: &InitializerResult) -> Rotation3<f64> {
@@ -166,7 +195,11 @@ fn a_3d_scene_selects_the_fundamental_matrix_and_recovers_the_motion() {
     let (rot, dir) = motion_errors(&r, &v);
     assert!(rot < 1e-3, "rotation error {rot} rad");
     assert!(dir < 1e-2, "translation direction error {dir}");
-    assert!(count(&r.triangulated) >= 290, "{} triangulated", count(&r.triangulated));
+    assert!(
+        count(&r.triangulated) >= 290,
+        "{} triangulated",
+        count(&r.triangulated)
+    );
     let worst = point_errors(&r, &v).into_iter().fold(0.0, f64::max);
     assert!(worst < 1e-3, "worst relative point error {worst}");
     assert!(r.parallax_deg > 1.0);
@@ -236,7 +269,10 @@ fn a_noisy_plane_initialises_with_the_homography_or_refuses() {
             let mut errors = point_errors(&r, &v);
             errors.sort_by(f64::total_cmp);
             let median = errors[errors.len() / 2];
-            assert!(rot < 0.02 && dir < 0.2 && median < 0.2, "{rot} {dir} {median}");
+            assert!(
+                rot < 0.02 && dir < 0.2 && median < 0.2,
+                "{rot} {dir} {median}"
+            );
             with_h += 1;
         } else {
             assert!(!r.failure.is_empty());
@@ -263,10 +299,15 @@ fn corrupt(v: &mut TwoViews, fraction: f64, seed: u64) -> Vec<bool> {
 
 #[test]
 fn outlier_matches_are_rejected() {
-    for (scene, model, fraction, seed) in
-        [(Scene::Volume, MODEL_F, 0.3, 5), (Scene::Plane, MODEL_H, 0.25, 6)]
-    {
-        let (r21, t21) = if scene == Scene::Plane { plane_motion() } else { motion() };
+    for (scene, model, fraction, seed) in [
+        (Scene::Volume, MODEL_F, 0.3, 5),
+        (Scene::Plane, MODEL_H, 0.25, 6),
+    ] {
+        let (r21, t21) = if scene == Scene::Plane {
+            plane_motion()
+        } else {
+            motion()
+        };
         let mut v = render(scene, r21, t21, 0.5, seed);
         let outlier = corrupt(&mut v, fraction, seed + 100);
         let n_out = count(&outlier);
@@ -276,11 +317,18 @@ fn outlier_matches_are_rejected() {
         let (rot, dir) = motion_errors(&r, &v);
         assert!(rot < 5e-3, "rotation error {rot} rad");
         assert!(dir < 0.05, "translation direction error {dir}");
-        let bad = (0..outlier.len()).filter(|&m| outlier[m] && r.triangulated[m]).count();
-        let good = (0..outlier.len()).filter(|&m| !outlier[m] && r.triangulated[m]).count();
+        let bad = (0..outlier.len())
+            .filter(|&m| outlier[m] && r.triangulated[m])
+            .count();
+        let good = (0..outlier.len())
+            .filter(|&m| !outlier[m] && r.triangulated[m])
+            .count();
         // A random point lands within 2 px of its epipolar line now and then.
         assert!(bad * 20 <= n_out, "{bad} of {n_out} outliers triangulated");
-        assert!(good * 10 >= (outlier.len() - n_out) * 9, "only {good} inliers triangulated");
+        assert!(
+            good * 10 >= (outlier.len() - n_out) * 9,
+            "only {good} inliers triangulated"
+        );
     }
 }
 
@@ -306,11 +354,24 @@ fn masked_matches_take_no_part() {
     }
     let masked = run(&v, &ref_masked, &cur_masked);
     assert!(masked.initialized, "{}", masked.failure);
-    assert_eq!(masked.usable_matches as usize, outlier.len() - count(&outlier));
+    assert_eq!(
+        masked.usable_matches as usize,
+        outlier.len() - count(&outlier)
+    );
     assert!((0..outlier.len()).all(|m| !(outlier[m] && masked.triangulated[m])));
 
-    let reference = initialize(&v.ref_keys, &v.cur_keys, &[], &[], &clean, K, SIGMA, ITERATIONS, 0)
-        .unwrap();
+    let reference = initialize(
+        &v.ref_keys,
+        &v.cur_keys,
+        &[],
+        &[],
+        &clean,
+        K,
+        SIGMA,
+        ITERATIONS,
+        0,
+    )
+    .unwrap();
     assert_eq!(masked.rotation, reference.rotation);
     assert_eq!(masked.translation, reference.translation);
     assert_eq!(masked.inliers, reference.inliers);
@@ -336,7 +397,10 @@ fn a_rotating_camera_gives_no_parallax_and_is_refused() {
     for (noise, seed) in [(0.0, 8), (1.0, 9)] {
         let v = render(Scene::Volume, r21, Vector3::zeros(), noise, seed);
         let r = run(&v, &[], &[]);
-        assert!(!r.initialized, "initialised without translation (noise {noise})");
+        assert!(
+            !r.initialized,
+            "initialised without translation (noise {noise})"
+        );
         assert!(!r.failure.is_empty());
         // A pure rotation is a homography whatever the scene.
         assert_eq!(r.model, MODEL_H, "ratio_h {} ({})", r.ratio_h, r.failure);
@@ -355,13 +419,43 @@ fn runs_are_repeatable_and_bad_input_is_an_error() {
 
     let mut matches = v.matches.clone();
     matches[1] = 100_000;
-    let err = initialize(&v.ref_keys, &v.cur_keys, &[], &[], &matches, K, SIGMA, ITERATIONS, 0)
-        .unwrap_err();
+    let err = initialize(
+        &v.ref_keys,
+        &v.cur_keys,
+        &[],
+        &[],
+        &matches,
+        K,
+        SIGMA,
+        ITERATIONS,
+        0,
+    )
+    .unwrap_err();
     assert!(err.to_string().contains("out of range"), "{err}");
-    let err = initialize(&v.ref_keys, &v.cur_keys, &[0, 1], &[], &v.matches, K, SIGMA, ITERATIONS, 0)
-        .unwrap_err();
+    let err = initialize(
+        &v.ref_keys,
+        &v.cur_keys,
+        &[0, 1],
+        &[],
+        &v.matches,
+        K,
+        SIGMA,
+        ITERATIONS,
+        0,
+    )
+    .unwrap_err();
     assert!(err.to_string().contains("mask"), "{err}");
-    let err = initialize(&v.ref_keys, &v.cur_keys, &[], &[], &v.matches, [0.0, 1.0, 0.0, 0.0], SIGMA, ITERATIONS, 0)
-        .unwrap_err();
+    let err = initialize(
+        &v.ref_keys,
+        &v.cur_keys,
+        &[],
+        &[],
+        &v.matches,
+        [0.0, 1.0, 0.0, 0.0],
+        SIGMA,
+        ITERATIONS,
+        0,
+    )
+    .unwrap_err();
     assert!(err.to_string().contains("fx"), "{err}");
 }
