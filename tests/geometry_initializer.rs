@@ -42,7 +42,7 @@ fn project(p: &Vector3<f64>) -> Option<(f64, f64)> {
     }
     let u = K[0] * p.x / p.z + K[2];
     let v = K[1] * p.y / p.z + K[3];
-    (u >= 0.0 && u < WIDTH && v >= 0.0 && v < HEIGHT).then_some((u, v))
+    ((0.0..WIDTH).contains(&u) && (0.0..HEIGHT).contains(&v)).then_some((u, v))
 }
 
 fn gaussian(rng: &mut ChaCha8Rng) -> f64 {

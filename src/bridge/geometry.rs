@@ -50,7 +50,6 @@ pub mod ffi {
         /// Two-view initialisation. `ref_keys`, `cur_keys`: u, v pairs (undistorted);
         /// `ref_masked` / `cur_masked`: one byte per keypoint (non-zero = masked) or
         /// empty; `matches`: (reference index, current index) pairs.
-        #[allow(clippy::too_many_arguments)]
         fn initialize(
             ref_keys: &[f32],
             cur_keys: &[f32],
@@ -66,7 +65,6 @@ pub mod ffi {
         /// Sim3 RANSAC until a model with `min_inliers` is found or the budget is spent.
         /// `points1`, `points2`: x, y, z triples in each camera's frame; `sigma2_1`,
         /// `sigma2_2`: one level sigma^2 per match in each image.
-        #[allow(clippy::too_many_arguments)]
         fn solve_sim3(
             points1: &[f64],
             points2: &[f64],
