@@ -8,6 +8,10 @@
 // one that triangulates clearly more points in front of both cameras wins. When no
 // hypothesis wins clearly, or the parallax is too small, it refuses: a bad initial map
 // poisons everything after it, and the next frame gets another try.
+//
+// Tracking's adapter: construct from the reference frame's undistorted keypoints and
+// mask flags; call Initialize with the current frame's and the initial-search matches;
+// on success build the map from the triangulated matches (reference frame = world).
 #pragma once
 
 #include <cstdint>

@@ -40,7 +40,8 @@ class Sim3Solver {
                            int maxIterations = 300);
 
   // Runs up to `nIterations` more iterations (LoopClosing interleaves candidates, 5 at a
-  // time). Returns true as soon as a model reaches minInliers, with that model refitted to
+  // time). Returns true as soon as a model reaches minInliers (ORB-SLAM2 asks for strictly
+  // more; we read "minimum" literally), with that model refitted to
   // all its inliers in `model`, `inliers` (one flag per match) and `nInliers`. `noMore`
   // becomes true when the budget is spent or there are fewer matches than minInliers.
   bool Iterate(int nIterations, bool& noMore, std::vector<bool>& inliers, int& nInliers,

@@ -22,6 +22,8 @@ const ITERATIONS: i32 = 200;
 enum Scene {
     Volume,
     Plane,
+    /// Deeper than Volume: 4-20 m.
+    Far,
 }
 
 /// A rendered two-view problem: keypoints of both views, matches as index pairs
@@ -65,6 +67,10 @@ fn render(
         let x = rng.gen_range(-3.0..3.0);
         let p1 = match scene {
             Scene::Volume => Vector3::new(x, rng.gen_range(-2.2..2.2), rng.gen_range(4.0..9.0)),
+            Scene::Far => {
+                let z = rng.gen_range(4.0..20.0);
+                Vector3::new(x * z / 6.0, rng.gen_range(-0.4..0.4) * z, z)
+            }
             // The floor, 1.2 m below the camera (y points down), slightly sloped.
             Scene::Plane => Vector3::new(x, 1.2 + 0.1 * x, rng.gen_range(2.5..7.0)),
         };
@@ -458,4 +464,55 @@ fn runs_are_repeatable_and_bad_input_is_an_error() {
     )
     .unwrap_err();
     assert!(err.to_string().contains("fx"), "{err}");
+}
+
+#[test]
+fn a_short_baseline_is_refused_for_lack_of_parallax() {
+    // 3 cm sideways at 4-9 m: about 0.3 deg of parallax. Every hypothesis of the
+    // homography that then fits explains the points equally well.
+    let r21 = Rotation3::from_scaled_axis(Vector3::new(0.0, 0.02, 0.0));
+    let v = render(Scene::Volume, r21, Vector3::new(-0.03, 0.0, 0.0), 0.0, 11);
+    let r = run(&v, &[], &[]);
+    assert!(!r.initialized);
+    assert!(r.parallax_deg < 1.0, "{}", r.parallax_deg);
+
+    // 10 cm at 4-20 m: depth spreads the disparities over 10 px, enough for the
+    // fundamental matrix and an unambiguous motion, but the parallax of the 51st point
+    // stays under 1 deg.
+    let v = render(Scene::Far, r21, Vector3::new(-0.1, 0.0, 0.0), 0.0, 12);
+    let r = run(&v, &[], &[]);
+    assert_eq!(r.model, MODEL_F);
+    assert!(!r.initialized);
+    assert!(r.failure.contains("parallax"), "{}", r.failure);
+
+    // Twice the baseline doubles the parallax and the same scene initialises.
+    let v = render(Scene::Far, r21, Vector3::new(-0.2, 0.0, 0.0), 0.0, 12);
+    let r = run(&v, &[], &[]);
+    assert!(r.initialized, "{}", r.failure);
+    assert!(r.parallax_deg > 1.0);
+}
+
+/// Not a timing assertion: repeated runs (two threads each) must agree bit for bit; the
+/// median time per call is printed for the report.
+#[test]
+#[ignore]
+fn repeated_runs_agree_and_report_their_time() {
+    let (r21, t21) = motion();
+    let v = render(Scene::Volume, r21, t21, 1.0, 13);
+    let first = run(&v, &[], &[]);
+    let mut times = Vec::new();
+    for _ in 0..50 {
+        let start = std::time::Instant::now();
+        let r = run(&v, &[], &[]);
+        times.push(start.elapsed().as_secs_f64() * 1e3);
+        assert_eq!(r.rotation, first.rotation);
+        assert_eq!(r.points, first.points);
+    }
+    times.sort_by(f64::total_cmp);
+    println!(
+        "Initializer, {} matches, {} iterations: median {:.2} ms",
+        v.truth.len(),
+        ITERATIONS,
+        times[times.len() / 2]
+    );
 }
