@@ -22,6 +22,8 @@ const ITERATIONS: i32 = 200;
 enum Scene {
     Volume,
     Plane,
+    /// A tilted wall about 6 m ahead.
+    Wall,
     /// Deeper than Volume: 4-20 m.
     Far,
 }
@@ -67,6 +69,10 @@ fn render(
         let x = rng.gen_range(-3.0..3.0);
         let p1 = match scene {
             Scene::Volume => Vector3::new(x, rng.gen_range(-2.2..2.2), rng.gen_range(4.0..9.0)),
+            Scene::Wall => {
+                let y = rng.gen_range(-2.2..2.2);
+                Vector3::new(x, y, 6.0 + 0.3 * x - 0.2 * y)
+            }
             Scene::Far => {
                 let z = rng.gen_range(4.0..20.0);
                 Vector3::new(x * z / 6.0, rng.gen_range(-0.4..0.4) * z, z)
@@ -464,6 +470,19 @@ fn runs_are_repeatable_and_bad_input_is_an_error() {
     )
     .unwrap_err();
     assert!(err.to_string().contains("fx"), "{err}");
+}
+
+#[test]
+fn a_plane_with_two_plausible_motions_is_refused() {
+    // Faugeras' two-fold ambiguity: for this wall and motion a second (R, t) puts most
+    // of the points in front of both cameras too; ORB-SLAM2 waits for a clearer pair.
+    let (r21, t21) = motion();
+    let v = render(Scene::Wall, r21, t21, 0.0, 14);
+    let r = run(&v, &[], &[]);
+    assert_eq!(r.model, MODEL_H);
+    assert!(!r.initialized);
+    assert!(r.second_good as f64 >= 0.75 * r.best_good as f64);
+    assert!(r.failure.contains("clearly better"), "{}", r.failure);
 }
 
 #[test]
