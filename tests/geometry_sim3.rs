@@ -297,3 +297,28 @@ fn bad_input_is_an_error() {
     .unwrap_err();
     assert!(err.to_string().contains("probability"), "{err}");
 }
+
+/// Not a timing assertion: repeated runs with the same seed must agree bit for bit; the
+/// median time per call is printed for the report.
+#[test]
+#[ignore]
+fn repeated_runs_agree_and_report_their_time() {
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let (s, r, t) = random_similarity(&mut rng);
+    let m = render(s, &r, &t, 200, 0.3, 60);
+    let first = solve(&m, false);
+    let mut times = Vec::new();
+    for _ in 0..50 {
+        let start = std::time::Instant::now();
+        let res = solve(&m, false);
+        times.push(start.elapsed().as_secs_f64() * 1e3);
+        assert_eq!(res.rotation, first.rotation);
+        assert_eq!(res.inliers, first.inliers);
+    }
+    times.sort_by(f64::total_cmp);
+    println!(
+        "Sim3Solver, 200 matches (30% wrong), {} iterations: median {:.3} ms",
+        first.iterations,
+        times[times.len() / 2]
+    );
+}
