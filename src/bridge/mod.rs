@@ -6,9 +6,7 @@
 //! these files and `cpp/`).
 
 pub mod features;
-<<<<<<< HEAD
-pub mod vision;
-=======
+pub mod geometry;
 pub mod optim;
+pub mod vision;
 pub mod vocab;
->>>>>>> optim
