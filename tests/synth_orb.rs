@@ -29,8 +29,14 @@ fn tum_counts(preset: TumPreset, frames: usize, step: usize) -> Vec<(u32, f64)> 
         .step_by(step)
         .map(|i| {
             let f = scene.render(i).unwrap();
-            let c = orb_mask_count(&grey(&f.rgb), k.width as u32, k.height as u32, &f.dynamic, TUM_FEATURES)
-                .unwrap();
+            let c = orb_mask_count(
+                &grey(&f.rgb),
+                k.width as u32,
+                k.height as u32,
+                &f.dynamic,
+                TUM_FEATURES,
+            )
+            .unwrap();
             let total = c.inside + c.outside;
             (total, c.inside as f64 / total.max(1) as f64)
         })
@@ -55,7 +61,10 @@ fn kitti_counts(preset: KittiPreset, frames: usize, step: usize) -> Vec<(u32, u3
 
 fn check_tum(preset: TumPreset, counts: &[(u32, f64)]) {
     for (i, (n, _)) in counts.iter().enumerate() {
-        assert!(*n >= TUM_MIN_KEYPOINTS, "{preset}: sample {i} has {n} keypoints");
+        assert!(
+            *n >= TUM_MIN_KEYPOINTS,
+            "{preset}: sample {i} has {n} keypoints"
+        );
     }
     let shares: Vec<f64> = counts.iter().map(|c| c.1).collect();
     if preset.is_walking() {
@@ -80,8 +89,14 @@ fn tum_frames_have_enough_keypoints_and_moving_share() {
 fn kitti_frames_have_enough_keypoints() {
     for preset in KittiPreset::ALL {
         for (i, (left, right)) in kitti_counts(preset, 40, 13).into_iter().enumerate() {
-            assert!(left >= KITTI_MIN_KEYPOINTS, "{preset}: sample {i} left {left}");
-            assert!(right >= KITTI_MIN_KEYPOINTS, "{preset}: sample {i} right {right}");
+            assert!(
+                left >= KITTI_MIN_KEYPOINTS,
+                "{preset}: sample {i} left {left}"
+            );
+            assert!(
+                right >= KITTI_MIN_KEYPOINTS,
+                "{preset}: sample {i} right {right}"
+            );
         }
     }
 }

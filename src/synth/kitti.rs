@@ -121,7 +121,12 @@ impl KittiScene {
         let posed = PosedScene::at(&self.world.objects, Self::time(index));
         let pose = self.pose(index);
         let left = render(&self.world, &posed, &pose, KITTI_INTRINSICS);
-        let right = render(&self.world, &posed, &self.right_pose(index), KITTI_INTRINSICS);
+        let right = render(
+            &self.world,
+            &posed,
+            &self.right_pose(index),
+            KITTI_INTRINSICS,
+        );
         let noise = |camera: u64| mix(self.seed, NOISE_SALT, self.preset as u64, camera);
         let frame = index as u64;
         Ok(KittiFrame {
@@ -158,14 +163,21 @@ fn scientific(x: f64, digits: usize) -> String {
 fn calib() -> String {
     let k = KITTI_INTRINSICS;
     let row = |tx: f64| {
-        [k.fx, 0.0, k.cx, tx, 0.0, k.fy, k.cy, 0.0, 0.0, 0.0, 1.0, 0.0]
-            .iter()
-            .map(|&v| scientific(v, 12))
-            .collect::<Vec<_>>()
-            .join(" ")
+        [
+            k.fx, 0.0, k.cx, tx, 0.0, k.fy, k.cy, 0.0, 0.0, 0.0, 1.0, 0.0,
+        ]
+        .iter()
+        .map(|&v| scientific(v, 12))
+        .collect::<Vec<_>>()
+        .join(" ")
     };
     let mut s = String::new();
-    for (name, tx) in [("P0", 0.0), ("P1", -KITTI_BF), ("P2", 0.0), ("P3", -KITTI_BF)] {
+    for (name, tx) in [
+        ("P0", 0.0),
+        ("P1", -KITTI_BF),
+        ("P2", 0.0),
+        ("P3", -KITTI_BF),
+    ] {
         let _ = writeln!(s, "{name}: {}", row(tx));
     }
     s

@@ -121,7 +121,11 @@ pub enum KittiPreset {
 }
 
 impl KittiPreset {
-    pub const ALL: [KittiPreset; 3] = [KittiPreset::Street, KittiPreset::Highway, KittiPreset::Static];
+    pub const ALL: [KittiPreset; 3] = [
+        KittiPreset::Street,
+        KittiPreset::Highway,
+        KittiPreset::Static,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -132,13 +136,21 @@ impl KittiPreset {
     }
 }
 
-fn parse_preset<P: Copy>(all: &[P], name_of: fn(P) -> &'static str, s: &str) -> Result<P, SynthError> {
+fn parse_preset<P: Copy>(
+    all: &[P],
+    name_of: fn(P) -> &'static str,
+    s: &str,
+) -> Result<P, SynthError> {
     all.iter()
         .copied()
         .find(|p| name_of(*p) == s)
         .ok_or_else(|| SynthError::UnknownPreset {
             name: s.to_string(),
-            expected: all.iter().map(|p| name_of(*p)).collect::<Vec<_>>().join(", "),
+            expected: all
+                .iter()
+                .map(|p| name_of(*p))
+                .collect::<Vec<_>>()
+                .join(", "),
         })
 }
 

@@ -40,11 +40,8 @@ fn write_png(
     colour: ExtendedColorType,
 ) -> Result<(), SynthError> {
     let file = File::create(path).map_err(io_error(path))?;
-    let encoder = PngEncoder::new_with_quality(
-        BufWriter::new(file),
-        CompressionType::Fast,
-        FilterType::Sub,
-    );
+    let encoder =
+        PngEncoder::new_with_quality(BufWriter::new(file), CompressionType::Fast, FilterType::Sub);
     encoder
         .write_image(bytes, width as u32, height as u32, colour)
         .map_err(|source| SynthError::Image {
@@ -101,7 +98,12 @@ pub fn write_frame_gt(
         &dir.join(format!("{stem}.json")),
         &frame_instances_json(instances, objects),
     )?;
-    write_grey(&gt.join("dynamic").join(format!("{stem}.png")), w, h, dynamic)
+    write_grey(
+        &gt.join("dynamic").join(format!("{stem}.png")),
+        w,
+        h,
+        dynamic,
+    )
 }
 
 /// `gt/objects.json`.

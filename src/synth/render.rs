@@ -162,8 +162,16 @@ fn screen_rect(c: &Vector3<f64>, radius: Option<f64>, intr: &Intrinsics) -> Opti
     let bound = |x: f64, f: f64, centre: f64| {
         let hi = x + r;
         let lo = x - r;
-        let max = if hi >= 0.0 { hi / (c.z - r) } else { hi / (c.z + r) };
-        let min = if lo <= 0.0 { lo / (c.z - r) } else { lo / (c.z + r) };
+        let max = if hi >= 0.0 {
+            hi / (c.z - r)
+        } else {
+            hi / (c.z + r)
+        };
+        let min = if lo <= 0.0 {
+            lo / (c.z - r)
+        } else {
+            lo / (c.z + r)
+        };
         // One pixel of margin for the corner rays and rounding.
         (centre + f * min - 1.0, centre + f * max + 1.0)
     };
@@ -246,7 +254,9 @@ pub fn noisy_rgb(r: &Rendered, seed: u64, frame: u64) -> Vec<u8> {
                 let i = (row * r.width + col) as u64;
                 for (c, v) in px.iter_mut().enumerate() {
                     let n = gaussian(mix(seed, frame, i, c as u64 + 1));
-                    *v = (r.colour[i as usize][c] + IMAGE_NOISE * n).round().clamp(0.0, 255.0) as u8;
+                    *v = (r.colour[i as usize][c] + IMAGE_NOISE * n)
+                        .round()
+                        .clamp(0.0, 255.0) as u8;
                 }
             }
         });

@@ -205,10 +205,26 @@ fn seated_person(id: u16, pose: Iso, look: Look, gesture: f64, seed: u64) -> Obj
                 look.shirt,
                 upper(arm(1.0), 0.0, -0.6),
             ),
-            Part::new(ellipsoid(0.075, 0.23, 0.075), look.trousers, at(-0.1, 0.17, 0.5)),
-            Part::new(ellipsoid(0.075, 0.23, 0.075), look.trousers, at(0.1, 0.17, 0.5)),
-            Part::new(ellipsoid(0.06, 0.06, 0.25), look.trousers, at(-0.1, 0.4, 0.25)),
-            Part::new(ellipsoid(0.06, 0.06, 0.25), look.trousers, at(0.1, 0.4, 0.25)),
+            Part::new(
+                ellipsoid(0.075, 0.23, 0.075),
+                look.trousers,
+                at(-0.1, 0.17, 0.5),
+            ),
+            Part::new(
+                ellipsoid(0.075, 0.23, 0.075),
+                look.trousers,
+                at(0.1, 0.17, 0.5),
+            ),
+            Part::new(
+                ellipsoid(0.06, 0.06, 0.25),
+                look.trousers,
+                at(-0.1, 0.4, 0.25),
+            ),
+            Part::new(
+                ellipsoid(0.06, 0.06, 0.25),
+                look.trousers,
+                at(0.1, 0.4, 0.25),
+            ),
         ],
     }
 }
@@ -259,9 +275,17 @@ fn room(m: &mut Materials) -> Object {
         add(cuboid(0.025, 0.025, 0.355), metal, at(x, y, 0.355));
     }
     add(cuboid(1.05, 0.01, 0.25), wood, at(0.5, 2.52, 0.45));
-    add(cuboid(0.3, 0.025, 0.19), screen, yawed(0.2, 2.35, 1.03, 0.1));
+    add(
+        cuboid(0.3, 0.025, 0.19),
+        screen,
+        yawed(0.2, 2.35, 1.03, 0.1),
+    );
     add(cuboid(0.03, 0.03, 0.07), metal, at(0.2, 2.38, 0.835));
-    add(cuboid(0.26, 0.025, 0.17), screen, yawed(0.95, 2.3, 1.0, -0.25));
+    add(
+        cuboid(0.26, 0.025, 0.17),
+        screen,
+        yawed(0.95, 2.3, 1.0, -0.25),
+    );
     add(cuboid(0.03, 0.03, 0.06), metal, at(0.95, 2.33, 0.825));
     add(cuboid(0.15, 0.11, 0.09), card, yawed(1.35, 2.1, 0.855, 0.3));
     add(cuboid(0.1, 0.08, 0.06), card, yawed(1.33, 2.12, 1.0, -0.2));
@@ -280,11 +304,7 @@ fn room(m: &mut Materials) -> Object {
         let x = [2.3, -2.2, 1.9][i] + m.rng.gen_range(-0.2..0.2);
         let y = [-0.9, -1.8, -2.5][i] + m.rng.gen_range(-0.2..0.2);
         let yaw = m.rng.gen_range(-0.5..0.5);
-        parts.push(Part::new(
-            cuboid(h * 1.3, h, h),
-            card,
-            yawed(x, y, h, yaw),
-        ));
+        parts.push(Part::new(cuboid(h * 1.3, h, h), card, yawed(x, y, h, yaw)));
     }
     // Posters and a whiteboard: thin boxes on the walls, each with its own texture.
     let posters = [
@@ -341,7 +361,13 @@ pub fn build(preset: TumPreset, seed: u64) -> World {
             for (i, (x, y)) in [(-0.45, 1.5), (0.8, 1.45)].into_iter().enumerate() {
                 let pose = yawed(x, y, 0.0, PI + 0.3 * (i as f64 - 0.5));
                 let person_look = look(&mut m);
-                objects.push(seated_person(id(), pose, person_look, 0.12, seed + i as u64));
+                objects.push(seated_person(
+                    id(),
+                    pose,
+                    person_look,
+                    0.12,
+                    seed + i as u64,
+                ));
                 objects.push(chair(id(), pose, chair_material));
             }
         }

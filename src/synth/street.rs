@@ -161,7 +161,8 @@ impl Builder {
     fn moving_car(&mut self, z0: f64, lateral: f64, speed: f64, reverse: bool) {
         let preset = self.preset;
         let sign = if reverse { -1.0 } else { 1.0 };
-        let body: Motion = Arc::new(move |t| road_frame(preset, z0 + sign * speed * t, lateral, reverse));
+        let body: Motion =
+            Arc::new(move |t| road_frame(preset, z0 + sign * speed * t, lateral, reverse));
         let distance: Arc<dyn Fn(f64) -> f64 + Send + Sync> = Arc::new(move |t| speed * t);
         let parts = self.car_parts(Some(distance));
         self.push("car", true, Placement::Animated(body), parts);
@@ -287,9 +288,18 @@ pub fn build(preset: KittiPreset, seed: u64, duration: f64) -> World {
     };
     let l = layout(preset);
     let parts = street(&mut b, &l, z_end);
-    b.push("background", false, Placement::Fixed(Iso::identity()), parts);
+    b.push(
+        "background",
+        false,
+        Placement::Fixed(Iso::identity()),
+        parts,
+    );
     // Parked cars along the parking lanes, with gaps.
-    let parked_gap = if preset == KittiPreset::Static { 5.5..9.0 } else { 6.0..16.0 };
+    let parked_gap = if preset == KittiPreset::Static {
+        5.5..9.0
+    } else {
+        6.0..16.0
+    };
     for &lateral in &l.parking {
         let mut z = -BEHIND + b.rng.gen_range(0.0..6.0);
         while z < z_end {
@@ -300,10 +310,18 @@ pub fn build(preset: KittiPreset, seed: u64, duration: f64) -> World {
     if preset != KittiPreset::Static {
         // Same-direction traffic: cars spaced along each lane, from behind the camera to
         // the view range; the ego lane keeps clear of the camera itself.
-        let spacing = if preset == KittiPreset::Highway { 22.0..45.0 } else { 30.0..60.0 };
+        let spacing = if preset == KittiPreset::Highway {
+            22.0..45.0
+        } else {
+            30.0..60.0
+        };
         for (lateral, speed) in l.lanes.clone() {
             let reach = (speed - ego_speed).abs() * duration;
-            let mut z = if lateral == 0.0 { 14.0 } else { -BEHIND - reach } + b.rng.gen_range(0.0..8.0);
+            let mut z = if lateral == 0.0 {
+                14.0
+            } else {
+                -BEHIND - reach
+            } + b.rng.gen_range(0.0..8.0);
             while z < VIEW_RANGE + reach {
                 b.moving_car(z, lateral, speed, false);
                 z += b.rng.gen_range(spacing.clone());
@@ -340,7 +358,11 @@ mod tests {
         let count = |preset| {
             let w = build(preset, 1, 10.0);
             let moving = w.objects.iter().filter(|o| o.moving).count();
-            let parked = w.objects.iter().filter(|o| o.class == "car" && !o.moving).count();
+            let parked = w
+                .objects
+                .iter()
+                .filter(|o| o.class == "car" && !o.moving)
+                .count();
             (moving, parked)
         };
         let (m, p) = count(KittiPreset::Static);

@@ -70,7 +70,7 @@ impl Material {
     pub fn sample(&self, p: &Vector3<f64>, footprint: f64) -> [f32; 3] {
         let mut v = 0.5f32;
         let mut tint = [1.0f32; 3];
-        for k in 0..OCTAVES {
+        for (k, amplitude) in AMPLITUDE.iter().enumerate() {
             // Cell size in pixels along the finest axis of this octave.
             let inv = self.scale[k].max();
             let pixels = 1.0 / (inv * footprint);
@@ -85,7 +85,7 @@ impl Material {
                 q.y.floor() as i64 as u64,
                 q.z.floor() as i64 as u64,
             );
-            v += weight * AMPLITUDE[k] * ((h & 0xffff) as f32 / 65535.0 - 0.5);
+            v += weight * amplitude * ((h & 0xffff) as f32 / 65535.0 - 0.5);
             if k == 1 {
                 // A colour tint per mid-size cell, so the scene is not two-tone.
                 for (c, t) in tint.iter_mut().enumerate() {

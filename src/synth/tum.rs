@@ -171,7 +171,12 @@ pub fn render_tum(
     let (w, h) = (TUM_INTRINSICS.width, TUM_INTRINSICS.height);
     (0..frames).into_par_iter().try_for_each(|i| {
         let f = scene.render(i)?;
-        output::write_rgb(&out.join("rgb").join(format!("{}.png", f.stem)), w, h, &f.rgb)?;
+        output::write_rgb(
+            &out.join("rgb").join(format!("{}.png", f.stem)),
+            w,
+            h,
+            &f.rgb,
+        )?;
         output::write_grey16(
             &out.join("depth").join(format!("{}.png", f.stem)),
             w,
@@ -183,8 +188,14 @@ pub fn render_tum(
 
     let stems: Vec<String> = (0..frames).map(TumScene::stem).collect();
     let name = preset.name();
-    output::write_text(&out.join("rgb.txt"), &list("color images", name, "rgb", &stems))?;
-    output::write_text(&out.join("depth.txt"), &list("depth maps", name, "depth", &stems))?;
+    output::write_text(
+        &out.join("rgb.txt"),
+        &list("color images", name, "rgb", &stems),
+    )?;
+    output::write_text(
+        &out.join("depth.txt"),
+        &list("depth maps", name, "depth", &stems),
+    )?;
     let mut assoc = String::new();
     for s in &stems {
         let _ = writeln!(assoc, "{s} rgb/{s}.png {s} depth/{s}.png");
