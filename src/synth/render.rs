@@ -13,7 +13,7 @@ use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
 
 use super::camera::Intrinsics;
-use super::scene::{face_index, intersect, local_normal, PosedScene, Shape, World};
+use super::scene::{face_index, intersect, local_normal, PosedPart, PosedScene, Shape, World};
 use super::texture::{mix, unit};
 use crate::trajectory::Pose;
 
@@ -63,9 +63,7 @@ impl<'w> View<'w> {
         let tiles_y = intr.height.div_ceil(TILE);
         let mut tiles = vec![Vec::new(); tiles_x * tiles_y];
         for (index, part) in posed.parts.iter().enumerate() {
-            let radius = part.shape.bounding_radius();
-            let centre = rot.transpose() * (part.centre - origin);
-            let Some(rect) = screen_rect(&centre, radius, &intr) else {
+            let Some(rect) = part_rect(part, &origin, &rot, &intr) else {
                 continue;
             };
             let tx0 = (rect[0].max(0.0) as usize) / TILE;
@@ -144,6 +142,41 @@ impl<'w> View<'w> {
         let light = AMBIENT + DIFFUSE * normal.dot(&self.world.light).max(0.0) as f32;
         albedo.map(|c| c * light)
     }
+}
+
+/// Conservative pixel rectangle of a part: the projected corners of its local bounding
+/// box when they all lie in front of the camera (tight for the long, thin boxes of
+/// furniture), else that of its bounding sphere.
+fn part_rect(
+    part: &PosedPart,
+    origin: &Vector3<f64>,
+    rot: &Matrix3<f64>,
+    intr: &Intrinsics,
+) -> Option<[f64; 4]> {
+    let centre = rot.transpose() * (part.centre - origin);
+    let radius = part.shape.bounding_radius();
+    let half = match part.shape {
+        Shape::Cuboid(h) | Shape::Ellipsoid(h) => h,
+        Shape::Room(_) => return screen_rect(&centre, radius, intr),
+    };
+    let to_camera = rot.transpose() * part.rot_wl;
+    let mut rect = [f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY];
+    for corner in 0..8 {
+        let sign = |bit: usize| if corner & bit == 0 { -1.0 } else { 1.0 };
+        let local = Vector3::new(sign(1) * half.x, sign(2) * half.y, sign(4) * half.z);
+        let c = centre + to_camera * local;
+        if c.z <= 1e-3 {
+            return screen_rect(&centre, radius, intr);
+        }
+        let (u, v) = (intr.cx + intr.fx * c.x / c.z, intr.cy + intr.fy * c.y / c.z);
+        rect = [rect[0].min(u), rect[1].max(u), rect[2].min(v), rect[3].max(v)];
+    }
+    // One pixel of margin for the corner rays and rounding.
+    let [u0, u1, v0, v1] = [rect[0] - 1.0, rect[1] + 1.0, rect[2] - 1.0, rect[3] + 1.0];
+    if u1 < -1.0 || v1 < -1.0 || u0 > intr.width as f64 || v0 > intr.height as f64 {
+        return None;
+    }
+    Some([u0, u1, v0, v1])
 }
 
 /// Conservative pixel rectangle [u0, u1, v0, v1] of a sphere (camera-frame centre), or
@@ -241,6 +274,11 @@ pub fn gaussian(h: u64) -> f32 {
     (sum as f32 / 65536.0 - 2.0) * 3.0f32.sqrt()
 }
 
+/// Rounds to the nearest byte (no libm call: the value is clamped non-negative first).
+fn to_u8(v: f32) -> u8 {
+    (v.clamp(0.0, 255.0) + 0.5) as u8
+}
+
 /// Image noise: Gaussian with this sigma (grey levels), as a lit indoor sensor shows.
 const IMAGE_NOISE: f32 = 1.2;
 
@@ -271,7 +309,7 @@ pub fn noisy_grey(r: &Rendered, seed: u64, frame: u64) -> Vec<u8> {
         .map(|(i, c)| {
             let luma = 0.299 * c[0] + 0.587 * c[1] + 0.114 * c[2];
             let n = gaussian(mix(seed, frame, i as u64, 0x6e6f));
-            (luma + IMAGE_NOISE * n).round().clamp(0.0, 255.0) as u8
+            to_u8(luma + IMAGE_NOISE * n)
         })
         .collect()
 }

@@ -79,12 +79,7 @@ impl Material {
             }
             let weight = ((pixels - FADE_START) / (FADE_END - FADE_START)).min(1.0) as f32;
             let q = p.component_mul(&self.scale[k]) + self.offset[k];
-            let h = mix(
-                self.seed ^ (k as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15),
-                q.x.floor() as i64 as u64,
-                q.y.floor() as i64 as u64,
-                q.z.floor() as i64 as u64,
-            );
+            let h = cell_hash(self.seed.wrapping_add(k as u64), floor(q.x), floor(q.y), floor(q.z));
             v += weight * amplitude * ((h & 0xffff) as f32 / 65535.0 - 0.5);
             if k == 1 {
                 // A colour tint per mid-size cell, so the scene is not two-tone.
@@ -101,6 +96,29 @@ impl Material {
         }
         out
     }
+}
+
+/// `x.floor() as i64` without the libm call (baseline x86-64 has no rounding
+/// instruction, and this runs several times per ray).
+fn floor(x: f64) -> i64 {
+    let i = x as i64;
+    if (i as f64) > x {
+        i - 1
+    } else {
+        i
+    }
+}
+
+/// Hash of a lattice cell: the coordinates are spread by large odd multipliers and
+/// finished with one SplitMix64 round (cheaper than [`mix`], which runs per ray octave).
+fn cell_hash(seed: u64, x: i64, y: i64, z: i64) -> u64 {
+    let mut h = seed
+        ^ (x as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)
+        ^ (y as u64).wrapping_mul(0xc2b2_ae3d_27d4_eb4f)
+        ^ (z as u64).wrapping_mul(0x1656_67b1_9e37_79f9);
+    h = (h ^ (h >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    h = (h ^ (h >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    h ^ (h >> 31)
 }
 
 /// A 64-bit hash of four words (SplitMix64 finaliser rounds): deterministic on every
@@ -124,6 +142,13 @@ pub fn unit(h: u64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn fast_floor_matches_floor() {
+        for x in [-2.5, -2.0, -0.1, 0.0, 0.3, 1.0, 7.9, -1e6 - 0.5] {
+            assert_eq!(floor(x), x.floor() as i64, "{x}");
+        }
+    }
 
     #[test]
     fn texture_is_anchored_and_multiscale() {
