@@ -101,6 +101,43 @@ fn kitti_frames_have_enough_keypoints() {
     }
 }
 
+/// The image as ORB sees it at its top pyramid level (8 levels, scale 1.2).
+fn top_level(grey: Vec<u8>, w: u32, h: u32) -> (Vec<u8>, u32, u32) {
+    let scale = 1.2f64.powi(7);
+    let (sw, sh) = (
+        (w as f64 / scale).round() as u32,
+        (h as f64 / scale).round() as u32,
+    );
+    let img = image::GrayImage::from_raw(w, h, grey).unwrap();
+    let small = image::imageops::resize(&img, sw, sh, image::imageops::FilterType::Triangle);
+    (small.into_raw(), sw, sh)
+}
+
+/// Corners at the coarsest pyramid level: ORB-SLAM2 asks ~60 of its 1000 features there.
+const TOP_LEVEL_MIN_KEYPOINTS: u32 = 60;
+
+#[test]
+fn coarsest_pyramid_level_still_has_corners() {
+    for preset in TumPreset::ALL {
+        let scene = TumScene::new(preset, 300, 3).unwrap();
+        for i in [0, 150] {
+            let f = scene.render(i).unwrap();
+            let (g, w, h) = top_level(grey(&f.rgb), 640, 480);
+            let n = orb_mask_count(&g, w, h, &vec![0; g.len()], TUM_FEATURES)
+                .unwrap()
+                .outside;
+            assert!(n >= TOP_LEVEL_MIN_KEYPOINTS, "{preset} frame {i}: {n}");
+        }
+    }
+    let scene = KittiScene::new(KittiPreset::Street, 2, 3).unwrap();
+    let f = scene.render(1).unwrap();
+    let (g, w, h) = top_level(f.left, 1241, 376);
+    let n = orb_mask_count(&g, w, h, &vec![0; g.len()], KITTI_FEATURES)
+        .unwrap()
+        .outside;
+    assert!(n >= TOP_LEVEL_MIN_KEYPOINTS, "kitti: {n}");
+}
+
 fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * p).round() as usize]
 }

@@ -124,9 +124,9 @@ pub fn tum_pose(preset: TumPreset, t: f64, duration: f64) -> Pose {
             let pos = eye + Vector3::new(wave(0.03, 4.0, 0.0, t), 0.0, wave(0.02, 3.0, 0.0, t));
             yaw_tilt_roll(
                 pos,
-                wave(0.4, 6.0, 0.0, t),
-                0.19 + wave(0.22, 5.0, 0.0, t),
                 wave(0.3, 4.5, 0.0, t),
+                0.15 + wave(0.15, 3.5, 0.0, t),
+                wave(0.3, 4.5, 1.3, t),
             )
         }
         TumPreset::WalkingHalfsphere => {

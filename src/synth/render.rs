@@ -160,7 +160,12 @@ fn part_rect(
         Shape::Room(_) => return screen_rect(&centre, radius, intr),
     };
     let to_camera = rot.transpose() * part.rot_wl;
-    let mut rect = [f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY];
+    let mut rect = [
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    ];
     for corner in 0..8 {
         let sign = |bit: usize| if corner & bit == 0 { -1.0 } else { 1.0 };
         let local = Vector3::new(sign(1) * half.x, sign(2) * half.y, sign(4) * half.z);
@@ -169,7 +174,12 @@ fn part_rect(
             return screen_rect(&centre, radius, intr);
         }
         let (u, v) = (intr.cx + intr.fx * c.x / c.z, intr.cy + intr.fy * c.y / c.z);
-        rect = [rect[0].min(u), rect[1].max(u), rect[2].min(v), rect[3].max(v)];
+        rect = [
+            rect[0].min(u),
+            rect[1].max(u),
+            rect[2].min(v),
+            rect[3].max(v),
+        ];
     }
     // One pixel of margin for the corner rays and rounding.
     let [u0, u1, v0, v1] = [rect[0] - 1.0, rect[1] + 1.0, rect[2] - 1.0, rect[3] + 1.0];

@@ -30,6 +30,10 @@ const FADE_END: f64 = 1.8;
 /// of varied shapes look less like a grid and give corners of every orientation.
 const ASPECT_SPREAD: f64 = 0.45;
 
+/// Strength of the per-cell brightness and colour tints (fractions of the colour).
+const TINT_BRIGHTNESS: f32 = 0.4;
+const TINT_COLOUR: f32 = 0.25;
+
 /// A two-tone procedural material.
 #[derive(Debug, Clone)]
 pub struct Material {
@@ -79,13 +83,22 @@ impl Material {
             }
             let weight = ((pixels - FADE_START) / (FADE_END - FADE_START)).min(1.0) as f32;
             let q = p.component_mul(&self.scale[k]) + self.offset[k];
-            let h = cell_hash(self.seed.wrapping_add(k as u64), floor(q.x), floor(q.y), floor(q.z));
+            let h = cell_hash(
+                self.seed.wrapping_add(k as u64),
+                floor(q.x),
+                floor(q.y),
+                floor(q.z),
+            );
             v += weight * amplitude * ((h & 0xffff) as f32 / 65535.0 - 0.5);
             if k == 1 {
-                // A colour tint per mid-size cell, so the scene is not two-tone.
+                // A tint per mid-size cell, so the scene is not two-tone: a brightness
+                // part (corners at coarse pyramid levels) and a colour part.
+                let brightness = ((h >> 40) & 0xff) as f32 / 255.0 - 0.5;
                 for (c, t) in tint.iter_mut().enumerate() {
                     let bits = (h >> (16 + 8 * c)) & 0xff;
-                    *t += weight * 0.35 * (bits as f32 / 255.0 - 0.5);
+                    *t += weight
+                        * (TINT_BRIGHTNESS * brightness
+                            + TINT_COLOUR * (bits as f32 / 255.0 - 0.5));
                 }
             }
         }
