@@ -460,11 +460,11 @@ fn depth_metric_and_inverse_outputs() {
     let path = dir.path().join("depth.onnx");
     depth_model(&path, [Named("H"), Named("W")], 2.0, true);
     let frame = depth_frame();
-    let probe = |d: &sfgslam::motion::rigid::DepthMap| (d.at(10, 32), d.at(80, 32));
+    let probe = |d: &sfgslam::dataset::DepthImage| (d.get_pixel(10, 32).0[0], d.get_pixel(80, 32).0[0]);
     // Output 0 on black, 1.6 on grey.
     let mut m = open_depth(&path, DepthKind::Metric { scale: 1.5 }, PixelNorm::UNIT);
     let d = m.depth(&frame).unwrap();
-    assert_eq!((d.width, d.height), (96, 64));
+    assert_eq!(d.dimensions(), (96, 64));
     let (left, right) = probe(&d);
     assert_eq!(left, 0.0, "zero depth is invalid");
     assert_near(right, 2.4, "metric");
@@ -512,9 +512,9 @@ fn depth_from_a_fixed_size_export_without_channel_axis() {
     depth_model(&path, [Fixed(32), Fixed(48)], 2.0, false);
     let mut m = open_depth(&path, DepthKind::Metric { scale: 1.0 }, PixelNorm::UNIT);
     let d = m.depth(&depth_frame()).unwrap();
-    assert_eq!((d.width, d.height), (96, 64));
-    assert_eq!(d.at(10, 32), 0.0);
-    assert_near(d.at(80, 32), 1.6, "resized back");
+    assert_eq!(d.dimensions(), (96, 64));
+    assert_eq!(d.get_pixel(10, 32).0[0], 0.0);
+    assert_near(d.get_pixel(80, 32).0[0], 1.6, "resized back");
 }
 
 // ---------------------------------------------------------------- wrong models

@@ -6,9 +6,8 @@ use sfgslam::bridge::vision::ffi;
 use sfgslam::infer::nanodet::NanoDet;
 use sfgslam::infer::EmbeddedSegmenter;
 use sfgslam::motion::flow::{DisFlow, DisPreset};
-use sfgslam::motion::pipeline::{
-    DepthSource, FlowDirection, Frame, MonoResidual, MotionRemoval,
-};
+use sfgslam::dataset::Frame;
+use sfgslam::motion::pipeline::{DepthSource, FlowDirection, MonoResidual, MotionRemoval};
 use sfgslam::motion::{Intrinsics, MaskConfig};
 
 const VIDEO: &str = "/usr/share/doc/opencv-doc/examples/data/vtest.avi";

@@ -29,8 +29,14 @@ fn tum_counts(preset: TumPreset, frames: usize, step: usize) -> Vec<(u32, f64)> 
         .step_by(step)
         .map(|i| {
             let f = scene.render(i).unwrap();
-            let c = orb_mask_count(&grey(&f.rgb), k.width as u32, k.height as u32, &f.dynamic, TUM_FEATURES)
-                .unwrap();
+            let c = orb_mask_count(
+                &grey(&f.rgb),
+                k.width as u32,
+                k.height as u32,
+                &f.dynamic,
+                TUM_FEATURES,
+            )
+            .unwrap();
             let total = c.inside + c.outside;
             (total, c.inside as f64 / total.max(1) as f64)
         })
@@ -55,7 +61,10 @@ fn kitti_counts(preset: KittiPreset, frames: usize, step: usize) -> Vec<(u32, u3
 
 fn check_tum(preset: TumPreset, counts: &[(u32, f64)]) {
     for (i, (n, _)) in counts.iter().enumerate() {
-        assert!(*n >= TUM_MIN_KEYPOINTS, "{preset}: sample {i} has {n} keypoints");
+        assert!(
+            *n >= TUM_MIN_KEYPOINTS,
+            "{preset}: sample {i} has {n} keypoints"
+        );
     }
     let shares: Vec<f64> = counts.iter().map(|c| c.1).collect();
     if preset.is_walking() {
@@ -80,10 +89,53 @@ fn tum_frames_have_enough_keypoints_and_moving_share() {
 fn kitti_frames_have_enough_keypoints() {
     for preset in KittiPreset::ALL {
         for (i, (left, right)) in kitti_counts(preset, 40, 13).into_iter().enumerate() {
-            assert!(left >= KITTI_MIN_KEYPOINTS, "{preset}: sample {i} left {left}");
-            assert!(right >= KITTI_MIN_KEYPOINTS, "{preset}: sample {i} right {right}");
+            assert!(
+                left >= KITTI_MIN_KEYPOINTS,
+                "{preset}: sample {i} left {left}"
+            );
+            assert!(
+                right >= KITTI_MIN_KEYPOINTS,
+                "{preset}: sample {i} right {right}"
+            );
         }
     }
+}
+
+/// The image as ORB sees it at its top pyramid level (8 levels, scale 1.2).
+fn top_level(grey: Vec<u8>, w: u32, h: u32) -> (Vec<u8>, u32, u32) {
+    let scale = 1.2f64.powi(7);
+    let (sw, sh) = (
+        (w as f64 / scale).round() as u32,
+        (h as f64 / scale).round() as u32,
+    );
+    let img = image::GrayImage::from_raw(w, h, grey).unwrap();
+    let small = image::imageops::resize(&img, sw, sh, image::imageops::FilterType::Triangle);
+    (small.into_raw(), sw, sh)
+}
+
+/// Corners at the coarsest pyramid level: ORB-SLAM2 asks ~60 of its 1000 features there.
+const TOP_LEVEL_MIN_KEYPOINTS: u32 = 60;
+
+#[test]
+fn coarsest_pyramid_level_still_has_corners() {
+    for preset in TumPreset::ALL {
+        let scene = TumScene::new(preset, 300, 3).unwrap();
+        for i in [0, 150] {
+            let f = scene.render(i).unwrap();
+            let (g, w, h) = top_level(grey(&f.rgb), 640, 480);
+            let n = orb_mask_count(&g, w, h, &vec![0; g.len()], TUM_FEATURES)
+                .unwrap()
+                .outside;
+            assert!(n >= TOP_LEVEL_MIN_KEYPOINTS, "{preset} frame {i}: {n}");
+        }
+    }
+    let scene = KittiScene::new(KittiPreset::Street, 2, 3).unwrap();
+    let f = scene.render(1).unwrap();
+    let (g, w, h) = top_level(f.left, 1241, 376);
+    let n = orb_mask_count(&g, w, h, &vec![0; g.len()], KITTI_FEATURES)
+        .unwrap()
+        .outside;
+    assert!(n >= TOP_LEVEL_MIN_KEYPOINTS, "kitti: {n}");
 }
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {

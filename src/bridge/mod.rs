@@ -6,4 +6,7 @@
 //! these files and `cpp/`).
 
 pub mod features;
+pub mod geometry;
+pub mod optim;
 pub mod vision;
+pub mod vocab;

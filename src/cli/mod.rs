@@ -6,6 +6,7 @@ pub mod eval;
 pub mod masks;
 pub mod motion_args;
 pub mod synth;
+pub mod vocab;
 
 use clap::{Parser, Subcommand};
 
@@ -32,6 +33,8 @@ pub enum Command {
     Masks(masks::MasksArgs),
     /// Render synthetic dynamic-scene sequences with full ground truth.
     Synth(synth::SynthArgs),
+    /// Train, convert (text <-> binary) and inspect bag-of-words vocabularies.
+    Vocab(vocab::VocabArgs),
 }
 
 /// Parses the process arguments and runs the chosen subcommand.
@@ -42,5 +45,6 @@ pub fn main() -> anyhow::Result<()> {
         Command::Synth(args) => synth::run(&args),
         Command::Masks(args) => masks::run(&args),
         Command::Bench(args) => bench::run(&args),
+        Command::Vocab(args) => vocab::run(&args),
     }
 }

@@ -13,7 +13,7 @@
 //! inverse depth, and depth known only up to one global scale still gives the right
 //! rigid flow, because the PnP camera motion is estimated from that same depth and its
 //! translation takes the same scale. Values that give no positive finite depth become
-//! 0 (invalid), as in [`DepthMap`].
+//! 0 (invalid), as in [`DepthImage`].
 
 use std::path::Path;
 
@@ -25,7 +25,7 @@ use ort::value::{TensorElementType, TensorRef};
 use super::adapter_io::{input_size, planar_rgb, resize_plane, PixelNorm, Signature, TensorInfo};
 use super::runtime::load_session;
 use super::InferError;
-use crate::motion::rigid::DepthMap;
+use crate::dataset::DepthImage;
 
 /// Monodepth2's and MiDaS' encoders downsample by 32.
 pub const DEPTH_SIZE_MULTIPLE: u32 = 32;
@@ -121,7 +121,7 @@ impl OnnxDepth {
     }
 
     /// Depth in metres over the frame (0 = invalid).
-    pub fn depth(&mut self, rgb: &RgbImage) -> Result<DepthMap, InferError> {
+    pub fn depth(&mut self, rgb: &RgbImage) -> Result<DepthImage, InferError> {
         let (w, h) = rgb.dimensions();
         if w == 0 || h == 0 {
             return Err(InferError::Input("empty image".into()));
@@ -151,11 +151,8 @@ impl OnnxDepth {
         };
         let values = resize_plane(map, (ow as u32, oh as u32), (w, h))?;
         let kind = self.options.kind;
-        Ok(DepthMap {
-            width: w,
-            height: h,
-            data: values.into_iter().map(|v| kind.depth(v)).collect(),
-        })
+        DepthImage::from_raw(w, h, values.into_iter().map(|v| kind.depth(v)).collect())
+            .ok_or_else(|| InferError::Run("depth buffer size".into()))
     }
 }
 

@@ -95,8 +95,8 @@ fn look(m: &mut Materials) -> Look {
     ];
     let shirt = shirts[m.rng.gen_range(0..shirts.len())];
     Look {
-        shirt: m.add([8.0, 8.0, 12.0], shirt, 0.16),
-        trousers: m.add([8.0, 8.0, 14.0], [130.0, 140.0, 200.0], 0.14),
+        shirt: m.add([40.0, 40.0, 45.0], shirt, 0.13),
+        trousers: m.add([35.0, 35.0, 45.0], [130.0, 140.0, 200.0], 0.12),
         skin: m.add([60.0, 35.0, 25.0], [245.0, 200.0, 170.0], 0.06),
     }
 }
@@ -205,10 +205,26 @@ fn seated_person(id: u16, pose: Iso, look: Look, gesture: f64, seed: u64) -> Obj
                 look.shirt,
                 upper(arm(1.0), 0.0, -0.6),
             ),
-            Part::new(ellipsoid(0.075, 0.23, 0.075), look.trousers, at(-0.1, 0.17, 0.5)),
-            Part::new(ellipsoid(0.075, 0.23, 0.075), look.trousers, at(0.1, 0.17, 0.5)),
-            Part::new(ellipsoid(0.06, 0.06, 0.25), look.trousers, at(-0.1, 0.4, 0.25)),
-            Part::new(ellipsoid(0.06, 0.06, 0.25), look.trousers, at(0.1, 0.4, 0.25)),
+            Part::new(
+                ellipsoid(0.075, 0.23, 0.075),
+                look.trousers,
+                at(-0.1, 0.17, 0.5),
+            ),
+            Part::new(
+                ellipsoid(0.075, 0.23, 0.075),
+                look.trousers,
+                at(0.1, 0.17, 0.5),
+            ),
+            Part::new(
+                ellipsoid(0.06, 0.06, 0.25),
+                look.trousers,
+                at(-0.1, 0.4, 0.25),
+            ),
+            Part::new(
+                ellipsoid(0.06, 0.06, 0.25),
+                look.trousers,
+                at(0.1, 0.4, 0.25),
+            ),
         ],
     }
 }
@@ -237,10 +253,10 @@ fn chair(id: u16, pose: Iso, material: u16) -> Object {
 
 /// The static room (instance 0): shell, furniture, posters.
 fn room(m: &mut Materials) -> Object {
-    let floor = m.add([110.0, 80.0, 55.0], [210.0, 160.0, 110.0], 0.5);
+    let floor = m.add([100.0, 70.0, 45.0], [210.0, 160.0, 110.0], 0.5);
     let ceiling = m.add([150.0, 150.0, 145.0], [250.0, 250.0, 245.0], 0.6);
-    let wall_a = m.add([90.0, 95.0, 110.0], [230.0, 225.0, 200.0], 0.7);
-    let wall_b = m.add([100.0, 85.0, 80.0], [240.0, 220.0, 190.0], 0.7);
+    let wall_a = m.add([80.0, 85.0, 100.0], [230.0, 225.0, 200.0], 0.7);
+    let wall_b = m.add([95.0, 80.0, 75.0], [240.0, 220.0, 190.0], 0.7);
     let wood = m.add([60.0, 35.0, 15.0], [200.0, 150.0, 90.0], 0.3);
     let metal = m.add([20.0, 20.0, 25.0], [170.0, 175.0, 185.0], 0.15);
     let screen = m.add([5.0, 10.0, 30.0], [120.0, 190.0, 240.0], 0.2);
@@ -259,9 +275,17 @@ fn room(m: &mut Materials) -> Object {
         add(cuboid(0.025, 0.025, 0.355), metal, at(x, y, 0.355));
     }
     add(cuboid(1.05, 0.01, 0.25), wood, at(0.5, 2.52, 0.45));
-    add(cuboid(0.3, 0.025, 0.19), screen, yawed(0.2, 2.35, 1.03, 0.1));
+    add(
+        cuboid(0.3, 0.025, 0.19),
+        screen,
+        yawed(0.2, 2.35, 1.03, 0.1),
+    );
     add(cuboid(0.03, 0.03, 0.07), metal, at(0.2, 2.38, 0.835));
-    add(cuboid(0.26, 0.025, 0.17), screen, yawed(0.95, 2.3, 1.0, -0.25));
+    add(
+        cuboid(0.26, 0.025, 0.17),
+        screen,
+        yawed(0.95, 2.3, 1.0, -0.25),
+    );
     add(cuboid(0.03, 0.03, 0.06), metal, at(0.95, 2.33, 0.825));
     add(cuboid(0.15, 0.11, 0.09), card, yawed(1.35, 2.1, 0.855, 0.3));
     add(cuboid(0.1, 0.08, 0.06), card, yawed(1.33, 2.12, 1.0, -0.2));
@@ -280,35 +304,37 @@ fn room(m: &mut Materials) -> Object {
         let x = [2.3, -2.2, 1.9][i] + m.rng.gen_range(-0.2..0.2);
         let y = [-0.9, -1.8, -2.5][i] + m.rng.gen_range(-0.2..0.2);
         let yaw = m.rng.gen_range(-0.5..0.5);
-        parts.push(Part::new(
-            cuboid(h * 1.3, h, h),
-            card,
-            yawed(x, y, h, yaw),
-        ));
+        parts.push(Part::new(cuboid(h * 1.3, h, h), card, yawed(x, y, h, yaw)));
     }
     // Posters and a whiteboard: thin boxes on the walls, each with its own texture.
+    // (centre, half extents); colours cycle through a palette.
     let posters = [
-        ([-1.6, 2.595, 1.7], [0.35, 0.005, 0.5], 0.0),
-        ([1.9, 2.595, 1.75], [0.45, 0.005, 0.3], 0.0),
-        ([-2.795, -1.2, 1.5], [0.005, 0.5, 0.4], 0.0),
-        ([2.795, -0.2, 1.6], [0.005, 0.7, 0.45], 0.0),
-        ([0.4, -2.995, 1.5], [0.9, 0.005, 0.5], 0.0),
-        ([-1.8, -2.99, 1.0], [0.45, 0.01, 1.0], 0.0),
+        ([-1.6, 2.595, 1.7], [0.35, 0.005, 0.5]),
+        ([1.9, 2.595, 1.75], [0.45, 0.005, 0.3]),
+        ([-2.795, -1.2, 1.5], [0.005, 0.5, 0.4]),
+        ([-2.795, -2.4, 1.9], [0.005, 0.35, 0.3]),
+        ([2.795, -0.2, 1.6], [0.005, 0.7, 0.45]),
+        ([2.795, -2.2, 1.2], [0.005, 0.4, 0.55]),
+        ([0.4, -2.995, 1.5], [0.9, 0.005, 0.5]),
+        ([-1.8, -2.99, 1.0], [0.45, 0.01, 1.0]),
+        ([1.9, -2.995, 1.7], [0.35, 0.005, 0.45]),
+        ([0.4, -2.97, 0.35], [0.6, 0.03, 0.25]),
     ];
-    for (i, (c, h, yaw)) in posters.into_iter().enumerate() {
-        let colour = [
-            [220.0, 80.0, 60.0],
-            [80.0, 200.0, 220.0],
-            [240.0, 220.0, 90.0],
-            [160.0, 230.0, 120.0],
-            [245.0, 245.0, 245.0],
-            [150.0, 110.0, 80.0],
-        ][i];
-        let material = m.add([15.0, 15.0, 20.0], colour, 0.18 + 0.04 * i as f64);
+    let palette = [
+        [220.0, 80.0, 60.0],
+        [80.0, 200.0, 220.0],
+        [240.0, 220.0, 90.0],
+        [160.0, 230.0, 120.0],
+        [245.0, 245.0, 245.0],
+        [230.0, 150.0, 200.0],
+    ];
+    for (i, (c, h)) in posters.into_iter().enumerate() {
+        let colour = palette[i % palette.len()];
+        let material = m.add([15.0, 15.0, 20.0], colour, 0.18 + 0.03 * i as f64);
         parts.push(Part::new(
             cuboid(h[0], h[1], h[2]),
             material,
-            yawed(c[0], c[1], c[2], yaw),
+            at(c[0], c[1], c[2]),
         ));
     }
     Object {
@@ -341,7 +367,13 @@ pub fn build(preset: TumPreset, seed: u64) -> World {
             for (i, (x, y)) in [(-0.45, 1.5), (0.8, 1.45)].into_iter().enumerate() {
                 let pose = yawed(x, y, 0.0, PI + 0.3 * (i as f64 - 0.5));
                 let person_look = look(&mut m);
-                objects.push(seated_person(id(), pose, person_look, 0.12, seed + i as u64));
+                objects.push(seated_person(
+                    id(),
+                    pose,
+                    person_look,
+                    0.12,
+                    seed + i as u64,
+                ));
                 objects.push(chair(id(), pose, chair_material));
             }
         }

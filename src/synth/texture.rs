@@ -30,6 +30,10 @@ const FADE_END: f64 = 1.8;
 /// of varied shapes look less like a grid and give corners of every orientation.
 const ASPECT_SPREAD: f64 = 0.45;
 
+/// Strength of the per-cell brightness and colour tints (fractions of the colour).
+const TINT_BRIGHTNESS: f32 = 0.4;
+const TINT_COLOUR: f32 = 0.25;
+
 /// A two-tone procedural material.
 #[derive(Debug, Clone)]
 pub struct Material {
@@ -70,7 +74,7 @@ impl Material {
     pub fn sample(&self, p: &Vector3<f64>, footprint: f64) -> [f32; 3] {
         let mut v = 0.5f32;
         let mut tint = [1.0f32; 3];
-        for k in 0..OCTAVES {
+        for (k, amplitude) in AMPLITUDE.iter().enumerate() {
             // Cell size in pixels along the finest axis of this octave.
             let inv = self.scale[k].max();
             let pixels = 1.0 / (inv * footprint);
@@ -79,18 +83,22 @@ impl Material {
             }
             let weight = ((pixels - FADE_START) / (FADE_END - FADE_START)).min(1.0) as f32;
             let q = p.component_mul(&self.scale[k]) + self.offset[k];
-            let h = mix(
-                self.seed ^ (k as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15),
-                q.x.floor() as i64 as u64,
-                q.y.floor() as i64 as u64,
-                q.z.floor() as i64 as u64,
+            let h = cell_hash(
+                self.seed.wrapping_add(k as u64),
+                floor(q.x),
+                floor(q.y),
+                floor(q.z),
             );
-            v += weight * AMPLITUDE[k] * ((h & 0xffff) as f32 / 65535.0 - 0.5);
+            v += weight * amplitude * ((h & 0xffff) as f32 / 65535.0 - 0.5);
             if k == 1 {
-                // A colour tint per mid-size cell, so the scene is not two-tone.
+                // A tint per mid-size cell, so the scene is not two-tone: a brightness
+                // part (corners at coarse pyramid levels) and a colour part.
+                let brightness = ((h >> 40) & 0xff) as f32 / 255.0 - 0.5;
                 for (c, t) in tint.iter_mut().enumerate() {
                     let bits = (h >> (16 + 8 * c)) & 0xff;
-                    *t += weight * 0.35 * (bits as f32 / 255.0 - 0.5);
+                    *t += weight
+                        * (TINT_BRIGHTNESS * brightness
+                            + TINT_COLOUR * (bits as f32 / 255.0 - 0.5));
                 }
             }
         }
@@ -101,6 +109,29 @@ impl Material {
         }
         out
     }
+}
+
+/// `x.floor() as i64` without the libm call (baseline x86-64 has no rounding
+/// instruction, and this runs several times per ray).
+fn floor(x: f64) -> i64 {
+    let i = x as i64;
+    if (i as f64) > x {
+        i - 1
+    } else {
+        i
+    }
+}
+
+/// Hash of a lattice cell: the coordinates are spread by large odd multipliers and
+/// finished with one SplitMix64 round (cheaper than [`mix`], which runs per ray octave).
+fn cell_hash(seed: u64, x: i64, y: i64, z: i64) -> u64 {
+    let mut h = seed
+        ^ (x as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)
+        ^ (y as u64).wrapping_mul(0xc2b2_ae3d_27d4_eb4f)
+        ^ (z as u64).wrapping_mul(0x1656_67b1_9e37_79f9);
+    h = (h ^ (h >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    h = (h ^ (h >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    h ^ (h >> 31)
 }
 
 /// A 64-bit hash of four words (SplitMix64 finaliser rounds): deterministic on every
@@ -124,6 +155,13 @@ pub fn unit(h: u64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn fast_floor_matches_floor() {
+        for x in [-2.5, -2.0, -0.1, 0.0, 0.3, 1.0, 7.9, -1e6 - 0.5] {
+            assert_eq!(floor(x), x.floor() as i64, "{x}");
+        }
+    }
 
     #[test]
     fn texture_is_anchored_and_multiscale() {
