@@ -10,11 +10,11 @@ use std::time::Instant;
 use image::imageops::FilterType;
 use nalgebra::Isometry3;
 use sfgslam::bridge::vision::ffi;
+use sfgslam::dataset::DepthImage;
 use sfgslam::infer::EmbeddedSegmenter;
 use sfgslam::motion::flow::{DisFlow, DisPreset, FlowEstimator};
 use sfgslam::motion::fusion::{dilate, flow_mask, fuse, MaskConfig};
 use sfgslam::motion::pose::estimate_motion;
-use sfgslam::dataset::DepthImage;
 use sfgslam::motion::rigid::rigid_residual;
 use sfgslam::motion::Intrinsics;
 
@@ -47,7 +47,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         cx: 319.5,
         cy: 239.5,
     };
-    let depth = DepthImage::from_raw(W, H, (0..W * H).map(|i| 2.0 + 0.002 * (i / W) as f32).collect()).unwrap();
+    let depth = DepthImage::from_raw(
+        W,
+        H,
+        (0..W * H).map(|i| 2.0 + 0.002 * (i / W) as f32).collect(),
+    )
+    .unwrap();
     let config = MaskConfig::default();
     for preset in [DisPreset::Ultrafast, DisPreset::Fast, DisPreset::Medium] {
         let mut dis = DisFlow::new(preset)?;

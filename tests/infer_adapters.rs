@@ -460,7 +460,8 @@ fn depth_metric_and_inverse_outputs() {
     let path = dir.path().join("depth.onnx");
     depth_model(&path, [Named("H"), Named("W")], 2.0, true);
     let frame = depth_frame();
-    let probe = |d: &sfgslam::dataset::DepthImage| (d.get_pixel(10, 32).0[0], d.get_pixel(80, 32).0[0]);
+    let probe =
+        |d: &sfgslam::dataset::DepthImage| (d.get_pixel(10, 32).0[0], d.get_pixel(80, 32).0[0]);
     // Output 0 on black, 1.6 on grey.
     let mut m = open_depth(&path, DepthKind::Metric { scale: 1.5 }, PixelNorm::UNIT);
     let d = m.depth(&frame).unwrap();

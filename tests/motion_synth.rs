@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 
 use sfgslam::dataset::tum;
 use sfgslam::motion::flow::{DisFlow, DisPreset};
-use sfgslam::motion::pipeline::{DepthSource, FlowDirection, MotionRemoval};
+use sfgslam::motion::pipeline::{default_flow_gap, DepthSource, FlowDirection, MotionRemoval};
 use sfgslam::motion::semantic::FolderSegmenter;
 use sfgslam::motion::{Intrinsics, MaskConfig, Variant};
 use sfgslam::settings::Settings;
@@ -36,7 +36,11 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 fn score(summary: &SynthSummary, variant: Variant) -> Scores {
     let settings = Settings::load(&summary.settings).unwrap();
-    let seq = tum::open_associations(&summary.sequence_dir, &summary.sequence_dir.join("associations.txt")).unwrap();
+    let seq = tum::open_associations(
+        &summary.sequence_dir,
+        &summary.sequence_dir.join("associations.txt"),
+    )
+    .unwrap();
     let k = Intrinsics {
         fx: settings.camera.fx,
         fy: settings.camera.fy,
@@ -53,6 +57,7 @@ fn score(summary: &SynthSummary, variant: Variant) -> Scores {
         k,
         DepthSource::Given,
         FlowDirection::Backward,
+        default_flow_gap(settings.camera.fps),
         Some(Box::new(FolderSegmenter::new(&instances).unwrap())),
         Some(Box::new(DisFlow::new(DisPreset::Fast).unwrap())),
     )
@@ -73,9 +78,14 @@ fn score(summary: &SynthSummary, variant: Variant) -> Scores {
         if rec.index == 0 {
             continue; // no flow partner yet
         }
-        let gt = image::open(summary.gt_dir.join("dynamic").join(format!("{}.png", rec.stem)))
-            .unwrap()
-            .to_luma8();
+        let gt = image::open(
+            summary
+                .gt_dir
+                .join("dynamic")
+                .join(format!("{}.png", rec.stem)),
+        )
+        .unwrap()
+        .to_luma8();
         let gt: Vec<bool> = gt.as_raw().iter().map(|&v| v != 0).collect();
         let ours: Vec<bool> = out.mask.iter().map(|&v| v != 0).collect();
         if gt.iter().any(|&g| g) {
@@ -100,12 +110,21 @@ fn check_preset(preset: TumPreset, seed: u64) {
     let flow = score(&summary, Variant::Flow);
     let sf = score(&summary, Variant::SemanticFlow);
     let (f, s) = (median(flow.ious.clone()), median(sf.ious.clone()));
-    eprintln!("{preset:?}: median IoU flow {f:.3}, semantic-flow {s:.3}; static movable {:?}", sf.static_flags);
-    assert!(flow.ious.len() >= FRAMES / 2, "moving objects visible in too few frames");
+    eprintln!(
+        "{preset:?}: median IoU flow {f:.3}, semantic-flow {s:.3}; static movable {:?}",
+        sf.static_flags
+    );
+    assert!(
+        flow.ious.len() >= FRAMES / 2,
+        "moving objects visible in too few frames"
+    );
     assert!(f >= 0.5, "{preset:?}: flow IoU {f}");
     assert!(s >= 0.85, "{preset:?}: semantic-flow IoU {s}");
     for (id, (seen, flagged)) in &sf.static_flags {
-        assert!((*flagged as f64) < 0.05 * *seen as f64, "{preset:?}: static object {id} flagged in {flagged}/{seen} frames");
+        assert!(
+            (*flagged as f64) < 0.05 * *seen as f64,
+            "{preset:?}: static object {id} flagged in {flagged}/{seen} frames"
+        );
     }
 }
 
@@ -128,4 +147,3 @@ fn walking_halfsphere_masks_match_ground_truth() {
 fn walking_static_masks_match_ground_truth() {
     check_preset(TumPreset::WalkingStatic, 14);
 }
-

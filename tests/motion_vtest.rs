@@ -3,10 +3,10 @@
 //! and the van is not.
 
 use sfgslam::bridge::vision::ffi;
+use sfgslam::dataset::Frame;
 use sfgslam::infer::nanodet::NanoDet;
 use sfgslam::infer::EmbeddedSegmenter;
 use sfgslam::motion::flow::{DisFlow, DisPreset};
-use sfgslam::dataset::Frame;
 use sfgslam::motion::pipeline::{DepthSource, FlowDirection, MonoResidual, MotionRemoval};
 use sfgslam::motion::{Intrinsics, MaskConfig};
 
@@ -64,6 +64,7 @@ fn walking_people_are_flagged_and_the_van_is_not() {
         k,
         DepthSource::Monocular(MonoResidual::Homography),
         FlowDirection::Backward,
+        sfgslam::motion::pipeline::default_flow_gap(10.0),
         Some(Box::new(seg)),
         Some(Box::new(DisFlow::new(DisPreset::Fast).unwrap())),
     )

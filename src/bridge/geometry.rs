@@ -3,6 +3,8 @@
 //! scenes before Tracking and LoopClosing use them. Matrices are row-major; `k` is
 //! `[fx, fy, cx, cy]`.
 
+// Solver entry points take their parameters one by one, as their C++ constructors do.
+#[allow(clippy::too_many_arguments)]
 #[cxx::bridge(namespace = "sfgslam::bridge::geometry")]
 pub mod ffi {
     /// Outcome of monocular initialisation. `model`: 0 none, 1 homography,

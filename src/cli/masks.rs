@@ -12,9 +12,9 @@ use super::motion_args::MotionArgs;
 use crate::bridge::vision::ffi;
 use crate::dataset::video::VideoFrames;
 use crate::dataset::{euroc, images, kitti, tum, Frame, Sequence};
-use crate::settings::Settings;
 use crate::motion::pipeline::{self, DepthSource, MaskOutput, MonoResidual};
 use crate::motion::Intrinsics;
+use crate::settings::Settings;
 
 /// Keypoints drawn on overlays (ORB-SLAM2's TUM budget).
 const OVERLAY_FEATURES: u32 = 1000;
@@ -68,7 +68,7 @@ pub fn run(args: &MasksArgs) -> anyhow::Result<()> {
         Some(k) => k,
         None => Intrinsics::guess(source.width, source.height),
     };
-    let removal = args.motion.build(k, source.depth)?;
+    let removal = args.motion.build(k, source.depth, source.fps)?;
     let mut times = Vec::new();
     let limit = args.max_frames.unwrap_or(usize::MAX);
     let frames = std::iter::from_fn(|| source.next().transpose()).take(limit);
@@ -93,6 +93,7 @@ struct Source {
     height: u32,
     intrinsics: Option<Intrinsics>,
     depth: DepthSource,
+    fps: f64,
     depth_factor: f64,
     sequence: Option<Sequence>,
     next_index: usize,
@@ -102,10 +103,16 @@ struct Source {
 impl Source {
     fn next(&mut self) -> anyhow::Result<Option<Frame>> {
         if let Some(v) = &mut self.video {
-            return Ok(v.next_frame()?.map(|(index, stem, stamp, rgb)| Frame::from_rgb(index, stem, stamp, rgb)));
+            return Ok(v
+                .next_frame()?
+                .map(|(index, stem, stamp, rgb)| Frame::from_rgb(index, stem, stamp, rgb)));
         }
-        let Some(seq) = &self.sequence else { return Ok(None) };
-        let Some(record) = seq.frames.get(self.next_index) else { return Ok(None) };
+        let Some(seq) = &self.sequence else {
+            return Ok(None);
+        };
+        let Some(record) = seq.frames.get(self.next_index) else {
+            return Ok(None);
+        };
         self.next_index += 1;
         Ok(Some(record.load(self.depth_factor)?))
     }
@@ -124,9 +131,12 @@ fn open_source(args: &MasksArgs) -> anyhow::Result<Source> {
     });
     let mono = DepthSource::Monocular(MonoResidual::Homography);
     let need_settings = || {
-        settings
-            .as_ref()
-            .with_context(|| format!("--format {:?} needs --settings (the ORB-SLAM2 settings file)", args.format))
+        settings.as_ref().with_context(|| {
+            format!(
+                "--format {:?} needs --settings (the ORB-SLAM2 settings file)",
+                args.format
+            )
+        })
     };
     let (sequence, depth, depth_factor) = match args.format {
         SequenceFormat::Video => {
@@ -139,6 +149,11 @@ fn open_source(args: &MasksArgs) -> anyhow::Result<Source> {
                 height: first.height(),
                 intrinsics,
                 depth: mono,
+                fps: settings
+                    .as_ref()
+                    .map(|s| s.camera.fps)
+                    .or(probe.fps())
+                    .unwrap_or(IMAGES_FPS),
                 depth_factor: 0.0,
                 sequence: None,
                 next_index: 0,
@@ -159,7 +174,11 @@ fn open_source(args: &MasksArgs) -> anyhow::Result<Source> {
         }
         SequenceFormat::Kitti => {
             let s = need_settings()?;
-            (kitti::open_stereo(&args.sequence)?, DepthSource::Stereo { bf: s.camera.bf }, 0.0)
+            (
+                kitti::open_stereo(&args.sequence)?,
+                DepthSource::Stereo { bf: s.camera.bf },
+                0.0,
+            )
         }
         // EuRoC images are raw (distorted, unrectified): SGBM would need the online
         // rectification first, so its masks use the depth-free residual.
@@ -175,6 +194,7 @@ fn open_source(args: &MasksArgs) -> anyhow::Result<Source> {
         height,
         intrinsics,
         depth,
+        fps: settings.as_ref().map_or(IMAGES_FPS, |s| s.camera.fps),
         depth_factor,
         sequence: Some(sequence),
         next_index: 0,

@@ -11,7 +11,9 @@ use crate::motion::fusion::{
     DEFAULT_DILATION_PX, DEFAULT_MIN_RESIDUAL_PX, DEFAULT_RATIO_THRESHOLD,
 };
 use crate::motion::instances::DEFAULT_MOVABLE;
-use crate::motion::pipeline::{DepthSource, FlowDirection, MonoResidual, MotionRemoval};
+use crate::motion::pipeline::{
+    default_flow_gap, DepthSource, FlowDirection, MonoResidual, MotionRemoval,
+};
 use crate::motion::semantic::{FolderSegmenter, Segmenter};
 use crate::motion::{Intrinsics, MaskConfig, MotionError, Variant};
 
@@ -28,6 +30,11 @@ pub struct MotionArgs {
     /// Pair frame t with t-1 (backward, no delay) or t+1 (forward, as the paper).
     #[arg(long, value_enum, default_value_t = FlowDirection::Backward)]
     pub flow_direction: FlowDirection,
+    /// Frames apart in a flow pair (1 = adjacent, as the paper). Default: about 0.1 s
+    /// at the sequence's frame rate (3 at 30 Hz, 1 at 10 Hz), so that slow motion stands
+    /// out of the flow noise.
+    #[arg(long)]
+    pub flow_gap: Option<usize>,
     /// OpenCV DIS preset of the default flow estimator.
     #[arg(long, value_enum, default_value_t = DisPreset::Fast)]
     pub dis_preset: DisPreset,
@@ -61,6 +68,7 @@ impl Default for MotionArgs {
             variant: Variant::SemanticFlow,
             instances: None,
             flow_direction: FlowDirection::Backward,
+            flow_gap: None,
             dis_preset: DisPreset::Fast,
             ratio_threshold: DEFAULT_RATIO_THRESHOLD,
             m_th: None,
@@ -96,9 +104,15 @@ impl MotionArgs {
         })
     }
 
-    /// A ready [`MotionRemoval`]; `depth` says where the rigid flow's depth comes from
-    /// (`Monocular` is replaced by the chosen depth-free residual).
-    pub fn build(&self, k: Intrinsics, depth: DepthSource) -> Result<MotionRemoval, MotionError> {
+    /// A ready [`MotionRemoval`] for a sequence at `fps`; `depth` says where the rigid
+    /// flow's depth comes from (`Monocular` is replaced by the chosen depth-free residual).
+    pub fn build(
+        &self,
+        k: Intrinsics,
+        depth: DepthSource,
+        fps: f64,
+    ) -> Result<MotionRemoval, MotionError> {
+        let gap = self.flow_gap.unwrap_or_else(|| default_flow_gap(fps));
         let config = self.config();
         let segmenter = if config.variant.needs_instances() {
             Some(self.segmenter()?)
@@ -114,6 +128,6 @@ impl MotionArgs {
             DepthSource::Monocular(_) => DepthSource::Monocular(self.mono_residual),
             d => d,
         };
-        MotionRemoval::new(config, k, depth, self.flow_direction, segmenter, flow)
+        MotionRemoval::new(config, k, depth, self.flow_direction, gap, segmenter, flow)
     }
 }

@@ -8,8 +8,8 @@ use image::RgbImage;
 use super::nanodet::{Detection, NanoDet};
 use super::person_seg::PersonSegmenter;
 use super::InferError;
-use crate::motion::instances::InstanceMap;
 use crate::dataset::DepthImage;
+use crate::motion::instances::InstanceMap;
 use crate::motion::semantic::{SegmentInput, Segmenter};
 use crate::motion::MotionError;
 

@@ -9,6 +9,7 @@
 //! has no flow partner: for `semantic-flow` it falls back to the `semantic` decision, so
 //! the map is never initialised on people; for `flow` it is empty.
 
+use std::collections::VecDeque;
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::thread::JoinHandle;
 use std::time::Instant;
@@ -21,11 +22,25 @@ use super::fusion::{dilate, flow_mask, fuse, FlowMask, InstanceDecision, MaskCon
 use super::instances::InstanceMap;
 use super::pose::{estimate_motion, MotionEstimate};
 use super::rigid::{epipolar_residual, homography_residual, rigid_residual, Residual};
-use crate::dataset::{DepthImage, Frame};
 use super::semantic::{SegmentInput, Segmenter};
 use super::{Intrinsics, MotionError};
 use crate::bridge::vision::ffi;
+use crate::dataset::{DepthImage, Frame};
 
+/// Time between the two frames of a flow pair, by default. At 30 Hz adjacent frames
+/// are 33 ms apart and a person walking slowly, or along the line of sight, moves less
+/// than DIS's noise; 0.1 s (3 frames at 30 Hz, 1 at KITTI's 10 Hz) makes such motion
+/// stand out while keeping displacements within what DIS tracks.
+pub const DEFAULT_FLOW_BASELINE_S: f64 = 0.1;
+
+/// The frame gap giving about [`DEFAULT_FLOW_BASELINE_S`] at `fps` (at least 1).
+pub fn default_flow_gap(fps: f64) -> usize {
+    if fps.is_finite() && fps > 0.0 {
+        ((fps * DEFAULT_FLOW_BASELINE_S).round() as usize).max(1)
+    } else {
+        1
+    }
+}
 /// Frames queued between the reader, the mask thread and tracking.
 pub const QUEUE_CAPACITY: usize = 2;
 /// RANSAC tolerance of the homography / fundamental fits to the flow, in pixels.
@@ -89,8 +104,13 @@ pub struct MotionRemoval {
     direction: FlowDirection,
     segmenter: Option<Box<dyn Segmenter>>,
     flow: Option<Box<dyn FlowEstimator>>,
-    /// The frame waiting for its partner (forward) or the previous one (backward).
-    held: Option<Frame>,
+    /// Frames apart in a flow pair (1 = adjacent frames, as the paper).
+    gap: usize,
+    /// The last `gap` frames (backward) or the frames waiting for their partner
+    /// (forward).
+    history: VecDeque<Frame>,
+    /// Forward mode: the last frame whose mask was made.
+    previous: Option<Frame>,
     /// Last motion estimate: the constant-velocity prediction for the next one.
     last_motion: Isometry3<f64>,
 }
@@ -101,6 +121,7 @@ impl MotionRemoval {
         k: Intrinsics,
         depth_source: DepthSource,
         direction: FlowDirection,
+        gap: usize,
         segmenter: Option<Box<dyn Segmenter>>,
         flow: Option<Box<dyn FlowEstimator>>,
     ) -> Result<Self, MotionError> {
@@ -123,7 +144,9 @@ impl MotionRemoval {
             direction,
             segmenter,
             flow,
-            held: None,
+            gap: gap.max(1),
+            history: VecDeque::new(),
+            previous: None,
             last_motion: Isometry3::identity(),
         })
     }
@@ -132,40 +155,61 @@ impl MotionRemoval {
         &self.config
     }
 
-    /// Feeds a frame; returns the frames whose masks are complete (none, one, or, in
-    /// forward mode, the held one).
+    /// Feeds a frame; returns the mask that is complete (in forward mode the one of
+    /// `gap` frames earlier, none while the window fills).
     pub fn push(&mut self, frame: Frame) -> Result<Option<MaskOutput>, MotionError> {
-        let uses_pair = self.config.variant.needs_flow();
-        match (self.direction, uses_pair) {
-            (_, false) => self.compute(frame, None).map(Some),
-            (FlowDirection::Backward, true) => {
-                let prev = self.held.take();
-                let out = self.compute(frame.clone(), prev.as_ref())?;
-                self.held = Some(frame);
+        if !self.config.variant.needs_flow() {
+            return self.compute(frame, None).map(Some);
+        }
+        match self.direction {
+            FlowDirection::Backward => {
+                // The frame `gap` back, or the oldest there is at the start.
+                let partner = self.history.front().cloned();
+                let out = self.compute(frame.clone(), partner.as_ref())?;
+                self.remember(frame);
                 Ok(Some(out))
             }
-            (FlowDirection::Forward, true) => match self.held.replace(frame) {
-                None => Ok(None),
-                Some(current) => {
-                    let next = self.held.take();
-                    let out = self.compute(current, next.as_ref());
-                    self.held = next;
-                    out.map(Some)
+            FlowDirection::Forward => {
+                self.history.push_back(frame);
+                if self.history.len() <= self.gap {
+                    return Ok(None);
                 }
-            },
+                let Some(current) = self.history.pop_front() else {
+                    return Ok(None);
+                };
+                let partner = self.history.get(self.gap - 1).cloned();
+                let out = self.compute(current.clone(), partner.as_ref());
+                self.previous = Some(current);
+                out.map(Some)
+            }
         }
     }
 
-    /// End of the sequence: in forward mode the last frame pairs with the one before
-    /// it (a backward pair), since it has no successor.
-    pub fn finish(&mut self) -> Result<Option<MaskOutput>, MotionError> {
+    /// End of the sequence: in forward mode the frames still waiting have no successor
+    /// `gap` ahead; each pairs with the last frame, and the last with the one before.
+    pub fn finish(&mut self) -> Result<Vec<MaskOutput>, MotionError> {
+        let mut out = Vec::new();
         if self.direction == FlowDirection::Forward && self.config.variant.needs_flow() {
-            if let Some(last) = self.held.take() {
-                return self.compute(last, None).map(Some);
+            while let Some(current) = self.history.pop_front() {
+                let partner = self
+                    .history
+                    .back()
+                    .cloned()
+                    .or_else(|| self.previous.take());
+                out.push(self.compute(current.clone(), partner.as_ref())?);
+                self.previous = Some(current);
             }
         }
-        self.held = None;
-        Ok(None)
+        self.history.clear();
+        self.previous = None;
+        Ok(out)
+    }
+
+    fn remember(&mut self, frame: Frame) {
+        self.history.push_back(frame);
+        while self.history.len() > self.gap {
+            self.history.pop_front();
+        }
     }
 
     fn compute(
@@ -303,7 +347,11 @@ fn flow_samples(flow: &FlowField) -> (Vec<f32>, Vec<f32>) {
 }
 
 /// Depth from SGBM disparity: z = bf / d.
-pub fn stereo_depth(left: &GrayImage, right: &GrayImage, bf: f64) -> Result<DepthImage, MotionError> {
+pub fn stereo_depth(
+    left: &GrayImage,
+    right: &GrayImage,
+    bf: f64,
+) -> Result<DepthImage, MotionError> {
     let (w, h) = left.dimensions();
     if right.dimensions() != (w, h) {
         return Err(MotionError::Size(
@@ -362,10 +410,13 @@ pub fn spawn(mut removal: MotionRemoval) -> Pipeline {
                 }
             }
             match removal.finish() {
-                Ok(Some(out)) => {
-                    let _ = out_tx.send(Ok(out));
+                Ok(outs) => {
+                    for out in outs {
+                        if out_tx.send(Ok(out)).is_err() {
+                            return;
+                        }
+                    }
                 }
-                Ok(None) => {}
                 Err(e) => {
                     let _ = out_tx.send(Err(e));
                 }
@@ -438,5 +489,107 @@ impl Drop for Pipeline {
         if let Some(w) = self.worker.take() {
             let _ = w.join();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Records which frames each flow pair joined (by their first pixel value).
+    struct PairLog(std::sync::Arc<std::sync::Mutex<Vec<(u8, u8)>>>);
+
+    impl FlowEstimator for PairLog {
+        fn flow(&mut self, from: &GrayImage, to: &GrayImage) -> Result<FlowField, MotionError> {
+            if let Ok(mut log) = self.0.lock() {
+                log.push((from.as_raw()[0], to.as_raw()[0]));
+            }
+            Ok(FlowField::zeros(from.width(), from.height()))
+        }
+    }
+
+    fn frame(i: usize) -> Frame {
+        let rgb = image::RgbImage::from_pixel(16, 12, image::Rgb([i as u8; 3]));
+        Frame::from_rgb(i, format!("{i:06}"), i as f64, rgb)
+    }
+
+    fn run(direction: FlowDirection, gap: usize, n: usize) -> (Vec<usize>, Vec<(u8, u8)>) {
+        let log = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let config = MaskConfig {
+            variant: Variant::Flow,
+            ..MaskConfig::default()
+        };
+        let k = Intrinsics::guess(16, 12);
+        let mut m = MotionRemoval::new(
+            config,
+            k,
+            DepthSource::Monocular(MonoResidual::Homography),
+            direction,
+            gap,
+            None,
+            Some(Box::new(PairLog(log.clone()))),
+        )
+        .unwrap();
+        let mut order = Vec::new();
+        for i in 0..n {
+            if let Some(out) = m.push(frame(i)).unwrap() {
+                order.push(out.frame.index);
+            }
+        }
+        order.extend(m.finish().unwrap().into_iter().map(|o| o.frame.index));
+        let pairs = log.lock().unwrap().clone();
+        (order, pairs)
+    }
+
+    #[test]
+    fn backward_pairs_each_frame_with_the_one_gap_before() {
+        let (order, pairs) = run(FlowDirection::Backward, 2, 5);
+        assert_eq!(order, vec![0, 1, 2, 3, 4]);
+        // Frame 0 has no partner; frame 1 pairs with 0 (the oldest there is).
+        assert_eq!(pairs, vec![(1, 0), (2, 0), (3, 1), (4, 2)]);
+    }
+
+    #[test]
+    fn forward_delays_by_the_gap_and_flushes_in_order() {
+        let (order, pairs) = run(FlowDirection::Forward, 2, 5);
+        assert_eq!(order, vec![0, 1, 2, 3, 4]);
+        assert_eq!(pairs, vec![(0, 2), (1, 3), (2, 4), (3, 4), (4, 3)]);
+    }
+
+    #[test]
+    fn spawned_pipeline_keeps_order() {
+        let config = MaskConfig {
+            variant: Variant::Off,
+            ..MaskConfig::default()
+        };
+        let m = MotionRemoval::new(
+            config,
+            Intrinsics::guess(16, 12),
+            DepthSource::Monocular(MonoResidual::Homography),
+            FlowDirection::Backward,
+            1,
+            None,
+            None,
+        )
+        .unwrap();
+        let mut seen = Vec::new();
+        process_stream(
+            m,
+            (0..7).map(|i| Ok::<_, MotionError>(frame(i))),
+            |out: MaskOutput| {
+                seen.push(out.frame.index);
+                Ok::<_, MotionError>(())
+            },
+        )
+        .unwrap();
+        assert_eq!(seen, (0..7).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn flow_gap_is_about_a_tenth_of_a_second() {
+        assert_eq!(default_flow_gap(30.0), 3);
+        assert_eq!(default_flow_gap(10.0), 1);
+        assert_eq!(default_flow_gap(20.0), 2);
+        assert_eq!(default_flow_gap(0.0), 1);
     }
 }

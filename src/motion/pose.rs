@@ -7,9 +7,9 @@
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
 use super::flow::FlowField;
-use crate::dataset::DepthImage;
 use super::{Intrinsics, MotionError};
 use crate::bridge::vision::ffi;
+use crate::dataset::DepthImage;
 
 /// Sampling step of the correspondence grid, in pixels (~4800 points at 640x480).
 pub const SAMPLE_STEP: u32 = 8;
@@ -125,9 +125,14 @@ mod tests {
             UnitQuaternion::from_euler_angles(0.01, 0.015, -0.005),
         );
         let (w, h) = (640u32, 480u32);
-        let depth = DepthImage::from_raw(w, h, (0..w * h)
+        let depth = DepthImage::from_raw(
+            w,
+            h,
+            (0..w * h)
                 .map(|i| 1.5 + ((i % w) as f32 * 0.01).sin() * 0.5 + (i / w) as f32 * 0.002)
-                .collect()).unwrap();
+                .collect(),
+        )
+        .unwrap();
         let mut flow = FlowField::zeros(w, h);
         for y in 0..h {
             for x in 0..w {

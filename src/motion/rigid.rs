@@ -152,15 +152,25 @@ mod tests {
     /// with a square "object" that moves on its own.
     fn scene(t: &Isometry3<f64>, object_shift: f32) -> (DepthImage, FlowField) {
         let (w, h) = (160u32, 120u32);
-        let depth = DepthImage::from_raw(w, h, (0..w * h)
+        let depth = DepthImage::from_raw(
+            w,
+            h,
+            (0..w * h)
                 .map(|i| 2.0 + 0.004 * (i % w) as f32 + 0.003 * (i / w) as f32)
-                .collect()).unwrap();
+                .collect(),
+        )
+        .unwrap();
         let mut flow = FlowField::zeros(w, h);
         for y in 0..h {
             for x in 0..w {
-                let (tu, tv) =
-                    rigid_target(&K, t, f64::from(x), f64::from(y), f64::from(depth.get_pixel(x, y).0[0]))
-                        .unwrap();
+                let (tu, tv) = rigid_target(
+                    &K,
+                    t,
+                    f64::from(x),
+                    f64::from(y),
+                    f64::from(depth.get_pixel(x, y).0[0]),
+                )
+                .unwrap();
                 let i = 2 * (y * w + x) as usize;
                 flow.data[i] = (tu - f64::from(x)) as f32;
                 flow.data[i + 1] = (tv - f64::from(y)) as f32;

@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 use image::RgbImage;
 
 use super::instances::{read_folder, FolderFormat, InstanceMap};
-use crate::dataset::DepthImage;
 use super::MotionError;
+use crate::dataset::DepthImage;
 
 /// What a segmenter sees of a frame.
 pub struct SegmentInput<'a> {
