@@ -1,0 +1,109 @@
+// A frame kept in the map: its features (copied from the Frame, mask flags included),
+// its map point associations, its place in the covisibility graph (weighted by shared
+// map points) and in the spanning tree that orders keyframes for trajectory output.
+#pragma once
+
+#include <mutex>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "Frame.h"
+#include "Ordering.h"
+
+namespace sfgslam {
+
+class Map;
+class MapPoint;
+
+class KeyFrame {
+ public:
+  KeyFrame(const Frame& F, Map* map, long id);
+
+  void SetPose(const Eigen::Matrix4d& Tcw);
+  Eigen::Matrix4d GetPose();
+  Eigen::Matrix4d GetPoseInverse();
+  Eigen::Vector3d GetCameraCenter();
+
+  // Covisibility graph.
+  void AddConnection(KeyFrame* kf, int weight);
+  void EraseConnection(KeyFrame* kf);
+  void UpdateConnections();
+  KeyFrameSet GetConnectedKeyFrames();
+  std::vector<KeyFrame*> GetVectorCovisibleKeyFrames();
+  std::vector<KeyFrame*> GetBestCovisibilityKeyFrames(int n);
+  int GetWeight(KeyFrame* kf);
+
+  // Spanning tree.
+  void AddChild(KeyFrame* kf);
+  void EraseChild(KeyFrame* kf);
+  void ChangeParent(KeyFrame* kf);
+  KeyFrameSet GetChilds();
+  KeyFrame* GetParent();
+  // Pose relative to the parent, frozen when the keyframe is culled.
+  Eigen::Matrix4d GetTcp();
+
+  // Map point associations.
+  void AddMapPoint(MapPoint* mp, size_t idx);
+  void EraseMapPointMatch(size_t idx);
+  void EraseMapPointMatch(MapPoint* mp);
+  void ReplaceMapPointMatch(size_t idx, MapPoint* mp);
+  std::vector<MapPoint*> GetMapPointMatches();
+  MapPoint* GetMapPoint(size_t idx);
+  // Map points seen by at least minObs keyframes.
+  int TrackedMapPoints(int minObs);
+
+  std::vector<size_t> GetFeaturesInArea(float x, float y, float r) const;
+  bool UnprojectStereo(int i, Eigen::Vector3d& x3D);
+  bool IsInImage(float x, float y) const;
+  // Depth quantile q of the keyframe's map points in its own frame.
+  float ComputeSceneMedianDepth(int q);
+
+  // Removes the keyframe from the graph, reattaching its children (never the first).
+  void SetBadFlag();
+  bool isBad();
+
+  long mnId;
+  const long mnFrameId;
+  const double mTimeStamp;
+  const Camera mCam;
+  const int N;
+  const std::vector<cv::KeyPoint> mvKeys, mvKeysUn;
+  const std::vector<float> mvuRight, mvDepth;
+  const cv::Mat mDescriptors;
+  const std::vector<bool> mvbMasked;
+  const int mnScaleLevels;
+  const float mfScaleFactor, mfLogScaleFactor;
+  const std::vector<float> mvScaleFactors, mvLevelSigma2, mvInvLevelSigma2;
+
+  // Scratch of tracking and local mapping.
+  long mnTrackReferenceForFrame = -1;
+  long mnFuseTargetForKF = -1;
+  long mnBALocalForKF = -1;
+  long mnBAFixedForKF = -1;
+
+ private:
+  void UpdateBestCovisibles();
+
+  std::vector<std::vector<std::vector<size_t>>> mGrid;
+  Eigen::Matrix4d mTcw, mTwc;
+  Eigen::Matrix4d mTcp = Eigen::Matrix4d::Identity();
+  Eigen::Vector3d mOw;
+  std::vector<MapPoint*> mvpMapPoints;
+
+  KeyFrameMap<int> mConnectedKeyFrameWeights;
+  std::vector<KeyFrame*> mvpOrderedConnectedKeyFrames;
+  std::vector<int> mvOrderedWeights;
+  bool mbFirstConnection = true;
+  KeyFrame* mpParent = nullptr;
+  KeyFrameSet mspChildrens;
+  bool mbBad = false;
+  Map* mpMap;
+
+  std::mutex mMutexPose;
+  std::mutex mMutexConnections;
+  std::mutex mMutexFeatures;
+};
+
+}  // namespace sfgslam

@@ -1,0 +1,93 @@
+#include "Map.h"
+
+#include <algorithm>
+
+#include "KeyFrame.h"
+#include "MapPoint.h"
+
+namespace sfgslam {
+
+Map::~Map() = default;
+
+void Map::AddKeyFrame(KeyFrame* kf) {
+  std::lock_guard<std::mutex> lock(mMutexMap);
+  mspKeyFrames.insert(kf);
+  mOwnedKeyFrames.emplace_back(kf);
+  mnMaxKFid = std::max(mnMaxKFid, kf->mnId);
+}
+
+void Map::AddMapPoint(MapPoint* mp) {
+  std::lock_guard<std::mutex> lock(mMutexMap);
+  mspMapPoints.insert(mp);
+  mOwnedMapPoints.emplace_back(mp);
+}
+
+void Map::EraseMapPoint(MapPoint* mp) {
+  std::lock_guard<std::mutex> lock(mMutexMap);
+  mspMapPoints.erase(mp);
+}
+
+void Map::EraseKeyFrame(KeyFrame* kf) {
+  std::lock_guard<std::mutex> lock(mMutexMap);
+  mspKeyFrames.erase(kf);
+}
+
+void Map::SetReferenceMapPoints(const std::vector<MapPoint*>& mps) {
+  std::lock_guard<std::mutex> lock(mMutexMap);
+  mvpReferenceMapPoints = mps;
+}
+
+std::vector<KeyFrame*> Map::GetAllKeyFrames() {
+  std::lock_guard<std::mutex> lock(mMutexMap);
+  return {mspKeyFrames.begin(), mspKeyFrames.end()};
+}
+
+std::vector<MapPoint*> Map::GetAllMapPoints() {
+  std::lock_guard<std::mutex> lock(mMutexMap);
+  return {mspMapPoints.begin(), mspMapPoints.end()};
+}
+
+std::vector<MapPoint*> Map::GetReferenceMapPoints() {
+  std::lock_guard<std::mutex> lock(mMutexMap);
+  return mvpReferenceMapPoints;
+}
+
+long Map::MapPointsInMap() {
+  std::lock_guard<std::mutex> lock(mMutexMap);
+  return static_cast<long>(mspMapPoints.size());
+}
+
+long Map::KeyFramesInMap() {
+  std::lock_guard<std::mutex> lock(mMutexMap);
+  return static_cast<long>(mspKeyFrames.size());
+}
+
+long Map::GetMaxKFid() {
+  std::lock_guard<std::mutex> lock(mMutexMap);
+  return mnMaxKFid;
+}
+
+long Map::NextKeyFrameId() {
+  std::lock_guard<std::mutex> lock(mMutexMap);
+  return mnNextKFid++;
+}
+
+long Map::NextMapPointId() {
+  std::lock_guard<std::mutex> lock(mMutexMap);
+  return mnNextMPid++;
+}
+
+void Map::clear() {
+  std::lock_guard<std::mutex> lock(mMutexMap);
+  mspKeyFrames.clear();
+  mspMapPoints.clear();
+  mvpReferenceMapPoints.clear();
+  mvpKeyFrameOrigins.clear();
+  mOwnedKeyFrames.clear();
+  mOwnedMapPoints.clear();
+  mnMaxKFid = 0;
+  mnNextKFid = 0;
+  mnNextMPid = 0;
+}
+
+}  // namespace sfgslam

@@ -1,0 +1,58 @@
+// The map: keyframes and map points, the id counters, and the mutex that serialises map
+// changes between tracking and local mapping. Removed objects are kept until the map
+// dies, since other threads may still hold a pointer to them (ORB-SLAM2 never frees).
+#pragma once
+
+#include <memory>
+#include <mutex>
+#include <vector>
+
+#include "Ordering.h"
+
+namespace sfgslam {
+
+class KeyFrame;
+class MapPoint;
+
+class Map {
+ public:
+  Map() = default;
+  ~Map();
+  Map(const Map&) = delete;
+  Map& operator=(const Map&) = delete;
+
+  void AddKeyFrame(KeyFrame* kf);
+  void AddMapPoint(MapPoint* mp);
+  void EraseMapPoint(MapPoint* mp);
+  void EraseKeyFrame(KeyFrame* kf);
+  void SetReferenceMapPoints(const std::vector<MapPoint*>& mps);
+
+  std::vector<KeyFrame*> GetAllKeyFrames();
+  std::vector<MapPoint*> GetAllMapPoints();
+  std::vector<MapPoint*> GetReferenceMapPoints();
+  long MapPointsInMap();
+  long KeyFramesInMap();
+  long GetMaxKFid();
+
+  long NextKeyFrameId();
+  long NextMapPointId();
+  // Frees everything (reset after an early loss).
+  void clear();
+
+  std::vector<KeyFrame*> mvpKeyFrameOrigins;
+  // Held by tracking for a whole frame and by local mapping when it changes the map.
+  std::mutex mMutexMapUpdate;
+
+ private:
+  KeyFrameSet mspKeyFrames;
+  MapPointSet mspMapPoints;
+  std::vector<MapPoint*> mvpReferenceMapPoints;
+  std::vector<std::unique_ptr<KeyFrame>> mOwnedKeyFrames;
+  std::vector<std::unique_ptr<MapPoint>> mOwnedMapPoints;
+  long mnMaxKFid = 0;
+  long mnNextKFid = 0;
+  long mnNextMPid = 0;
+  std::mutex mMutexMap;
+};
+
+}  // namespace sfgslam

@@ -1,0 +1,318 @@
+#include "ORBextractor.h"
+
+#include <algorithm>
+#include <cmath>
+#include <queue>
+#include <random>
+#include <stdexcept>
+
+#include <opencv2/features2d.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace sfgslam {
+
+namespace {
+
+// FAST runs on square cells of about this side so that every region gets keypoints,
+// even where contrast is low (ORB-SLAM2: W = 30).
+constexpr int kCellSize = 30;
+// FAST's own 3-pixel border: cells overlap by twice that so no pixel is skipped.
+constexpr int kFastBorder = 3;
+// The descriptor's point pairs are drawn from an isotropic Gaussian of variance S^2/25
+// (Calonder et al., BRIEF, sampling G II) and kept within this radius, so that any
+// rotation keeps them inside the 31x31 patch.
+constexpr float kPatternRadius = 13.0f;
+constexpr unsigned kPatternSeed = 0x0EB5EEDu;  // fixed: the pattern is part of the format
+constexpr int kDescriptorBits = 256;
+// Blur before the binary tests (ORB-SLAM2: 7x7 Gaussian, sigma 2).
+constexpr int kBlurSize = 7;
+constexpr double kBlurSigma = 2.0;
+
+struct OctNode {
+  int minX, maxX, minY, maxY;
+  std::vector<const cv::KeyPoint*> keys;
+};
+
+// Splits a node into up to four non-empty children.
+void SplitNode(const OctNode& n, std::vector<OctNode>& out) {
+  const int midX = n.minX + (n.maxX - n.minX + 1) / 2;
+  const int midY = n.minY + (n.maxY - n.minY + 1) / 2;
+  OctNode c[4] = {{n.minX, midX, n.minY, midY, {}},
+                  {midX, n.maxX, n.minY, midY, {}},
+                  {n.minX, midX, midY, n.maxY, {}},
+                  {midX, n.maxX, midY, n.maxY, {}}};
+  for (const cv::KeyPoint* k : n.keys) {
+    const int i = (k->pt.x >= midX ? 1 : 0) + (k->pt.y >= midY ? 2 : 0);
+    c[i].keys.push_back(k);
+  }
+  for (auto& child : c)
+    if (!child.keys.empty()) out.push_back(std::move(child));
+}
+
+bool Splittable(const OctNode& n) {
+  return n.keys.size() > 1 && (n.maxX - n.minX) > 1 && (n.maxY - n.minY) > 1;
+}
+
+}  // namespace
+
+ORBextractor::ORBextractor(int nfeatures_, float scaleFactor_, int nlevels_, int iniThFAST_,
+                           int minThFAST_)
+    : nfeatures(nfeatures_),
+      scaleFactor(scaleFactor_),
+      nlevels(nlevels_),
+      iniThFAST(iniThFAST_),
+      minThFAST(minThFAST_) {
+  if (nfeatures <= 0 || nlevels <= 0 || scaleFactor <= 1.0f || iniThFAST <= 0 || minThFAST <= 0)
+    throw std::invalid_argument(
+        "ORBextractor: nFeatures, nLevels, iniThFAST, minThFAST must be > 0 and scaleFactor > 1");
+  mvScaleFactor.resize(nlevels);
+  mvLevelSigma2.resize(nlevels);
+  mvInvScaleFactor.resize(nlevels);
+  mvInvLevelSigma2.resize(nlevels);
+  mvScaleFactor[0] = 1.0f;
+  for (int i = 1; i < nlevels; i++) mvScaleFactor[i] = mvScaleFactor[i - 1] * scaleFactor;
+  for (int i = 0; i < nlevels; i++) {
+    mvLevelSigma2[i] = mvScaleFactor[i] * mvScaleFactor[i];
+    mvInvScaleFactor[i] = 1.0f / mvScaleFactor[i];
+    mvInvLevelSigma2[i] = 1.0f / mvLevelSigma2[i];
+  }
+
+  // Budget per level: a geometric series over the pyramid's area ratio, the last level
+  // taking what rounding left.
+  mnFeaturesPerLevel.resize(nlevels);
+  const float f = 1.0f / scaleFactor;
+  float perScale = nfeatures * (1 - f) / (1 - std::pow(f, static_cast<float>(nlevels)));
+  int sum = 0;
+  for (int l = 0; l < nlevels - 1; l++) {
+    mnFeaturesPerLevel[l] = static_cast<int>(std::lround(perScale));
+    sum += mnFeaturesPerLevel[l];
+    perScale *= f;
+  }
+  mnFeaturesPerLevel[nlevels - 1] = std::max(nfeatures - sum, 0);
+
+  // Half-width of the circular patch per row, symmetric under transposition so the
+  // centroid of a rotated patch uses the same pixels.
+  umax.assign(HALF_PATCH_SIZE + 1, 0);
+  const int vmax = static_cast<int>(std::floor(HALF_PATCH_SIZE * std::sqrt(2.0) / 2 + 1));
+  const int vmin = static_cast<int>(std::ceil(HALF_PATCH_SIZE * std::sqrt(2.0) / 2));
+  const double hp2 = HALF_PATCH_SIZE * HALF_PATCH_SIZE;
+  for (int v = 0; v <= vmax; ++v) umax[v] = static_cast<int>(std::lround(std::sqrt(hp2 - v * v)));
+  for (int v = HALF_PATCH_SIZE, v0 = 0; v >= vmin; --v) {
+    while (umax[v0] == umax[v0 + 1]) ++v0;
+    umax[v] = v0;
+    ++v0;
+  }
+
+  std::mt19937 rng(kPatternSeed);
+  std::normal_distribution<float> gauss(0.0f, PATCH_SIZE / 5.0f);
+  pattern.reserve(2 * kDescriptorBits);
+  while (pattern.size() < 2 * static_cast<size_t>(kDescriptorBits)) {
+    const float x = gauss(rng), y = gauss(rng);
+    if (x * x + y * y > kPatternRadius * kPatternRadius) continue;
+    const cv::Point p(static_cast<int>(std::lround(x)), static_cast<int>(std::lround(y)));
+    // A pair of identical points would be a constant bit.
+    if (pattern.size() % 2 == 1 && pattern.back() == p) continue;
+    pattern.push_back(p);
+  }
+}
+
+void ORBextractor::ComputePyramid(const cv::Mat& image) {
+  mvImagePyramid.resize(nlevels);
+  mvImagePyramid[0] = image;
+  for (int l = 1; l < nlevels; l++) {
+    const cv::Size sz(static_cast<int>(std::lround(image.cols * mvInvScaleFactor[l])),
+                      static_cast<int>(std::lround(image.rows * mvInvScaleFactor[l])));
+    cv::resize(mvImagePyramid[l - 1], mvImagePyramid[l], sz, 0, 0, cv::INTER_LINEAR);
+  }
+}
+
+float ORBextractor::ICAngle(const cv::Mat& image, cv::Point2f pt) const {
+  const int cx = cvRound(pt.x), cy = cvRound(pt.y);
+  const int step = static_cast<int>(image.step1());
+  const uchar* center = image.ptr<uchar>(cy) + cx;
+  int m01 = 0, m10 = 0;
+  for (int u = -HALF_PATCH_SIZE; u <= HALF_PATCH_SIZE; ++u) m10 += u * center[u];
+  for (int v = 1; v <= HALF_PATCH_SIZE; ++v) {
+    int vsum = 0;
+    const int d = umax[v];
+    for (int u = -d; u <= d; ++u) {
+      const int above = center[u - v * step], below = center[u + v * step];
+      vsum += below - above;
+      m10 += u * (below + above);
+    }
+    m01 += v * vsum;
+  }
+  return cv::fastAtan2(static_cast<float>(m01), static_cast<float>(m10));
+}
+
+void ORBextractor::ComputeDescriptor(const cv::Mat& blurred, const cv::KeyPoint& kp,
+                                     uchar* desc) const {
+  const float a = kp.angle * static_cast<float>(CV_PI / 180.0);
+  const float c = std::cos(a), s = std::sin(a);
+  const int cx = cvRound(kp.pt.x), cy = cvRound(kp.pt.y);
+  auto at = [&](const cv::Point& p) {
+    const int x = cx + cvRound(p.x * c - p.y * s);
+    const int y = cy + cvRound(p.x * s + p.y * c);
+    return blurred.at<uchar>(y, x);
+  };
+  for (int i = 0; i < kDescriptorBits / 8; ++i) {
+    uchar byte = 0;
+    for (int b = 0; b < 8; ++b) {
+      const int k = 2 * (8 * i + b);
+      byte |= static_cast<uchar>((at(pattern[k]) < at(pattern[k + 1])) << b);
+    }
+    desc[i] = byte;
+  }
+}
+
+void ORBextractor::DetectLevel(int level, std::vector<cv::KeyPoint>& out) const {
+  const cv::Mat& img = mvImagePyramid[level];
+  const int minBorderX = EDGE_THRESHOLD - kFastBorder, minBorderY = minBorderX;
+  const int maxBorderX = img.cols - EDGE_THRESHOLD + kFastBorder;
+  const int maxBorderY = img.rows - EDGE_THRESHOLD + kFastBorder;
+  out.clear();
+  if (maxBorderX - minBorderX < 2 * kFastBorder + 1 || maxBorderY - minBorderY < 2 * kFastBorder + 1)
+    return;
+  const int width = maxBorderX - minBorderX, height = maxBorderY - minBorderY;
+  const int nCols = std::max(1, width / kCellSize), nRows = std::max(1, height / kCellSize);
+  const int wCell = (width + nCols - 1) / nCols, hCell = (height + nRows - 1) / nRows;
+
+  std::vector<cv::KeyPoint> candidates;
+  candidates.reserve(static_cast<size_t>(mnFeaturesPerLevel[level]) * 10);
+  std::vector<cv::KeyPoint> cell;
+  for (int i = 0; i < nRows; i++) {
+    const int iniY = minBorderY + i * hCell;
+    if (iniY >= maxBorderY - 2 * kFastBorder) continue;
+    const int endY = std::min(iniY + hCell + 2 * kFastBorder, maxBorderY);
+    for (int j = 0; j < nCols; j++) {
+      const int iniX = minBorderX + j * wCell;
+      if (iniX >= maxBorderX - 2 * kFastBorder) continue;
+      const int endX = std::min(iniX + wCell + 2 * kFastBorder, maxBorderX);
+      const cv::Mat roi = img.rowRange(iniY, endY).colRange(iniX, endX);
+      cell.clear();
+      cv::FAST(roi, cell, iniThFAST, true);
+      if (cell.empty()) cv::FAST(roi, cell, minThFAST, true);
+      for (auto& k : cell) {
+        k.pt.x += static_cast<float>(iniX);
+        k.pt.y += static_cast<float>(iniY);
+        candidates.push_back(k);
+      }
+    }
+  }
+  out = DistributeOctTree(candidates, minBorderX, maxBorderX, minBorderY, maxBorderY,
+                          mnFeaturesPerLevel[level]);
+  const float scaledPatch = PATCH_SIZE * mvScaleFactor[level];
+  for (auto& k : out) {
+    k.octave = level;
+    k.size = scaledPatch;
+    k.angle = ICAngle(img, k.pt);
+  }
+}
+
+std::vector<cv::KeyPoint> ORBextractor::DistributeOctTree(
+    const std::vector<cv::KeyPoint>& candidates, int minX, int maxX, int minY, int maxY,
+    int N) const {
+  std::vector<cv::KeyPoint> result;
+  if (candidates.empty() || N <= 0) return result;
+  // Start from about square root nodes along the longer side (ORB-SLAM2: round(W/H)).
+  const int nIni = std::max(1, static_cast<int>(std::lround(static_cast<double>(maxX - minX) /
+                                                            (maxY - minY))));
+  std::vector<OctNode> nodes;
+  const double hX = static_cast<double>(maxX - minX) / nIni;
+  for (int i = 0; i < nIni; i++)
+    nodes.push_back({minX + static_cast<int>(std::lround(hX * i)),
+                     minX + static_cast<int>(std::lround(hX * (i + 1))), minY, maxY, {}});
+  for (const auto& k : candidates) {
+    const int i = std::min(nIni - 1, static_cast<int>((k.pt.x - minX) / hX));
+    nodes[std::max(0, i)].keys.push_back(&k);
+  }
+  nodes.erase(std::remove_if(nodes.begin(), nodes.end(),
+                             [](const OctNode& n) { return n.keys.empty(); }),
+              nodes.end());
+
+  // Split every node in rounds while the whole round cannot overshoot N.
+  for (;;) {
+    size_t splittable = 0;
+    for (const auto& n : nodes) splittable += Splittable(n) ? 1 : 0;
+    if (splittable == 0 || nodes.size() >= static_cast<size_t>(N)) break;
+    if (nodes.size() + 3 * splittable > static_cast<size_t>(N)) break;
+    std::vector<OctNode> next;
+    next.reserve(nodes.size() + 3 * splittable);
+    for (auto& n : nodes) {
+      if (Splittable(n)) SplitNode(n, next);
+      else next.push_back(std::move(n));
+    }
+    nodes.swap(next);
+  }
+  // Then split the most crowded nodes one by one until the budget is met.
+  if (nodes.size() < static_cast<size_t>(N)) {
+    auto crowded = [&](size_t a, size_t b) { return nodes[a].keys.size() < nodes[b].keys.size(); };
+    std::priority_queue<size_t, std::vector<size_t>, decltype(crowded)> heap(crowded);
+    std::vector<bool> gone(nodes.size(), false);
+    for (size_t i = 0; i < nodes.size(); i++)
+      if (Splittable(nodes[i])) heap.push(i);
+    size_t alive = nodes.size();
+    while (alive < static_cast<size_t>(N) && !heap.empty()) {
+      const size_t i = heap.top();
+      heap.pop();
+      std::vector<OctNode> children;
+      SplitNode(nodes[i], children);
+      gone[i] = true;
+      alive += children.size() - 1;
+      for (auto& c : children) {
+        nodes.push_back(std::move(c));
+        gone.push_back(false);
+        if (Splittable(nodes.back())) heap.push(nodes.size() - 1);
+      }
+    }
+    std::vector<OctNode> kept;
+    for (size_t i = 0; i < nodes.size(); i++)
+      if (!gone[i]) kept.push_back(std::move(nodes[i]));
+    nodes.swap(kept);
+  }
+
+  result.reserve(nodes.size());
+  for (const auto& n : nodes) {
+    const cv::KeyPoint* best = n.keys.front();
+    for (const cv::KeyPoint* k : n.keys)
+      if (k->response > best->response) best = k;
+    result.push_back(*best);
+  }
+  if (result.size() > static_cast<size_t>(N)) {
+    std::stable_sort(result.begin(), result.end(),
+                     [](const cv::KeyPoint& a, const cv::KeyPoint& b) { return a.response > b.response; });
+    result.resize(N);
+  }
+  return result;
+}
+
+void ORBextractor::operator()(const cv::Mat& image, std::vector<cv::KeyPoint>& keypoints,
+                              cv::Mat& descriptors) {
+  if (image.empty() || image.type() != CV_8UC1)
+    throw std::invalid_argument("ORBextractor: expected a non-empty 8-bit grey image");
+  ComputePyramid(image);
+  std::vector<std::vector<cv::KeyPoint>> perLevel(nlevels);
+  size_t total = 0;
+  for (int l = 0; l < nlevels; l++) {
+    DetectLevel(l, perLevel[l]);
+    total += perLevel[l].size();
+  }
+  keypoints.clear();
+  keypoints.reserve(total);
+  descriptors.create(static_cast<int>(total), kDescriptorBits / 8, CV_8U);
+  int row = 0;
+  cv::Mat blurred;
+  for (int l = 0; l < nlevels; l++) {
+    if (perLevel[l].empty()) continue;
+    cv::GaussianBlur(mvImagePyramid[l], blurred, cv::Size(kBlurSize, kBlurSize), kBlurSigma,
+                     kBlurSigma, cv::BORDER_REFLECT_101);
+    const float scale = mvScaleFactor[l];
+    for (auto& k : perLevel[l]) {
+      ComputeDescriptor(blurred, k, descriptors.ptr<uchar>(row++));
+      if (l != 0) k.pt *= scale;
+      keypoints.push_back(k);
+    }
+  }
+}
+
+}  // namespace sfgslam

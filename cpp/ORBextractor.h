@@ -1,0 +1,59 @@
+// ORB feature extraction as ORB-SLAM2 does it: a scale pyramid with a per-level budget,
+// FAST on small cells with a fallback threshold, an octree that spreads the budget over
+// the image, intensity-centroid orientation and a 256-bit rotated BRIEF descriptor.
+// The even spread (not the detector) is what makes tracking robust.
+#pragma once
+
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+namespace sfgslam {
+
+class ORBextractor {
+ public:
+  // Patch of the descriptor and orientation (ORB-SLAM2: PATCH_SIZE 31, HALF_PATCH_SIZE 15).
+  static constexpr int PATCH_SIZE = 31;
+  static constexpr int HALF_PATCH_SIZE = 15;
+  // Keypoints closer than this to a level's border have no full patch (ORB-SLAM2: 19).
+  static constexpr int EDGE_THRESHOLD = 19;
+
+  ORBextractor(int nfeatures, float scaleFactor, int nlevels, int iniThFAST, int minThFAST);
+
+  // Extracts keypoints (level-0 coordinates, octave = pyramid level) and their
+  // descriptors (one 32-byte row each) from a grey 8-bit image. The pyramid stays
+  // available for stereo refinement until the next call.
+  void operator()(const cv::Mat& image, std::vector<cv::KeyPoint>& keypoints,
+                  cv::Mat& descriptors);
+
+  int GetLevels() const { return nlevels; }
+  float GetScaleFactor() const { return scaleFactor; }
+  const std::vector<float>& GetScaleFactors() const { return mvScaleFactor; }
+  const std::vector<float>& GetInverseScaleFactors() const { return mvInvScaleFactor; }
+  const std::vector<float>& GetScaleSigmaSquares() const { return mvLevelSigma2; }
+  const std::vector<float>& GetInverseScaleSigmaSquares() const { return mvInvLevelSigma2; }
+
+  std::vector<cv::Mat> mvImagePyramid;
+
+ private:
+  void ComputePyramid(const cv::Mat& image);
+  void DetectLevel(int level, std::vector<cv::KeyPoint>& keypoints) const;
+  std::vector<cv::KeyPoint> DistributeOctTree(const std::vector<cv::KeyPoint>& candidates,
+                                              int minX, int maxX, int minY, int maxY,
+                                              int nFeatures) const;
+  float ICAngle(const cv::Mat& image, cv::Point2f pt) const;
+  void ComputeDescriptor(const cv::Mat& blurred, const cv::KeyPoint& kp, uchar* desc) const;
+
+  int nfeatures;
+  float scaleFactor;
+  int nlevels;
+  int iniThFAST;
+  int minThFAST;
+
+  std::vector<int> mnFeaturesPerLevel;
+  std::vector<int> umax;  // half-width of the circular patch per row
+  std::vector<cv::Point> pattern;  // 256 point pairs (512 points) of the binary test
+  std::vector<float> mvScaleFactor, mvInvScaleFactor, mvLevelSigma2, mvInvLevelSigma2;
+};
+
+}  // namespace sfgslam

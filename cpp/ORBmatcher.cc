@@ -1,0 +1,414 @@
+#include "ORBmatcher.h"
+
+#include <cmath>
+#include <cstring>
+#include <limits>
+
+#include "Frame.h"
+#include "KeyFrame.h"
+#include "MapPoint.h"
+
+namespace sfgslam {
+
+namespace {
+// Search radius for local map points: tighter when the view is close to the mean
+// viewing direction (ORB-SLAM2: 2.5 above cos 0.998, else 4).
+constexpr float kFrontalCos = 0.998f;
+constexpr float kFrontalRadius = 2.5f;
+constexpr float kObliqueRadius = 4.0f;
+// A second or third rotation bin counts only above this share of the first.
+constexpr float kSecondaryBinShare = 0.1f;
+// Chi-square 95% (1 dof: epipolar distance; 2 and 3 dof: reprojection in fusion).
+constexpr float kChi2OneDof = 3.84f;
+constexpr float kChi2Mono = 5.99f;
+constexpr float kChi2Stereo = 7.8f;
+// Triangulation between monocular keypoints needs them away from the epipole.
+constexpr float kEpipoleDistance2 = 100.0f;
+
+bool CheckDistEpipolarLine(const cv::KeyPoint& kp1, const cv::KeyPoint& kp2,
+                           const Eigen::Matrix3d& F12, const KeyFrame* kf2) {
+  const double a = kp1.pt.x * F12(0, 0) + kp1.pt.y * F12(1, 0) + F12(2, 0);
+  const double b = kp1.pt.x * F12(0, 1) + kp1.pt.y * F12(1, 1) + F12(2, 1);
+  const double c = kp1.pt.x * F12(0, 2) + kp1.pt.y * F12(1, 2) + F12(2, 2);
+  const double num = a * kp2.pt.x + b * kp2.pt.y + c;
+  const double den = a * a + b * b;
+  if (den == 0) return false;
+  return num * num / den < kChi2OneDof * kf2->mvLevelSigma2[kp2.octave];
+}
+}  // namespace
+
+ORBmatcher::ORBmatcher(float nnratio, bool checkOri) : mfNNratio(nnratio), mbCheckOrientation(checkOri) {}
+
+int ORBmatcher::DescriptorDistance(const uint8_t* a, const uint8_t* b) {
+  int dist = 0;
+  for (int i = 0; i < 4; i++) {
+    uint64_t x, y;
+    std::memcpy(&x, a + 8 * i, 8);
+    std::memcpy(&y, b + 8 * i, 8);
+    dist += __builtin_popcountll(x ^ y);
+  }
+  return dist;
+}
+
+int ORBmatcher::DescriptorDistance(const cv::Mat& a, const cv::Mat& b) {
+  return DescriptorDistance(a.ptr<uint8_t>(), b.ptr<uint8_t>());
+}
+
+float ORBmatcher::RadiusByViewingCos(float viewCos) {
+  return viewCos > kFrontalCos ? kFrontalRadius : kObliqueRadius;
+}
+
+int ORBmatcher::RotationBin(float angle1, float angle2) {
+  float rot = angle1 - angle2;
+  if (rot < 0) rot += 360.0f;
+  int bin = static_cast<int>(std::lround(rot * HISTO_LENGTH / 360.0f));
+  return bin % HISTO_LENGTH;
+}
+
+void ORBmatcher::ComputeThreeMaxima(const std::vector<int>* histo, int& ind1, int& ind2, int& ind3) {
+  size_t max1 = 0, max2 = 0, max3 = 0;
+  ind1 = ind2 = ind3 = -1;
+  for (int i = 0; i < HISTO_LENGTH; i++) {
+    const size_t s = histo[i].size();
+    if (s > max1) {
+      max3 = max2; ind3 = ind2;
+      max2 = max1; ind2 = ind1;
+      max1 = s; ind1 = i;
+    } else if (s > max2) {
+      max3 = max2; ind3 = ind2;
+      max2 = s; ind2 = i;
+    } else if (s > max3) {
+      max3 = s; ind3 = i;
+    }
+  }
+  if (max2 < kSecondaryBinShare * max1) {
+    ind2 = ind3 = -1;
+  } else if (max3 < kSecondaryBinShare * max1) {
+    ind3 = -1;
+  }
+}
+
+int ORBmatcher::SearchByProjection(Frame& F, const std::vector<MapPoint*>& mapPoints, float th) {
+  int nmatches = 0;
+  for (MapPoint* mp : mapPoints) {
+    if (!mp->mbTrackInView || mp->isBad()) continue;
+    const int level = mp->mnTrackScaleLevel;
+    float r = RadiusByViewingCos(mp->mTrackViewCos) * th;
+    r *= F.mvScaleFactors[level];
+    const auto indices = F.GetFeaturesInArea(mp->mTrackProjX, mp->mTrackProjY, r, level - 1, level);
+    if (indices.empty()) continue;
+    const cv::Mat desc = mp->GetDescriptor();
+    int bestDist = 256, bestLevel = -1, bestDist2 = 256, bestLevel2 = -1;
+    int bestIdx = -1;
+    for (size_t idx : indices) {
+      if (F.mvpMapPoints[idx] && F.mvpMapPoints[idx]->Observations() > 0) continue;
+      if (F.mvuRight[idx] > 0 && std::fabs(mp->mTrackProjXR - F.mvuRight[idx]) > r) continue;
+      const int d = DescriptorDistance(desc.ptr<uint8_t>(), F.mDescriptors.ptr<uint8_t>(static_cast<int>(idx)));
+      if (d < bestDist) {
+        bestDist2 = bestDist;
+        bestLevel2 = bestLevel;
+        bestDist = d;
+        bestLevel = F.mvKeysUn[idx].octave;
+        bestIdx = static_cast<int>(idx);
+      } else if (d < bestDist2) {
+        bestLevel2 = F.mvKeysUn[idx].octave;
+        bestDist2 = d;
+      }
+    }
+    if (bestDist > TH_HIGH) continue;
+    if (bestLevel == bestLevel2 && bestDist > mfNNratio * bestDist2) continue;
+    F.mvpMapPoints[bestIdx] = mp;
+    nmatches++;
+  }
+  return nmatches;
+}
+
+int ORBmatcher::SearchByProjection(Frame& current, const Frame& last, float th, bool mono) {
+  int nmatches = 0;
+  std::vector<int> rotHist[HISTO_LENGTH];
+  const Eigen::Matrix4d& Tcw = current.GetPose();
+  const Eigen::Matrix3d Rcw = Tcw.block<3, 3>(0, 0);
+  const Eigen::Vector3d tcw = Tcw.block<3, 1>(0, 3);
+  const Eigen::Vector3d twc = -Rcw.transpose() * tcw;
+  const Eigen::Matrix4d& Tlw = last.GetPose();
+  const Eigen::Vector3d tlc = Tlw.block<3, 3>(0, 0) * twc + Tlw.block<3, 1>(0, 3);
+  // Moving forward, points grow in the image and are found at the same or higher pyramid
+  // levels; moving backward, at the same or lower ones.
+  const bool forward = tlc.z() > current.mCam.b && !mono;
+  const bool backward = -tlc.z() > current.mCam.b && !mono;
+
+  for (int i = 0; i < last.N; i++) {
+    MapPoint* mp = last.mvpMapPoints[i];
+    if (!mp || last.mvbOutlier[i]) continue;
+    const Eigen::Vector3d x3Dc = Rcw * mp->GetWorldPos() + tcw;
+    if (x3Dc.z() <= 0) continue;
+    const double invz = 1.0 / x3Dc.z();
+    const float u = static_cast<float>(current.mCam.fx * x3Dc.x() * invz + current.mCam.cx);
+    const float v = static_cast<float>(current.mCam.fy * x3Dc.y() * invz + current.mCam.cy);
+    if (u < current.mCam.minX || u > current.mCam.maxX || v < current.mCam.minY || v > current.mCam.maxY)
+      continue;
+    const int lastOctave = last.mvKeys[i].octave;
+    const float radius = th * current.mvScaleFactors[lastOctave];
+    std::vector<size_t> indices;
+    if (forward) indices = current.GetFeaturesInArea(u, v, radius, lastOctave);
+    else if (backward) indices = current.GetFeaturesInArea(u, v, radius, 0, lastOctave);
+    else indices = current.GetFeaturesInArea(u, v, radius, lastOctave - 1, lastOctave + 1);
+    if (indices.empty()) continue;
+    const cv::Mat desc = mp->GetDescriptor();
+    int bestDist = 256, bestIdx = -1;
+    for (size_t idx : indices) {
+      if (current.mvpMapPoints[idx] && current.mvpMapPoints[idx]->Observations() > 0) continue;
+      if (current.mvuRight[idx] > 0) {
+        const float ur = static_cast<float>(u - current.mCam.bf * invz);
+        if (std::fabs(ur - current.mvuRight[idx]) > radius) continue;
+      }
+      const int d = DescriptorDistance(desc.ptr<uint8_t>(), current.mDescriptors.ptr<uint8_t>(static_cast<int>(idx)));
+      if (d < bestDist) {
+        bestDist = d;
+        bestIdx = static_cast<int>(idx);
+      }
+    }
+    if (bestDist > TH_HIGH) continue;
+    current.mvpMapPoints[bestIdx] = mp;
+    nmatches++;
+    if (mbCheckOrientation)
+      rotHist[RotationBin(last.mvKeysUn[i].angle, current.mvKeysUn[bestIdx].angle)].push_back(bestIdx);
+  }
+  if (mbCheckOrientation) {
+    int i1, i2, i3;
+    ComputeThreeMaxima(rotHist, i1, i2, i3);
+    for (int b = 0; b < HISTO_LENGTH; b++) {
+      if (b == i1 || b == i2 || b == i3) continue;
+      for (int idx : rotHist[b]) {
+        current.mvpMapPoints[idx] = nullptr;
+        nmatches--;
+      }
+    }
+  }
+  return nmatches;
+}
+
+int ORBmatcher::SearchByProjection(Frame& F, KeyFrame* kf, float th) {
+  int nmatches = 0;
+  std::vector<int> rotHist[HISTO_LENGTH];
+  const Eigen::Matrix4d& Tcw = F.GetPose();
+  const Eigen::Matrix3d Rcw = Tcw.block<3, 3>(0, 0);
+  const Eigen::Vector3d tcw = Tcw.block<3, 1>(0, 3);
+  const std::vector<MapPoint*> mps = kf->GetMapPointMatches();
+  for (size_t i = 0; i < mps.size(); i++) {
+    MapPoint* mp = mps[i];
+    if (!mp || mp->isBad()) continue;
+    const Eigen::Vector3d x3Dc = Rcw * mp->GetWorldPos() + tcw;
+    if (x3Dc.z() <= 0) continue;
+    const double invz = 1.0 / x3Dc.z();
+    const float u = static_cast<float>(F.mCam.fx * x3Dc.x() * invz + F.mCam.cx);
+    const float v = static_cast<float>(F.mCam.fy * x3Dc.y() * invz + F.mCam.cy);
+    if (u < F.mCam.minX || u > F.mCam.maxX || v < F.mCam.minY || v > F.mCam.maxY) continue;
+    const int octave = kf->mvKeysUn[i].octave;
+    const float radius = th * F.mvScaleFactors[octave];
+    const auto indices = F.GetFeaturesInArea(u, v, radius, octave - 1, octave + 1);
+    if (indices.empty()) continue;
+    const uint8_t* desc = kf->mDescriptors.ptr<uint8_t>(static_cast<int>(i));
+    int bestDist = 256, bestDist2 = 256, bestIdx = -1;
+    for (size_t idx : indices) {
+      if (F.mvpMapPoints[idx]) continue;
+      const int d = DescriptorDistance(desc, F.mDescriptors.ptr<uint8_t>(static_cast<int>(idx)));
+      if (d < bestDist) {
+        bestDist2 = bestDist;
+        bestDist = d;
+        bestIdx = static_cast<int>(idx);
+      } else if (d < bestDist2) {
+        bestDist2 = d;
+      }
+    }
+    if (bestDist > TH_LOW || static_cast<float>(bestDist) >= mfNNratio * bestDist2) continue;
+    F.mvpMapPoints[bestIdx] = mp;
+    nmatches++;
+    if (mbCheckOrientation) rotHist[RotationBin(kf->mvKeysUn[i].angle, F.mvKeysUn[bestIdx].angle)].push_back(bestIdx);
+  }
+  if (mbCheckOrientation) {
+    int i1, i2, i3;
+    ComputeThreeMaxima(rotHist, i1, i2, i3);
+    for (int b = 0; b < HISTO_LENGTH; b++) {
+      if (b == i1 || b == i2 || b == i3) continue;
+      for (int idx : rotHist[b]) {
+        F.mvpMapPoints[idx] = nullptr;
+        nmatches--;
+      }
+    }
+  }
+  return nmatches;
+}
+
+int ORBmatcher::SearchForInitialization(const Frame& F1, const Frame& F2, float windowSize,
+                                        std::vector<int>& matches12) {
+  matches12.assign(F1.N, -1);
+  std::vector<int> rotHist[HISTO_LENGTH];
+  std::vector<int> dist21(F2.N, std::numeric_limits<int>::max());
+  std::vector<int> matches21(F2.N, -1);
+  int nmatches = 0;
+  for (int i1 = 0; i1 < F1.N; i1++) {
+    if (F1.mvbMasked[i1]) continue;
+    const cv::KeyPoint& kp1 = F1.mvKeysUn[i1];
+    const auto indices = F2.GetFeaturesInArea(kp1.pt.x, kp1.pt.y, windowSize, kp1.octave, kp1.octave);
+    if (indices.empty()) continue;
+    const uint8_t* d1 = F1.mDescriptors.ptr<uint8_t>(i1);
+    int bestDist = std::numeric_limits<int>::max(), bestDist2 = bestDist, bestIdx2 = -1;
+    for (size_t i2 : indices) {
+      const int d = DescriptorDistance(d1, F2.mDescriptors.ptr<uint8_t>(static_cast<int>(i2)));
+      if (dist21[i2] <= d) continue;
+      if (d < bestDist) {
+        bestDist2 = bestDist;
+        bestDist = d;
+        bestIdx2 = static_cast<int>(i2);
+      } else if (d < bestDist2) {
+        bestDist2 = d;
+      }
+    }
+    if (bestDist > TH_LOW || static_cast<float>(bestDist) >= mfNNratio * bestDist2) continue;
+    if (matches21[bestIdx2] >= 0) {  // a better match takes the keypoint over
+      matches12[matches21[bestIdx2]] = -1;
+      nmatches--;
+    }
+    matches12[i1] = bestIdx2;
+    matches21[bestIdx2] = i1;
+    dist21[bestIdx2] = bestDist;
+    nmatches++;
+    if (mbCheckOrientation) rotHist[RotationBin(kp1.angle, F2.mvKeysUn[bestIdx2].angle)].push_back(i1);
+  }
+  if (mbCheckOrientation) {
+    int i1, i2, i3;
+    ComputeThreeMaxima(rotHist, i1, i2, i3);
+    for (int b = 0; b < HISTO_LENGTH; b++) {
+      if (b == i1 || b == i2 || b == i3) continue;
+      for (int idx : rotHist[b]) {
+        if (matches12[idx] >= 0) {
+          matches12[idx] = -1;
+          nmatches--;
+        }
+      }
+    }
+  }
+  return nmatches;
+}
+
+int ORBmatcher::SearchForTriangulation(KeyFrame* kf1, KeyFrame* kf2, const Eigen::Matrix3d& F12,
+                                       std::vector<std::pair<size_t, size_t>>& matches,
+                                       bool onlyStereo) {
+  // Epipole: the centre of kf1 seen from kf2.
+  const Eigen::Vector3d C1 = kf1->GetCameraCenter();
+  const Eigen::Matrix4d T2w = kf2->GetPose();
+  const Eigen::Vector3d C2 = T2w.block<3, 3>(0, 0) * C1 + T2w.block<3, 1>(0, 3);
+  const double invz = 1.0 / C2.z();
+  const double ex = kf2->mCam.fx * C2.x() * invz + kf2->mCam.cx;
+  const double ey = kf2->mCam.fy * C2.y() * invz + kf2->mCam.cy;
+
+  const std::vector<MapPoint*> mps1 = kf1->GetMapPointMatches();
+  const std::vector<MapPoint*> mps2 = kf2->GetMapPointMatches();
+  std::vector<bool> used2(kf2->N, false);
+  std::vector<int> match12(kf1->N, -1);
+  std::vector<int> rotHist[HISTO_LENGTH];
+  for (int i1 = 0; i1 < kf1->N; i1++) {
+    if (kf1->mvbMasked[i1] || mps1[i1]) continue;
+    const bool stereo1 = kf1->mvuRight[i1] >= 0;
+    if (onlyStereo && !stereo1) continue;
+    const cv::KeyPoint& kp1 = kf1->mvKeysUn[i1];
+    const uint8_t* d1 = kf1->mDescriptors.ptr<uint8_t>(i1);
+    int bestDist = TH_LOW, bestIdx2 = -1;
+    for (int i2 = 0; i2 < kf2->N; i2++) {
+      if (used2[i2] || kf2->mvbMasked[i2] || mps2[i2]) continue;
+      const bool stereo2 = kf2->mvuRight[i2] >= 0;
+      if (onlyStereo && !stereo2) continue;
+      const int d = DescriptorDistance(d1, kf2->mDescriptors.ptr<uint8_t>(i2));
+      if (d > TH_LOW || d > bestDist) continue;
+      const cv::KeyPoint& kp2 = kf2->mvKeysUn[i2];
+      if (!stereo1 && !stereo2) {
+        const double dx = ex - kp2.pt.x, dy = ey - kp2.pt.y;
+        if (dx * dx + dy * dy < kEpipoleDistance2 * kf2->mvScaleFactors[kp2.octave]) continue;
+      }
+      if (CheckDistEpipolarLine(kp1, kp2, F12, kf2)) {
+        bestIdx2 = i2;
+        bestDist = d;
+      }
+    }
+    if (bestIdx2 < 0) continue;
+    used2[bestIdx2] = true;
+    match12[i1] = bestIdx2;
+    if (mbCheckOrientation)
+      rotHist[RotationBin(kp1.angle, kf2->mvKeysUn[bestIdx2].angle)].push_back(i1);
+  }
+  if (mbCheckOrientation) {
+    int i1, i2, i3;
+    ComputeThreeMaxima(rotHist, i1, i2, i3);
+    for (int b = 0; b < HISTO_LENGTH; b++) {
+      if (b == i1 || b == i2 || b == i3) continue;
+      for (int idx : rotHist[b]) match12[idx] = -1;
+    }
+  }
+  matches.clear();
+  for (int i = 0; i < kf1->N; i++)
+    if (match12[i] >= 0) matches.emplace_back(i, match12[i]);
+  return static_cast<int>(matches.size());
+}
+
+int ORBmatcher::Fuse(KeyFrame* kf, const std::vector<MapPoint*>& mapPoints, float th) {
+  const Eigen::Matrix4d Tcw = kf->GetPose();
+  const Eigen::Matrix3d Rcw = Tcw.block<3, 3>(0, 0);
+  const Eigen::Vector3d tcw = Tcw.block<3, 1>(0, 3);
+  const Eigen::Vector3d Ow = kf->GetCameraCenter();
+  const Camera& cam = kf->mCam;
+  int nFused = 0;
+  for (MapPoint* mp : mapPoints) {
+    if (!mp || mp->isBad() || mp->IsInKeyFrame(kf)) continue;
+    const Eigen::Vector3d p3Dw = mp->GetWorldPos();
+    const Eigen::Vector3d p3Dc = Rcw * p3Dw + tcw;
+    if (p3Dc.z() < 0.0) continue;
+    const double invz = 1.0 / p3Dc.z();
+    const double u = cam.fx * p3Dc.x() * invz + cam.cx;
+    const double v = cam.fy * p3Dc.y() * invz + cam.cy;
+    if (!kf->IsInImage(static_cast<float>(u), static_cast<float>(v))) continue;
+    const double ur = u - cam.bf * invz;
+    const Eigen::Vector3d PO = p3Dw - Ow;
+    const double dist3D = PO.norm();
+    if (dist3D < mp->GetMinDistanceInvariance() || dist3D > mp->GetMaxDistanceInvariance()) continue;
+    // Viewing angle within 60 degrees of the point's mean direction.
+    if (PO.dot(mp->GetNormal()) < 0.5 * dist3D) continue;
+    const int level = mp->PredictScale(static_cast<float>(dist3D), kf->mfLogScaleFactor, kf->mnScaleLevels);
+    const float radius = th * kf->mvScaleFactors[level];
+    const auto indices = kf->GetFeaturesInArea(static_cast<float>(u), static_cast<float>(v), radius);
+    if (indices.empty()) continue;
+    const cv::Mat desc = mp->GetDescriptor();
+    int bestDist = 256, bestIdx = -1;
+    for (size_t idx : indices) {
+      const cv::KeyPoint& kp = kf->mvKeysUn[idx];
+      if (kp.octave < level - 1 || kp.octave > level) continue;
+      const double ex = u - kp.pt.x, ey = v - kp.pt.y;
+      if (kf->mvuRight[idx] >= 0) {
+        const double er = ur - kf->mvuRight[idx];
+        if ((ex * ex + ey * ey + er * er) * kf->mvInvLevelSigma2[kp.octave] > kChi2Stereo) continue;
+      } else if ((ex * ex + ey * ey) * kf->mvInvLevelSigma2[kp.octave] > kChi2Mono) {
+        continue;
+      }
+      const int d = DescriptorDistance(desc.ptr<uint8_t>(), kf->mDescriptors.ptr<uint8_t>(static_cast<int>(idx)));
+      if (d < bestDist) {
+        bestDist = d;
+        bestIdx = static_cast<int>(idx);
+      }
+    }
+    if (bestDist > TH_LOW) continue;
+    MapPoint* inKF = kf->GetMapPoint(bestIdx);
+    if (inKF) {
+      if (!inKF->isBad()) {
+        if (inKF->Observations() > mp->Observations()) mp->Replace(inKF);
+        else inKF->Replace(mp);
+      }
+    } else {
+      mp->AddObservation(kf, bestIdx);
+      kf->AddMapPoint(mp, bestIdx);
+    }
+    nFused++;
+  }
+  return nFused;
+}
+
+}  // namespace sfgslam
