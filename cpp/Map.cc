@@ -1,23 +1,27 @@
 #include "Map.h"
 
 #include <algorithm>
+#include <unordered_set>
 
 #include "KeyFrame.h"
 #include "MapPoint.h"
 
 namespace sfgslam {
 
+Map::Map() = default;
 Map::~Map() = default;
 
 void Map::AddKeyFrame(KeyFrame* kf) {
   std::lock_guard<std::mutex> lock(mMutexMap);
   mspKeyFrames.insert(kf);
-  mOwnedKeyFrames.emplace_back(kf);
   mnMaxKFid = std::max(mnMaxKFid, kf->mnId);
+  if (!mOwned.insert(kf).second) return;
+  mOwnedKeyFrames.emplace_back(kf);
 }
 
 void Map::AddMapPoint(MapPoint* mp) {
   std::lock_guard<std::mutex> lock(mMutexMap);
+  if (!mOwned.insert(mp).second) return;
   mspMapPoints.insert(mp);
   mOwnedMapPoints.emplace_back(mp);
 }
@@ -85,6 +89,7 @@ void Map::clear() {
   mvpKeyFrameOrigins.clear();
   mOwnedKeyFrames.clear();
   mOwnedMapPoints.clear();
+  mOwned.clear();
   mnMaxKFid = 0;
   mnNextKFid = 0;
   mnNextMPid = 0;

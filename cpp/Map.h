@@ -5,6 +5,7 @@
 
 #include <memory>
 #include <mutex>
+#include <unordered_set>
 #include <vector>
 
 #include "Ordering.h"
@@ -16,7 +17,7 @@ class MapPoint;
 
 class Map {
  public:
-  Map() = default;
+  Map();
   ~Map();
   Map(const Map&) = delete;
   Map& operator=(const Map&) = delete;
@@ -49,6 +50,7 @@ class Map {
   std::vector<MapPoint*> mvpReferenceMapPoints;
   std::vector<std::unique_ptr<KeyFrame>> mOwnedKeyFrames;
   std::vector<std::unique_ptr<MapPoint>> mOwnedMapPoints;
+  std::unordered_set<const void*> mOwned;  // adding twice must not own twice
   long mnMaxKFid = 0;
   long mnNextKFid = 0;
   long mnNextMPid = 0;

@@ -1,0 +1,111 @@
+#include "System.h"
+
+#include <stdexcept>
+
+#include "KeyFrame.h"
+#include "LocalMapping.h"
+#include "Map.h"
+
+namespace sfgslam {
+
+namespace {
+Eigen::Matrix4d Inverse(const Eigen::Matrix4d& T) {
+  Eigen::Matrix4d inv = Eigen::Matrix4d::Identity();
+  inv.block<3, 3>(0, 0) = T.block<3, 3>(0, 0).transpose();
+  inv.block<3, 1>(0, 3) = -inv.block<3, 3>(0, 0) * T.block<3, 1>(0, 3);
+  return inv;
+}
+}  // namespace
+
+System::System(const SystemSettings& settings) : mSettings(settings) {
+  mpMap = std::make_unique<Map>();
+  mpLocalMapper = std::make_unique<LocalMapping>(mpMap.get());
+  mpTracker = std::make_unique<Tracking>(settings, mpMap.get(), mpLocalMapper.get());
+  if (!settings.deterministic) mLocalMappingThread = std::thread([this] { mpLocalMapper->Run(); });
+}
+
+System::~System() { Shutdown(); }
+
+void System::Shutdown() {
+  if (mbShutdown) return;
+  mbShutdown = true;
+  if (mLocalMappingThread.joinable()) {
+    mpLocalMapper->RequestFinish();
+    mLocalMappingThread.join();
+  } else {
+    mpLocalMapper->RunOnce();
+  }
+}
+
+void System::AfterTrack() {
+  // Lockstep: local mapping runs to completion on the keyframe just inserted.
+  if (mSettings.deterministic && mpTracker->mbNewKeyFrame) mpLocalMapper->RunOnce();
+}
+
+TrackOutput System::Output(const Eigen::Matrix4d& Tcw) {
+  TrackOutput out;
+  out.state = mpTracker->mState;
+  out.Tcw = Tcw;
+  out.keypoints = mpTracker->mCurrentFrame.N;
+  out.masked = mpTracker->mCurrentFrame.nMasked;
+  out.inliers = mpTracker->mnMatchesInliers;
+  out.keyframe = mpTracker->mbNewKeyFrame;
+  return out;
+}
+
+TrackOutput System::TrackRGBD(const cv::Mat& gray, const cv::Mat& depthMetres, const cv::Mat& mask,
+                              double stamp) {
+  if (mbShutdown) throw std::logic_error("System: TrackRGBD after Shutdown");
+  if (mSettings.sensor != Sensor::RGBD) throw std::logic_error("System: TrackRGBD on a stereo system");
+  const Eigen::Matrix4d Tcw = mpTracker->GrabImageRGBD(gray, depthMetres, mask, stamp);
+  AfterTrack();
+  return Output(Tcw);
+}
+
+TrackOutput System::TrackStereo(const cv::Mat& left, const cv::Mat& right, const cv::Mat& mask,
+                                double stamp) {
+  if (mbShutdown) throw std::logic_error("System: TrackStereo after Shutdown");
+  if (mSettings.sensor != Sensor::STEREO) throw std::logic_error("System: TrackStereo on an RGB-D system");
+  const Eigen::Matrix4d Tcw = mpTracker->GrabImageStereo(left, right, mask, stamp);
+  AfterTrack();
+  return Output(Tcw);
+}
+
+std::vector<StampedPose> System::GetCameraTrajectory() {
+  std::lock_guard<std::mutex> lock(mpMap->mMutexMapUpdate);
+  std::vector<StampedPose> out;
+  out.reserve(mpTracker->mRecords.size());
+  for (const FrameRecord& r : mpTracker->mRecords) {
+    StampedPose p;
+    p.stamp = r.stamp;
+    p.lost = r.lost;
+    Eigen::Matrix4d Tcw = r.Tcr;
+    if (r.ref) {
+      KeyFrame* kf = r.ref;
+      Eigen::Matrix4d Trw = Eigen::Matrix4d::Identity();
+      // A culled keyframe: chain its frozen pose relative to its parent.
+      while (kf->isBad() && kf->GetParent()) {
+        Trw = Trw * kf->GetTcp();
+        kf = kf->GetParent();
+      }
+      Tcw = r.Tcr * Trw * kf->GetPose();
+    }
+    p.Twc = Inverse(Tcw);
+    out.push_back(p);
+  }
+  return out;
+}
+
+std::vector<StampedPose> System::GetKeyFrameTrajectory() {
+  std::vector<StampedPose> out;
+  for (KeyFrame* kf : mpMap->GetAllKeyFrames()) {
+    if (kf->isBad()) continue;
+    StampedPose p;
+    p.stamp = kf->mTimeStamp;
+    p.Twc = kf->GetPoseInverse();
+    out.push_back(p);
+  }
+  return out;
+}
+
+}  // namespace sfgslam

@@ -1,0 +1,68 @@
+// The system: owns the map, tracking and local mapping (in its own thread unless in
+// deterministic lockstep mode), and hands out per-frame results and trajectories.
+#pragma once
+
+#include <memory>
+#include <thread>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "Tracking.h"
+
+namespace sfgslam {
+
+class LocalMapping;
+class Map;
+
+// What a Track* call reports about its frame.
+struct TrackOutput {
+  int state = Tracking::NO_IMAGES_YET;
+  Eigen::Matrix4d Tcw = Eigen::Matrix4d::Identity();
+  int keypoints = 0;
+  int masked = 0;
+  int inliers = 0;
+  bool keyframe = false;
+};
+
+// A camera-to-world pose with its stamp.
+struct StampedPose {
+  double stamp = 0;
+  Eigen::Matrix4d Twc = Eigen::Matrix4d::Identity();
+  bool lost = false;
+};
+
+class System {
+ public:
+  explicit System(const SystemSettings& settings);
+  ~System();
+  System(const System&) = delete;
+  System& operator=(const System&) = delete;
+
+  TrackOutput TrackRGBD(const cv::Mat& gray, const cv::Mat& depthMetres, const cv::Mat& mask,
+                        double stamp);
+  TrackOutput TrackStereo(const cv::Mat& left, const cv::Mat& right, const cv::Mat& mask,
+                          double stamp);
+  // Stops local mapping (idempotent); call before reading trajectories for final results.
+  void Shutdown();
+
+  // Every input frame, through its reference keyframe (walking the spanning tree for
+  // culled ones); lost frames repeat the last pose and are flagged.
+  std::vector<StampedPose> GetCameraTrajectory();
+  // The keyframes still in the map, by id.
+  std::vector<StampedPose> GetKeyFrameTrajectory();
+
+ private:
+  TrackOutput Output(const Eigen::Matrix4d& Tcw);
+  void AfterTrack();
+
+  SystemSettings mSettings;
+  std::unique_ptr<Map> mpMap;
+  std::unique_ptr<LocalMapping> mpLocalMapper;
+  std::unique_ptr<Tracking> mpTracker;
+  std::thread mLocalMappingThread;
+  bool mbShutdown = false;
+};
+
+}  // namespace sfgslam

@@ -1,0 +1,454 @@
+#include "Tracking.h"
+
+#include <algorithm>
+
+#include "KeyFrame.h"
+#include "LocalMapping.h"
+#include "Map.h"
+#include "MapPoint.h"
+#include "ORBextractor.h"
+#include "ORBmatcher.h"
+#include "Optimizer.h"
+
+namespace sfgslam {
+
+namespace {
+// Initialisation needs more than 500 usable keypoints (ORB-SLAM2).
+constexpr int kMinInitKeyPoints = 500;
+// Motion model: radius 7 px for stereo, 15 otherwise, doubled under 20 matches.
+constexpr float kMotionRadiusStereo = 7.0f;
+constexpr float kMotionRadiusRGBD = 15.0f;
+constexpr int kMinMotionMatches = 20;
+constexpr float kMotionRatio = 0.9f;
+// Reference keyframe: ratio 0.7, >= 15 matches; the projection search stands in for
+// bag-of-words matching, first at this radius, then at the wide one.
+constexpr float kReferenceRatio = 0.7f;
+constexpr int kMinReferenceMatches = 15;
+constexpr float kReferenceRadius = 10.0f;
+constexpr float kReferenceWideRadius = 30.0f;
+// A pose needs at least 10 inlier map points.
+constexpr int kMinPoseInliers = 10;
+// Local map: ratio 0.8, radius 1 (3 for RGB-D), at most 80 keyframes; lost under 30 inliers.
+constexpr float kLocalMapRatio = 0.8f;
+constexpr float kLocalRadiusStereo = 1.0f;
+constexpr float kLocalRadiusRGBD = 3.0f;
+constexpr size_t kMaxLocalKeyFrames = 80;
+constexpr int kMinLocalInliers = 30;
+constexpr float kViewingCosLimit = 0.5f;
+// A map with at most this many keyframes is reset when tracking is lost.
+constexpr long kResetKeyFrames = 5;
+// Keyframe decision constants.
+constexpr int kMinTrackedClose = 100;
+constexpr int kMinUntrackedClose = 70;
+constexpr float kRefRatio = 0.75f;
+constexpr float kRefRatioFirst = 0.4f;
+constexpr float kWeakTracking = 0.25f;
+constexpr int kMinKeyFrameInliers = 15;
+constexpr int kMaxQueuedKeyFrames = 3;
+// New keyframes create all close points, or at least the 100 nearest.
+constexpr int kMinNewPoints = 100;
+}  // namespace
+
+Tracking::Tracking(const SystemSettings& settings, Map* map, LocalMapping* localMapper)
+    : mSettings(settings), mpMap(map), mpLocalMapper(localMapper) {
+  mpORBextractorLeft = std::make_unique<ORBextractor>(settings.nFeatures, settings.scaleFactor,
+                                                      settings.nLevels, settings.iniThFAST,
+                                                      settings.minThFAST);
+  if (settings.sensor == Sensor::STEREO)
+    mpORBextractorRight = std::make_unique<ORBextractor>(settings.nFeatures, settings.scaleFactor,
+                                                         settings.nLevels, settings.iniThFAST,
+                                                         settings.minThFAST);
+  mMaxFrames = std::max(1, static_cast<int>(settings.fps));
+}
+
+Tracking::~Tracking() = default;
+
+Eigen::Matrix4d Tracking::GrabImageRGBD(const cv::Mat& gray, const cv::Mat& depth,
+                                        const cv::Mat& mask, double stamp) {
+  mCurrentFrame = Frame(gray, depth, mask, stamp, mpORBextractorLeft.get(), mSettings.cam, mnNextFrameId++);
+  Track();
+  return mCurrentFrame.GetPose();
+}
+
+Eigen::Matrix4d Tracking::GrabImageStereo(const cv::Mat& left, const cv::Mat& right,
+                                          const cv::Mat& mask, double stamp) {
+  mCurrentFrame = Frame(left, right, mask, stamp, mpORBextractorLeft.get(),
+                        mpORBextractorRight.get(), mSettings.cam, mnNextFrameId++);
+  Track();
+  return mCurrentFrame.GetPose();
+}
+
+void Tracking::Track() {
+  mbNewKeyFrame = false;
+  mnMatchesInliers = 0;
+  const bool wasOK = mState == OK;
+  if (mState == NO_IMAGES_YET) mState = NOT_INITIALIZED;
+  std::unique_lock<std::mutex> lock(mpMap->mMutexMapUpdate);
+  if (mState == NOT_INITIALIZED) {
+    StereoInitialization();
+    if (mState != OK) {
+      Record();
+      return;
+    }
+  } else {
+    bool ok;
+    if (mState == OK) {
+      CheckReplacedInLastFrame();
+      ok = false;
+      if (mbVelocity) ok = TrackWithMotionModel();
+      if (!ok) ok = TrackReferenceKeyFrame();
+    } else {
+      // Lost: without a place-recognition database, try the reference keyframe's points
+      // from the last known pose (recovers from short losses).
+      ok = TrackReferenceKeyFrame();
+    }
+    mCurrentFrame.mpReferenceKF = mpReferenceKF;
+    if (ok) ok = TrackLocalMap();
+    mState = ok ? OK : LOST;
+
+    if (ok) {
+      // A velocity only across consecutive tracked frames.
+      if (wasOK && mLastFrame.mbPoseSet) {
+        const Eigen::Matrix4d& Tlw = mLastFrame.GetPose();
+        Eigen::Matrix4d Twl = Eigen::Matrix4d::Identity();
+        Twl.block<3, 3>(0, 0) = Tlw.block<3, 3>(0, 0).transpose();
+        Twl.block<3, 1>(0, 3) = -Twl.block<3, 3>(0, 0) * Tlw.block<3, 1>(0, 3);
+        mVelocity = mCurrentFrame.GetPose() * Twl;
+        mbVelocity = true;
+      } else {
+        mbVelocity = false;
+      }
+      for (int i = 0; i < mCurrentFrame.N; i++) {
+        MapPoint* mp = mCurrentFrame.mvpMapPoints[i];
+        if (mp && mp->Observations() < 1) {
+          mCurrentFrame.mvbOutlier[i] = false;
+          mCurrentFrame.mvpMapPoints[i] = nullptr;
+        }
+      }
+      if (NeedNewKeyFrame()) CreateNewKeyFrame();
+      // Outliers of the pose may still reach the new keyframe: local BA judges them.
+      for (int i = 0; i < mCurrentFrame.N; i++)
+        if (mCurrentFrame.mvpMapPoints[i] && mCurrentFrame.mvbOutlier[i])
+          mCurrentFrame.mvpMapPoints[i] = nullptr;
+    } else {
+      mbVelocity = false;
+    }
+
+    if (mState == LOST && mpMap->KeyFramesInMap() <= kResetKeyFrames) {
+      lock.unlock();
+      Reset();
+      Record();
+      return;
+    }
+    if (!mCurrentFrame.mpReferenceKF) mCurrentFrame.mpReferenceKF = mpReferenceKF;
+  }
+  if (mState == OK) mLastFrame = mCurrentFrame;
+  Record();
+}
+
+void Tracking::Record() {
+  FrameRecord r;
+  r.stamp = mCurrentFrame.mTimeStamp;
+  r.lost = mState != OK;
+  if (mState == OK && mCurrentFrame.mpReferenceKF) {
+    r.ref = mCurrentFrame.mpReferenceKF;
+    r.Tcr = mCurrentFrame.GetPose() * r.ref->GetPoseInverse();
+  } else if (!mRecords.empty()) {
+    // Lost: repeat the last pose (KITTI needs one line per frame).
+    r.Tcr = mRecords.back().Tcr;
+    r.ref = mRecords.back().ref;
+  }
+  mRecords.push_back(r);
+}
+
+void Tracking::StereoInitialization() {
+  if (mCurrentFrame.N - mCurrentFrame.nMasked <= kMinInitKeyPoints) return;
+  mCurrentFrame.SetPose(Eigen::Matrix4d::Identity());
+  KeyFrame* kf = new KeyFrame(mCurrentFrame, mpMap, mpMap->NextKeyFrameId());
+  mpMap->AddKeyFrame(kf);
+  for (int i = 0; i < mCurrentFrame.N; i++) {
+    if (mCurrentFrame.mvbMasked[i]) continue;  // the mask rule: no point from a masked keypoint
+    Eigen::Vector3d x3D;
+    if (!mCurrentFrame.UnprojectStereo(i, x3D)) continue;
+    MapPoint* mp = new MapPoint(x3D, kf, mpMap, mpMap->NextMapPointId());
+    mpMap->AddMapPoint(mp);
+    mp->AddObservation(kf, i);
+    kf->AddMapPoint(mp, i);
+    mp->ComputeDistinctiveDescriptors();
+    mp->UpdateNormalAndDepth();
+    mCurrentFrame.mvpMapPoints[i] = mp;
+  }
+  mpLocalMapper->InsertKeyFrame(kf);
+  mbNewKeyFrame = true;
+  mLastFrame = mCurrentFrame;
+  mnLastKeyFrameId = mCurrentFrame.mnId;
+  mpLastKeyFrame = kf;
+  mvpLocalKeyFrames = {kf};
+  mvpLocalMapPoints = mpMap->GetAllMapPoints();
+  mpReferenceKF = kf;
+  mCurrentFrame.mpReferenceKF = kf;
+  mpMap->SetReferenceMapPoints(mvpLocalMapPoints);
+  mpMap->mvpKeyFrameOrigins.push_back(kf);
+  mState = OK;
+}
+
+void Tracking::CheckReplacedInLastFrame() {
+  for (int i = 0; i < mLastFrame.N; i++) {
+    MapPoint* mp = mLastFrame.mvpMapPoints[i];
+    if (!mp) continue;
+    MapPoint* rep = mp->GetReplaced();
+    if (rep) mLastFrame.mvpMapPoints[i] = rep;
+  }
+}
+
+void Tracking::UpdateLastFrame() {
+  // The last frame's pose through its reference keyframe, which local BA may have moved.
+  KeyFrame* ref = mLastFrame.mpReferenceKF;
+  if (!ref || mRecords.empty() || mRecords.back().ref != ref) return;
+  mLastFrame.SetPose(mRecords.back().Tcr * ref->GetPose());
+}
+
+int Tracking::DiscardOutliers() {
+  int inMap = 0;
+  for (int i = 0; i < mCurrentFrame.N; i++) {
+    MapPoint* mp = mCurrentFrame.mvpMapPoints[i];
+    if (!mp) continue;
+    if (mCurrentFrame.mvbOutlier[i]) {
+      mCurrentFrame.mvpMapPoints[i] = nullptr;
+      mCurrentFrame.mvbOutlier[i] = false;
+      mp->mbTrackInView = false;
+      mp->mnLastFrameSeen = mCurrentFrame.mnId;
+    } else if (mp->Observations() > 0) {
+      inMap++;
+    }
+  }
+  return inMap;
+}
+
+bool Tracking::TrackReferenceKeyFrame() {
+  if (!mpReferenceKF || !mLastFrame.mbPoseSet) return false;
+  ORBmatcher matcher(kReferenceRatio, true);
+  mCurrentFrame.SetPose(mLastFrame.GetPose());
+  std::fill(mCurrentFrame.mvpMapPoints.begin(), mCurrentFrame.mvpMapPoints.end(), nullptr);
+  int n = matcher.SearchByProjection(mCurrentFrame, mpReferenceKF, kReferenceRadius);
+  if (n < kMinReferenceMatches) {
+    std::fill(mCurrentFrame.mvpMapPoints.begin(), mCurrentFrame.mvpMapPoints.end(), nullptr);
+    n = matcher.SearchByProjection(mCurrentFrame, mpReferenceKF, kReferenceWideRadius);
+  }
+  if (n < kMinReferenceMatches) return false;
+  Optimizer::PoseOptimization(&mCurrentFrame);
+  return DiscardOutliers() >= kMinPoseInliers;
+}
+
+bool Tracking::TrackWithMotionModel() {
+  ORBmatcher matcher(kMotionRatio, true);
+  UpdateLastFrame();
+  mCurrentFrame.SetPose(mVelocity * mLastFrame.GetPose());
+  std::fill(mCurrentFrame.mvpMapPoints.begin(), mCurrentFrame.mvpMapPoints.end(), nullptr);
+  const float th = mSettings.sensor == Sensor::STEREO ? kMotionRadiusStereo : kMotionRadiusRGBD;
+  int n = matcher.SearchByProjection(mCurrentFrame, mLastFrame, th, false);
+  if (n < kMinMotionMatches) {
+    std::fill(mCurrentFrame.mvpMapPoints.begin(), mCurrentFrame.mvpMapPoints.end(), nullptr);
+    n = matcher.SearchByProjection(mCurrentFrame, mLastFrame, 2 * th, false);
+  }
+  if (n < kMinMotionMatches) return false;
+  Optimizer::PoseOptimization(&mCurrentFrame);
+  return DiscardOutliers() >= kMinPoseInliers;
+}
+
+bool Tracking::TrackLocalMap() {
+  UpdateLocalMap();
+  SearchLocalPoints();
+  Optimizer::PoseOptimization(&mCurrentFrame);
+  mnMatchesInliers = 0;
+  for (int i = 0; i < mCurrentFrame.N; i++) {
+    MapPoint* mp = mCurrentFrame.mvpMapPoints[i];
+    if (!mp) continue;
+    if (!mCurrentFrame.mvbOutlier[i]) {
+      mp->IncreaseFound();
+      if (mp->Observations() > 0) mnMatchesInliers++;
+    } else if (mSettings.sensor == Sensor::STEREO) {
+      mCurrentFrame.mvpMapPoints[i] = nullptr;
+    }
+  }
+  return mnMatchesInliers >= kMinLocalInliers;
+}
+
+void Tracking::UpdateLocalMap() {
+  mpMap->SetReferenceMapPoints(mvpLocalMapPoints);
+  UpdateLocalKeyFrames();
+  UpdateLocalPoints();
+}
+
+void Tracking::UpdateLocalKeyFrames() {
+  KeyFrameMap<int> counter;
+  for (int i = 0; i < mCurrentFrame.N; i++) {
+    MapPoint* mp = mCurrentFrame.mvpMapPoints[i];
+    if (!mp) continue;
+    if (mp->isBad()) {
+      mCurrentFrame.mvpMapPoints[i] = nullptr;
+      continue;
+    }
+    for (auto& [kf, idx] : mp->GetObservations()) counter[kf]++;
+  }
+  if (counter.empty()) return;
+  int maxCount = 0;
+  KeyFrame* maxKF = nullptr;
+  mvpLocalKeyFrames.clear();
+  for (auto& [kf, n] : counter) {
+    if (kf->isBad()) continue;
+    if (n > maxCount) {
+      maxCount = n;
+      maxKF = kf;
+    }
+    mvpLocalKeyFrames.push_back(kf);
+    kf->mnTrackReferenceForFrame = mCurrentFrame.mnId;
+  }
+  // Neighbours of the first ring: one best covisible, one child and the parent each.
+  const size_t firstRing = mvpLocalKeyFrames.size();
+  for (size_t i = 0; i < firstRing && mvpLocalKeyFrames.size() < kMaxLocalKeyFrames; i++) {
+    KeyFrame* kf = mvpLocalKeyFrames[i];
+    auto tryAdd = [&](KeyFrame* k) {
+      if (!k || k->isBad() || k->mnTrackReferenceForFrame == mCurrentFrame.mnId) return false;
+      mvpLocalKeyFrames.push_back(k);
+      k->mnTrackReferenceForFrame = mCurrentFrame.mnId;
+      return true;
+    };
+    for (KeyFrame* n : kf->GetBestCovisibilityKeyFrames(10))
+      if (tryAdd(n)) break;
+    for (KeyFrame* c : kf->GetChilds())
+      if (tryAdd(c)) break;
+    tryAdd(kf->GetParent());
+  }
+  if (maxKF) {
+    mpReferenceKF = maxKF;
+    mCurrentFrame.mpReferenceKF = maxKF;
+  }
+}
+
+void Tracking::UpdateLocalPoints() {
+  mvpLocalMapPoints.clear();
+  for (KeyFrame* kf : mvpLocalKeyFrames)
+    for (MapPoint* mp : kf->GetMapPointMatches()) {
+      if (!mp || mp->mnTrackReferenceForFrame == mCurrentFrame.mnId || mp->isBad()) continue;
+      mvpLocalMapPoints.push_back(mp);
+      mp->mnTrackReferenceForFrame = mCurrentFrame.mnId;
+    }
+}
+
+void Tracking::SearchLocalPoints() {
+  for (int i = 0; i < mCurrentFrame.N; i++) {
+    MapPoint* mp = mCurrentFrame.mvpMapPoints[i];
+    if (!mp) continue;
+    if (mp->isBad()) {
+      mCurrentFrame.mvpMapPoints[i] = nullptr;
+    } else {
+      mp->IncreaseVisible();
+      mp->mnLastFrameSeen = mCurrentFrame.mnId;
+      mp->mbTrackInView = false;
+    }
+  }
+  int toMatch = 0;
+  for (MapPoint* mp : mvpLocalMapPoints) {
+    if (mp->mnLastFrameSeen == mCurrentFrame.mnId || mp->isBad()) continue;
+    if (mCurrentFrame.isInFrustum(mp, kViewingCosLimit)) {
+      mp->IncreaseVisible();
+      toMatch++;
+    }
+  }
+  if (toMatch == 0) return;
+  ORBmatcher matcher(kLocalMapRatio);
+  const float th = mSettings.sensor == Sensor::RGBD ? kLocalRadiusRGBD : kLocalRadiusStereo;
+  matcher.SearchByProjection(mCurrentFrame, mvpLocalMapPoints, th);
+}
+
+bool Tracking::NeedNewKeyFrame() {
+  const long nKFs = mpMap->KeyFramesInMap();
+  const int minObs = nKFs <= 2 ? 2 : 3;
+  const int nRefMatches = mpReferenceKF->TrackedMapPoints(minObs);
+  // In lockstep, local mapping has always finished: it counts as idle.
+  const bool idle = mSettings.deterministic || mpLocalMapper->AcceptKeyFrames();
+
+  int trackedClose = 0, untrackedClose = 0;
+  for (int i = 0; i < mCurrentFrame.N; i++) {
+    if (mCurrentFrame.mvbMasked[i]) continue;  // moving points must not force keyframes
+    const float d = mCurrentFrame.mvDepth[i];
+    if (d > 0 && d < mSettings.cam.thDepth) {
+      if (mCurrentFrame.mvpMapPoints[i] && !mCurrentFrame.mvbOutlier[i]) trackedClose++;
+      else untrackedClose++;
+    }
+  }
+  const bool needClose = trackedClose < kMinTrackedClose && untrackedClose > kMinUntrackedClose;
+  const float refRatio = nKFs < 2 ? kRefRatioFirst : kRefRatio;
+  const bool c1a = mCurrentFrame.mnId >= mnLastKeyFrameId + mMaxFrames;
+  const bool c1b = idle;
+  const bool c1c = mnMatchesInliers < nRefMatches * kWeakTracking || needClose;
+  const bool c2 = (mnMatchesInliers < nRefMatches * refRatio || needClose) &&
+                  mnMatchesInliers > kMinKeyFrameInliers;
+  if (!((c1a || c1b || c1c) && c2)) return false;
+  if (idle) return true;
+  mpLocalMapper->InterruptBA();
+  return mpLocalMapper->KeyframesInQueue() < kMaxQueuedKeyFrames;
+}
+
+void Tracking::CreateNewKeyFrame() {
+  KeyFrame* kf = new KeyFrame(mCurrentFrame, mpMap, mpMap->NextKeyFrameId());
+  mpReferenceKF = kf;
+  mCurrentFrame.mpReferenceKF = kf;
+
+  std::vector<std::pair<float, int>> byDepth;
+  for (int i = 0; i < mCurrentFrame.N; i++)
+    if (mCurrentFrame.mvDepth[i] > 0 && !mCurrentFrame.mvbMasked[i])
+      byDepth.emplace_back(mCurrentFrame.mvDepth[i], i);
+  std::sort(byDepth.begin(), byDepth.end());
+  int nPoints = 0;
+  for (auto [d, i] : byDepth) {
+    MapPoint* mp = mCurrentFrame.mvpMapPoints[i];
+    if (!mp || mp->Observations() < 1) {
+      Eigen::Vector3d x3D;
+      mCurrentFrame.UnprojectStereo(i, x3D);
+      mp = new MapPoint(x3D, kf, mpMap, mpMap->NextMapPointId());
+      mpMap->AddMapPoint(mp);
+      mp->AddObservation(kf, i);
+      kf->AddMapPoint(mp, i);
+      mp->ComputeDistinctiveDescriptors();
+      mp->UpdateNormalAndDepth();
+      mCurrentFrame.mvpMapPoints[i] = mp;
+    }
+    nPoints++;
+    if (d > mSettings.cam.thDepth && nPoints > kMinNewPoints) break;
+  }
+  mpLocalMapper->InsertKeyFrame(kf);
+  mbNewKeyFrame = true;
+  mnLastKeyFrameId = mCurrentFrame.mnId;
+  mpLastKeyFrame = kf;
+}
+
+void Tracking::Reset() {
+  mpLocalMapper->RequestReset(!mSettings.deterministic);
+  std::lock_guard<std::mutex> lock(mpMap->mMutexMapUpdate);
+  // Freeze the poses recorded so far: their keyframes are about to go.
+  for (FrameRecord& r : mRecords) {
+    if (!r.ref) continue;
+    KeyFrame* kf = r.ref;
+    Eigen::Matrix4d Trw = Eigen::Matrix4d::Identity();
+    while (kf->isBad() && kf->GetParent()) {
+      Trw = Trw * kf->GetTcp();
+      kf = kf->GetParent();
+    }
+    r.Tcr = r.Tcr * Trw * kf->GetPose();
+    r.ref = nullptr;
+  }
+  mpMap->clear();
+  mState = NO_IMAGES_YET;
+  mLastFrame = Frame();
+  mCurrentFrame.mpReferenceKF = nullptr;
+  std::fill(mCurrentFrame.mvpMapPoints.begin(), mCurrentFrame.mvpMapPoints.end(), nullptr);
+  mpReferenceKF = nullptr;
+  mpLastKeyFrame = nullptr;
+  mvpLocalKeyFrames.clear();
+  mvpLocalMapPoints.clear();
+  mbVelocity = false;
+}
+
+}  // namespace sfgslam

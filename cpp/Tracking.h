@@ -1,0 +1,99 @@
+// Tracking, per frame: build the Frame, initialise the map (stereo / RGB-D), estimate the
+// pose with the motion model or against the reference keyframe, refine it against the
+// local map, and decide whether the frame becomes a keyframe.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "Frame.h"
+
+namespace sfgslam {
+
+class KeyFrame;
+class LocalMapping;
+class Map;
+class MapPoint;
+class ORBextractor;
+
+enum class Sensor { STEREO = 1, RGBD = 2 };
+
+// Settings of the whole system (ORB-SLAM2's YAML, parsed on the Rust side).
+struct SystemSettings {
+  Camera cam;
+  int nFeatures = 1000;
+  float scaleFactor = 1.2f;
+  int nLevels = 8;
+  int iniThFAST = 20;
+  int minThFAST = 7;
+  double fps = 30;
+  Sensor sensor = Sensor::RGBD;
+  bool deterministic = false;
+};
+
+// One entry per input frame, for the camera trajectory.
+struct FrameRecord {
+  double stamp = 0;
+  Eigen::Matrix4d Tcr = Eigen::Matrix4d::Identity();  // relative to the reference keyframe
+  KeyFrame* ref = nullptr;  // null: Tcr holds the world pose Tcw (before init or after a reset)
+  bool lost = true;
+};
+
+class Tracking {
+ public:
+  enum State { SYSTEM_NOT_READY = -1, NO_IMAGES_YET = 0, NOT_INITIALIZED = 1, OK = 2, LOST = 3 };
+
+  Tracking(const SystemSettings& settings, Map* map, LocalMapping* localMapper);
+  ~Tracking();
+
+  // Each returns the pose Tcw of the frame (meaningful when the state is OK).
+  Eigen::Matrix4d GrabImageRGBD(const cv::Mat& gray, const cv::Mat& depth, const cv::Mat& mask,
+                                double stamp);
+  Eigen::Matrix4d GrabImageStereo(const cv::Mat& left, const cv::Mat& right, const cv::Mat& mask,
+                                  double stamp);
+
+  State mState = NO_IMAGES_YET;
+  Frame mCurrentFrame;
+  int mnMatchesInliers = 0;
+  bool mbNewKeyFrame = false;  // set when the last frame created a keyframe
+  std::vector<FrameRecord> mRecords;
+
+ private:
+  void Track();
+  void StereoInitialization();
+  void CheckReplacedInLastFrame();
+  void UpdateLastFrame();
+  bool TrackReferenceKeyFrame();
+  bool TrackWithMotionModel();
+  bool TrackLocalMap();
+  void UpdateLocalMap();
+  void UpdateLocalKeyFrames();
+  void UpdateLocalPoints();
+  void SearchLocalPoints();
+  bool NeedNewKeyFrame();
+  void CreateNewKeyFrame();
+  int DiscardOutliers();
+  void Reset();
+  void Record();
+
+  SystemSettings mSettings;
+  Map* mpMap;
+  LocalMapping* mpLocalMapper;
+  std::unique_ptr<ORBextractor> mpORBextractorLeft, mpORBextractorRight;
+  long mnNextFrameId = 0;
+
+  Frame mLastFrame;
+  KeyFrame* mpReferenceKF = nullptr;
+  KeyFrame* mpLastKeyFrame = nullptr;
+  long mnLastKeyFrameId = 0;
+  std::vector<KeyFrame*> mvpLocalKeyFrames;
+  std::vector<MapPoint*> mvpLocalMapPoints;
+  Eigen::Matrix4d mVelocity = Eigen::Matrix4d::Identity();
+  bool mbVelocity = false;
+  int mMaxFrames = 30;
+};
+
+}  // namespace sfgslam
