@@ -6,4 +6,5 @@
 //! these files and `cpp/`).
 
 pub mod features;
+pub mod system;
 pub mod vision;

@@ -1,0 +1,72 @@
+//! Bridge to the C++ `System` (tracking + local mapping). Plain data across, nothing
+//! else: the safe face is [`crate::slam`].
+
+#[cxx::bridge(namespace = "sfgslam::bridge")]
+pub mod ffi {
+    /// Everything the core needs to start: camera, ORB extractor, sensor, threading.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    struct SystemConfig {
+        camera: CameraConfig,
+        orb: OrbConfig,
+        /// true: stereo pair input; false: RGB-D.
+        stereo: bool,
+        /// Fixed seeds and local mapping in lockstep with tracking.
+        deterministic: bool,
+    }
+
+    /// What tracking made of one frame. `state` is ORB-SLAM2's (-1 not ready, 0 no
+    /// images yet, 1 not initialised, 2 OK, 3 lost); `tcw` the row-major world-to-camera
+    /// pose (valid when OK).
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    struct TrackOutput {
+        state: i32,
+        tcw: [f64; 16],
+        keypoints: u32,
+        masked: u32,
+        inliers: u32,
+        keyframe: bool,
+    }
+
+    /// A stamped camera-to-world pose (row-major 4x4).
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    struct StampedPose {
+        stamp: f64,
+        twc: [f64; 16],
+        lost: bool,
+    }
+
+    unsafe extern "C++" {
+        include!("sfgslam/cpp/bridge/system.h");
+        include!("sfgslam/src/bridge/features.rs.h");
+
+        type CameraConfig = crate::bridge::features::ffi::CameraConfig;
+        type OrbConfig = crate::bridge::features::ffi::OrbConfig;
+
+        /// The C++ `System`.
+        type SlamSystem;
+
+        fn new_system(config: &SystemConfig) -> Result<UniquePtr<SlamSystem>>;
+        /// Grey image, depth in metres (0 = none), mask (empty = none, non-zero = moving).
+        fn track_rgbd(
+            self: Pin<&mut SlamSystem>,
+            gray: &[u8],
+            depth: &[f32],
+            mask: &[u8],
+            stamp: f64,
+        ) -> Result<TrackOutput>;
+        /// Rectified pair; mask on the left image (empty = none).
+        fn track_stereo(
+            self: Pin<&mut SlamSystem>,
+            left: &[u8],
+            right: &[u8],
+            mask: &[u8],
+            stamp: f64,
+        ) -> Result<TrackOutput>;
+        /// Stops local mapping; idempotent.
+        fn shutdown(self: Pin<&mut SlamSystem>);
+        /// One pose per input frame (lost frames repeat the last pose, flagged).
+        fn camera_trajectory(self: Pin<&mut SlamSystem>) -> Vec<StampedPose>;
+        /// The keyframes in the map, by id.
+        fn keyframe_trajectory(self: Pin<&mut SlamSystem>) -> Vec<StampedPose>;
+    }
+}
