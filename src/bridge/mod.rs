@@ -6,5 +6,6 @@
 //! these files and `cpp/`).
 
 pub mod features;
+pub mod optim;
 pub mod system;
 pub mod vision;
