@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cmath>
 
+#include <Eigen/LU>
 #include <Eigen/SVD>
 
 #include "KeyFrame.h"

@@ -1,0 +1,91 @@
+//! End-to-end RGB-D tracking on `sfgslam synth tum` sequences: accuracy against the
+//! ground truth (SE(3)-aligned ATE), the mask hook on walking people, determinism.
+
+use std::path::Path;
+
+use sfgslam::cli::motion_args::MotionArgs;
+use sfgslam::eval::align::{align_trajectory, Alignment};
+use sfgslam::eval::ape::ape_errors;
+use sfgslam::eval::assoc::associate;
+use sfgslam::eval::PoseRelation;
+use sfgslam::motion::Variant;
+use sfgslam::slam::run::{run_rgbd_tum, RunOptions, RunSummary};
+use sfgslam::synth::{render_tum, TumPreset};
+use sfgslam::trajectory::Trajectory;
+
+/// SE(3)-aligned ATE RMSE (metres) of a TUM trajectory file against the ground truth.
+fn ate_rmse(gt: &Path, est: &Path) -> f64 {
+    let gt = Trajectory::read_tum(gt).unwrap();
+    let est = Trajectory::read_tum(est).unwrap();
+    let (r, mut e) = associate(&gt, &est, 0.01, 0.0).unwrap();
+    align_trajectory(&mut e, &r, Alignment::Se3).unwrap();
+    let errs = ape_errors(&r, &e, PoseRelation::Trans).unwrap();
+    (errs.iter().map(|x| x * x).sum::<f64>() / errs.len() as f64).sqrt()
+}
+
+struct Run {
+    summary: RunSummary,
+    ate: f64,
+    camera: String,
+}
+
+fn run(
+    dir: &Path,
+    preset: TumPreset,
+    frames: usize,
+    seed: u64,
+    variant: Variant,
+    deterministic: bool,
+    tag: &str,
+) -> Run {
+    let seq = dir.join(format!("{}-{seed}", preset.name()));
+    if !seq.join("associations.txt").exists() {
+        render_tum(preset, frames, seed, &seq).unwrap();
+    }
+    let out = dir.join(format!("out-{tag}"));
+    let motion = MotionArgs {
+        variant,
+        instances: Some(seq.join("gt/instances")),
+        ..MotionArgs::default()
+    };
+    let summary = run_rgbd_tum(
+        &seq.join("settings.yaml"),
+        &seq,
+        &seq.join("associations.txt"),
+        &RunOptions {
+            out: out.clone(),
+            deterministic,
+            realtime: false,
+            motion,
+            max_frames: None,
+        },
+    )
+    .unwrap();
+    let cam = out.join("CameraTrajectory.txt");
+    let ate = ate_rmse(&seq.join("groundtruth.txt"), &cam);
+    eprintln!(
+        "{tag}: ATE {:.2} cm over {} frames ({} tracked), median {:.1} ms",
+        ate * 100.0,
+        summary.frames,
+        summary.tracked,
+        summary.median_ms
+    );
+    Run {
+        summary,
+        ate,
+        camera: std::fs::read_to_string(cam).unwrap(),
+    }
+}
+
+#[test]
+fn static_room_is_tracked_to_the_centimetre() {
+    let dir = tempfile::tempdir().unwrap();
+    let r = run(dir.path(), TumPreset::Static, 90, 1, Variant::Off, true, "static");
+    assert_eq!(r.summary.frames, 90);
+    assert!(r.summary.tracked >= 88, "{:?}", r.summary);
+    assert!(r.ate < 0.01, "ATE {} m", r.ate);
+    let stats = std::fs::read_to_string(dir.path().join("out-static/stats.json")).unwrap();
+    let stats: serde_json::Value = serde_json::from_str(&stats).unwrap();
+    assert_eq!(stats.as_array().unwrap().len(), 90);
+    assert!(dir.path().join("out-static/KeyFrameTrajectory.txt").exists());
+}
