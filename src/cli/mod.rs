@@ -4,6 +4,7 @@ pub mod demo;
 pub mod eval;
 pub mod masks;
 pub mod motion_args;
+pub mod run;
 pub mod synth;
 
 use clap::{Parser, Subcommand};
@@ -29,6 +30,8 @@ pub enum Command {
     Masks(masks::MasksArgs),
     /// Render synthetic dynamic-scene sequences with full ground truth.
     Synth(synth::SynthArgs),
+    /// Track a sequence: `run rgbd` (TUM layout) or `run stereo` (KITTI layout).
+    Run(run::RunArgs),
 }
 
 /// Parses the process arguments and runs the chosen subcommand.
@@ -38,5 +41,6 @@ pub fn main() -> anyhow::Result<()> {
         Command::Eval(args) => eval::run(&args),
         Command::Synth(args) => synth::run(&args),
         Command::Masks(args) => masks::run(&args),
+        Command::Run(args) => run::run(&args),
     }
 }

@@ -1,0 +1,15 @@
+//! `rgbd_tum`: drop-in for ORB-SLAM2's RGB-D example (same positional arguments), plus
+//! `--motion-removal`, `--instances`, `--out`, `--deterministic`, `--realtime`.
+
+use clap::Parser;
+
+fn main() -> std::process::ExitCode {
+    let args = sfgslam::cli::run::RgbdArgs::parse();
+    match sfgslam::cli::run::run_rgbd(&args) {
+        Ok(_) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,109 @@
+//! `sfgslam run rgbd|stereo ...` and the argument sets of the drop-in binaries
+//! `rgbd_tum` and `stereo_kitti`: ORB-SLAM2's positional arguments plus the motion
+//! removal and output options. The loop itself is [`crate::slam::run`].
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+
+use super::motion_args::MotionArgs;
+use crate::slam::run::{run_rgbd_tum, run_stereo_kitti, RunOptions, RunSummary};
+
+/// Options shared by every run.
+#[derive(Debug, Clone, Args)]
+pub struct CommonArgs {
+    #[command(flatten)]
+    pub motion: MotionArgs,
+    /// Output folder for CameraTrajectory.txt, KeyFrameTrajectory.txt and stats.json.
+    #[arg(long, default_value = ".")]
+    pub out: PathBuf,
+    /// Fixed seeds and local mapping in lockstep: identical files on every run.
+    #[arg(long)]
+    pub deterministic: bool,
+    /// Keep the sequence's frame rate (ORB-SLAM2's pacing); off by default.
+    #[arg(long)]
+    pub realtime: bool,
+    /// Stop after this many frames.
+    #[arg(long)]
+    pub max_frames: Option<usize>,
+}
+
+impl CommonArgs {
+    fn options(&self) -> RunOptions {
+        RunOptions {
+            out: self.out.clone(),
+            deterministic: self.deterministic,
+            realtime: self.realtime,
+            motion: self.motion.clone(),
+            max_frames: self.max_frames,
+        }
+    }
+}
+
+/// `rgbd_tum VOCABULARY SETTINGS SEQUENCE ASSOCIATIONS`.
+#[derive(Debug, Clone, Parser)]
+#[command(name = "rgbd_tum", about = "ORB-SLAM2 RGB-D on a TUM sequence, with motion removal")]
+pub struct RgbdArgs {
+    /// ORB vocabulary (`-`: none; not used until place recognition lands).
+    pub vocabulary: PathBuf,
+    /// ORB-SLAM2 settings YAML.
+    pub settings: PathBuf,
+    /// Sequence folder (holding rgb/ and depth/).
+    pub sequence: PathBuf,
+    /// Associations file (`t_rgb rgb/F.png t_depth depth/F.png` per line).
+    pub associations: PathBuf,
+    #[command(flatten)]
+    pub common: CommonArgs,
+}
+
+/// `stereo_kitti VOCABULARY SETTINGS SEQUENCE`.
+#[derive(Debug, Clone, Parser)]
+#[command(name = "stereo_kitti", about = "ORB-SLAM2 stereo on a KITTI sequence, with motion removal")]
+pub struct StereoArgs {
+    /// ORB vocabulary (`-`: none; not used until place recognition lands).
+    pub vocabulary: PathBuf,
+    /// ORB-SLAM2 settings YAML.
+    pub settings: PathBuf,
+    /// Sequence folder (times.txt, image_0/, image_1/).
+    pub sequence: PathBuf,
+    #[command(flatten)]
+    pub common: CommonArgs,
+}
+
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    #[command(subcommand)]
+    pub mode: RunMode,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum RunMode {
+    /// RGB-D (TUM layout), as rgbd_tum.
+    Rgbd(RgbdArgs),
+    /// Stereo (KITTI layout), as stereo_kitti.
+    Stereo(StereoArgs),
+}
+
+pub fn run_rgbd(args: &RgbdArgs) -> anyhow::Result<RunSummary> {
+    let summary = run_rgbd_tum(
+        &args.settings,
+        &args.sequence,
+        &args.associations,
+        &args.common.options(),
+    )?;
+    println!("{}", summary.report());
+    Ok(summary)
+}
+
+pub fn run_stereo(args: &StereoArgs) -> anyhow::Result<RunSummary> {
+    let summary = run_stereo_kitti(&args.settings, &args.sequence, &args.common.options())?;
+    println!("{}", summary.report());
+    Ok(summary)
+}
+
+pub fn run(args: &RunArgs) -> anyhow::Result<()> {
+    match &args.mode {
+        RunMode::Rgbd(a) => run_rgbd(a).map(|_| ()),
+        RunMode::Stereo(a) => run_stereo(a).map(|_| ()),
+    }
+}
