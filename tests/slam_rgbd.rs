@@ -89,3 +89,60 @@ fn static_room_is_tracked_to_the_centimetre() {
     assert_eq!(stats.as_array().unwrap().len(), 90);
     assert!(dir.path().join("out-static/KeyFrameTrajectory.txt").exists());
 }
+
+#[test]
+fn deterministic_runs_are_identical() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = run(dir.path(), TumPreset::Static, 40, 2, Variant::Off, true, "det-a");
+    let b = run(dir.path(), TumPreset::Static, 40, 2, Variant::Off, true, "det-b");
+    assert_eq!(a.summary.tracked, 40);
+    assert_eq!(a.camera, b.camera);
+    let kf = |t: &str| std::fs::read_to_string(dir.path().join(format!("out-{t}/KeyFrameTrajectory.txt"))).unwrap();
+    assert_eq!(kf("det-a"), kf("det-b"));
+    assert!(a.ate < 0.01);
+}
+
+#[test]
+fn a_broken_frame_is_an_error_and_the_trajectory_so_far_is_saved() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = dir.path().join("seq");
+    let synth = render_tum(TumPreset::Static, 30, 4, &seq).unwrap();
+    // Frame 20's image becomes garbage.
+    let broken = seq.join("rgb").join(format!("{}.png", synth.stems[20]));
+    std::fs::write(&broken, b"not a png").unwrap();
+    let out = dir.path().join("out");
+    let err = run_rgbd_tum(
+        &synth.settings,
+        &seq,
+        &seq.join("associations.txt"),
+        &RunOptions {
+            out: out.clone(),
+            deterministic: true,
+            realtime: false,
+            motion: MotionArgs {
+                variant: Variant::Off,
+                ..MotionArgs::default()
+            },
+            max_frames: None,
+        },
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains(&synth.stems[20]), "{err}");
+    let saved = Trajectory::read_tum(&out.join("CameraTrajectory.txt")).unwrap();
+    assert_eq!(saved.len(), 20);
+    // A settings file that does not exist is named in the error.
+    let err = run_rgbd_tum(
+        &dir.path().join("missing.yaml"),
+        &seq,
+        &seq.join("associations.txt"),
+        &RunOptions {
+            out,
+            deterministic: true,
+            realtime: false,
+            motion: MotionArgs::default(),
+            max_frames: None,
+        },
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("missing.yaml"), "{err}");
+}
