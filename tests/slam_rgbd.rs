@@ -146,3 +146,48 @@ fn a_broken_frame_is_an_error_and_the_trajectory_so_far_is_saved() {
     .unwrap_err();
     assert!(err.to_string().contains("missing.yaml"), "{err}");
 }
+
+#[test]
+fn masking_walking_people_cuts_the_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let frames = 60;
+    let off = run(dir.path(), TumPreset::WalkingXyz, frames, 1, Variant::Off, true, "walk-off");
+    let sem = run(
+        dir.path(),
+        TumPreset::WalkingXyz,
+        frames,
+        1,
+        Variant::Semantic,
+        true,
+        "walk-semantic",
+    );
+    assert!(sem.summary.masked_share > 0.05, "{:?}", sem.summary);
+    assert_eq!(off.summary.masked_share, 0.0);
+    assert!(
+        2.0 * sem.ate <= off.ate,
+        "semantic {} m vs off {} m",
+        sem.ate,
+        off.ate
+    );
+    assert!(sem.ate < 0.02, "semantic ATE {} m", sem.ate);
+}
+
+/// Acceptance: 300 frames of the static room, ATE <= 1 cm.
+#[test]
+#[ignore]
+fn static_room_300_frames_ate_under_one_centimetre() {
+    let dir = tempfile::tempdir().unwrap();
+    let r = run(dir.path(), TumPreset::Static, 300, 1, Variant::Off, false, "static-300");
+    assert!(r.ate <= 0.01, "ATE {} m", r.ate);
+}
+
+/// Acceptance: 300 frames of walking_xyz, semantic masks from the ground-truth
+/// instances at least halve the error of the unmasked baseline.
+#[test]
+#[ignore]
+fn walking_xyz_300_frames_semantic_halves_the_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let off = run(dir.path(), TumPreset::WalkingXyz, 300, 1, Variant::Off, false, "w-off");
+    let sem = run(dir.path(), TumPreset::WalkingXyz, 300, 1, Variant::Semantic, false, "w-sem");
+    assert!(2.0 * sem.ate <= off.ate, "semantic {} vs off {}", sem.ate, off.ate);
+}
