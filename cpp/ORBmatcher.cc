@@ -40,12 +40,18 @@ bool CheckDistEpipolarLine(const cv::KeyPoint& kp1, const cv::KeyPoint& kp2,
 ORBmatcher::ORBmatcher(float nnratio, bool checkOri) : mfNNratio(nnratio), mbCheckOrientation(checkOri) {}
 
 int ORBmatcher::DescriptorDistance(const uint8_t* a, const uint8_t* b) {
+  // Parallel bit count per 64-bit word (the portable build has no popcnt instruction,
+  // and the library call behind __builtin_popcountll is several times slower).
   int dist = 0;
   for (int i = 0; i < 4; i++) {
     uint64_t x, y;
     std::memcpy(&x, a + 8 * i, 8);
     std::memcpy(&y, b + 8 * i, 8);
-    dist += __builtin_popcountll(x ^ y);
+    uint64_t v = x ^ y;
+    v = v - ((v >> 1) & 0x5555555555555555ULL);
+    v = (v & 0x3333333333333333ULL) + ((v >> 2) & 0x3333333333333333ULL);
+    v = (v + (v >> 4)) & 0x0F0F0F0F0F0F0F0FULL;
+    dist += static_cast<int>((v * 0x0101010101010101ULL) >> 56);
   }
   return dist;
 }

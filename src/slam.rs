@@ -245,7 +245,10 @@ impl System {
         self.check("depth", depth_m.len(), false)?;
         self.check("mask", mask.len(), true)?;
         let start = Instant::now();
-        let out = self.inner.pin_mut().track_rgbd(gray, depth_m, mask, stamp)?;
+        let out = self
+            .inner
+            .pin_mut()
+            .track_rgbd(gray, depth_m, mask, stamp)?;
         Ok(self.record(out, stamp, start))
     }
 
@@ -261,7 +264,10 @@ impl System {
         self.check("right image", right.len(), false)?;
         self.check("mask", mask.len(), true)?;
         let start = Instant::now();
-        let out = self.inner.pin_mut().track_stereo(left, right, mask, stamp)?;
+        let out = self
+            .inner
+            .pin_mut()
+            .track_stereo(left, right, mask, stamp)?;
         Ok(self.record(out, stamp, start))
     }
 

@@ -80,24 +80,53 @@ fn run(
 #[test]
 fn static_room_is_tracked_to_the_centimetre() {
     let dir = tempfile::tempdir().unwrap();
-    let r = run(dir.path(), TumPreset::Static, 90, 1, Variant::Off, true, "static");
+    let r = run(
+        dir.path(),
+        TumPreset::Static,
+        90,
+        1,
+        Variant::Off,
+        true,
+        "static",
+    );
     assert_eq!(r.summary.frames, 90);
     assert!(r.summary.tracked >= 88, "{:?}", r.summary);
     assert!(r.ate < 0.01, "ATE {} m", r.ate);
     let stats = std::fs::read_to_string(dir.path().join("out-static/stats.json")).unwrap();
     let stats: serde_json::Value = serde_json::from_str(&stats).unwrap();
     assert_eq!(stats.as_array().unwrap().len(), 90);
-    assert!(dir.path().join("out-static/KeyFrameTrajectory.txt").exists());
+    assert!(dir
+        .path()
+        .join("out-static/KeyFrameTrajectory.txt")
+        .exists());
 }
 
 #[test]
 fn deterministic_runs_are_identical() {
     let dir = tempfile::tempdir().unwrap();
-    let a = run(dir.path(), TumPreset::Static, 40, 2, Variant::Off, true, "det-a");
-    let b = run(dir.path(), TumPreset::Static, 40, 2, Variant::Off, true, "det-b");
+    let a = run(
+        dir.path(),
+        TumPreset::Static,
+        40,
+        2,
+        Variant::Off,
+        true,
+        "det-a",
+    );
+    let b = run(
+        dir.path(),
+        TumPreset::Static,
+        40,
+        2,
+        Variant::Off,
+        true,
+        "det-b",
+    );
     assert_eq!(a.summary.tracked, 40);
     assert_eq!(a.camera, b.camera);
-    let kf = |t: &str| std::fs::read_to_string(dir.path().join(format!("out-{t}/KeyFrameTrajectory.txt"))).unwrap();
+    let kf = |t: &str| {
+        std::fs::read_to_string(dir.path().join(format!("out-{t}/KeyFrameTrajectory.txt"))).unwrap()
+    };
     assert_eq!(kf("det-a"), kf("det-b"));
     assert!(a.ate < 0.01);
 }
@@ -151,7 +180,15 @@ fn a_broken_frame_is_an_error_and_the_trajectory_so_far_is_saved() {
 fn masking_walking_people_cuts_the_error() {
     let dir = tempfile::tempdir().unwrap();
     let frames = 60;
-    let off = run(dir.path(), TumPreset::WalkingXyz, frames, 1, Variant::Off, true, "walk-off");
+    let off = run(
+        dir.path(),
+        TumPreset::WalkingXyz,
+        frames,
+        1,
+        Variant::Off,
+        true,
+        "walk-off",
+    );
     let sem = run(
         dir.path(),
         TumPreset::WalkingXyz,
@@ -177,7 +214,15 @@ fn masking_walking_people_cuts_the_error() {
 #[ignore]
 fn static_room_300_frames_ate_under_one_centimetre() {
     let dir = tempfile::tempdir().unwrap();
-    let r = run(dir.path(), TumPreset::Static, 300, 1, Variant::Off, false, "static-300");
+    let r = run(
+        dir.path(),
+        TumPreset::Static,
+        300,
+        1,
+        Variant::Off,
+        false,
+        "static-300",
+    );
     assert!(r.ate <= 0.01, "ATE {} m", r.ate);
 }
 
@@ -187,7 +232,28 @@ fn static_room_300_frames_ate_under_one_centimetre() {
 #[ignore]
 fn walking_xyz_300_frames_semantic_halves_the_error() {
     let dir = tempfile::tempdir().unwrap();
-    let off = run(dir.path(), TumPreset::WalkingXyz, 300, 1, Variant::Off, false, "w-off");
-    let sem = run(dir.path(), TumPreset::WalkingXyz, 300, 1, Variant::Semantic, false, "w-sem");
-    assert!(2.0 * sem.ate <= off.ate, "semantic {} vs off {}", sem.ate, off.ate);
+    let off = run(
+        dir.path(),
+        TumPreset::WalkingXyz,
+        300,
+        1,
+        Variant::Off,
+        false,
+        "w-off",
+    );
+    let sem = run(
+        dir.path(),
+        TumPreset::WalkingXyz,
+        300,
+        1,
+        Variant::Semantic,
+        false,
+        "w-sem",
+    );
+    assert!(
+        2.0 * sem.ate <= off.ate,
+        "semantic {} vs off {}",
+        sem.ate,
+        off.ate
+    );
 }

@@ -42,7 +42,10 @@ impl CommonArgs {
 
 /// `rgbd_tum VOCABULARY SETTINGS SEQUENCE ASSOCIATIONS`.
 #[derive(Debug, Clone, Parser)]
-#[command(name = "rgbd_tum", about = "ORB-SLAM2 RGB-D on a TUM sequence, with motion removal")]
+#[command(
+    name = "rgbd_tum",
+    about = "ORB-SLAM2 RGB-D on a TUM sequence, with motion removal"
+)]
 pub struct RgbdArgs {
     /// ORB vocabulary (`-`: none; not used until place recognition lands).
     pub vocabulary: PathBuf,
@@ -58,7 +61,10 @@ pub struct RgbdArgs {
 
 /// `stereo_kitti VOCABULARY SETTINGS SEQUENCE`.
 #[derive(Debug, Clone, Parser)]
-#[command(name = "stereo_kitti", about = "ORB-SLAM2 stereo on a KITTI sequence, with motion removal")]
+#[command(
+    name = "stereo_kitti",
+    about = "ORB-SLAM2 stereo on a KITTI sequence, with motion removal"
+)]
 pub struct StereoArgs {
     /// ORB vocabulary (`-`: none; not used until place recognition lands).
     pub vocabulary: PathBuf,

@@ -81,7 +81,13 @@ fn intrinsics(settings: &Settings) -> Intrinsics {
     }
 }
 
-fn check_size(path: &Path, what: &str, w: u32, h: u32, settings: &Settings) -> Result<(), RunError> {
+fn check_size(
+    path: &Path,
+    what: &str,
+    w: u32,
+    h: u32,
+    settings: &Settings,
+) -> Result<(), RunError> {
     if (w, h) != (settings.camera.width, settings.camera.height) {
         return Err(RunError::Input {
             path: path.to_path_buf(),
@@ -111,7 +117,13 @@ fn load(
     let (right, depth) = match sensor {
         Sensor::Stereo => {
             let right = frame.load_right_gray()?;
-            check_size(&frame.image, "right image", right.width(), right.height(), settings)?;
+            check_size(
+                &frame.image,
+                "right image",
+                right.width(),
+                right.height(),
+                settings,
+            )?;
             (Some(right), None)
         }
         Sensor::Rgbd => {
@@ -150,15 +162,30 @@ struct Runner {
 }
 
 impl Runner {
-    fn track(&mut self, input: &FrameInput, mask: &[u8], next_stamp: Option<f64>) -> Result<(), RunError> {
+    fn track(
+        &mut self,
+        input: &FrameInput,
+        mask: &[u8],
+        next_stamp: Option<f64>,
+    ) -> Result<(), RunError> {
         let r = match self.sensor {
             Sensor::Rgbd => {
-                let depth = input.depth.as_ref().map(|d| d.data.as_slice()).unwrap_or(&[]);
-                self.system.track_rgbd(input.gray.as_raw(), depth, mask, input.stamp)?
+                let depth = input
+                    .depth
+                    .as_ref()
+                    .map(|d| d.data.as_slice())
+                    .unwrap_or(&[]);
+                self.system
+                    .track_rgbd(input.gray.as_raw(), depth, mask, input.stamp)?
             }
             Sensor::Stereo => {
-                let right = input.right.as_ref().map(|r| r.as_raw().as_slice()).unwrap_or(&[]);
-                self.system.track_stereo(input.gray.as_raw(), right, mask, input.stamp)?
+                let right = input
+                    .right
+                    .as_ref()
+                    .map(|r| r.as_raw().as_slice())
+                    .unwrap_or(&[]);
+                self.system
+                    .track_stereo(input.gray.as_raw(), right, mask, input.stamp)?
             }
         };
         match r.state {
@@ -205,7 +232,11 @@ fn run_sequence(
         Some(opts.motion.build(intrinsics(&settings), depth)?)
     };
     let needs_rgb = variant.needs_instances();
-    let system = System::new(SlamConfig::from_settings(&settings, sensor, opts.deterministic))?;
+    let system = System::new(SlamConfig::from_settings(
+        &settings,
+        sensor,
+        opts.deterministic,
+    ))?;
     let mut runner = Runner {
         system,
         settings,
