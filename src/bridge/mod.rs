@@ -9,3 +9,4 @@ pub mod features;
 pub mod optim;
 pub mod system;
 pub mod vision;
+pub mod vocab;

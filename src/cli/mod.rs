@@ -6,6 +6,7 @@ pub mod masks;
 pub mod motion_args;
 pub mod run;
 pub mod synth;
+pub mod vocab;
 
 use clap::{Parser, Subcommand};
 
@@ -32,6 +33,8 @@ pub enum Command {
     Synth(synth::SynthArgs),
     /// Track a sequence: `run rgbd` (TUM layout) or `run stereo` (KITTI layout).
     Run(run::RunArgs),
+    /// Train, convert (text <-> binary) and inspect bag-of-words vocabularies.
+    Vocab(vocab::VocabArgs),
 }
 
 /// Parses the process arguments and runs the chosen subcommand.
@@ -42,5 +45,6 @@ pub fn main() -> anyhow::Result<()> {
         Command::Synth(args) => synth::run(&args),
         Command::Masks(args) => masks::run(&args),
         Command::Run(args) => run::run(&args),
+        Command::Vocab(args) => vocab::run(&args),
     }
 }
