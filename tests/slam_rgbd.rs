@@ -80,13 +80,14 @@ fn run(
 #[test]
 fn static_room_is_tracked_to_the_centimetre() {
     let dir = tempfile::tempdir().unwrap();
+    // Threaded local mapping, as ORB-SLAM2 runs (the other default tests use lockstep).
     let r = run(
         dir.path(),
         TumPreset::Static,
         90,
         1,
         Variant::Off,
-        true,
+        false,
         "static",
     );
     assert_eq!(r.summary.frames, 90);
