@@ -49,8 +49,6 @@ class Frame {
 
   void SetPose(const Eigen::Matrix4d& Tcw);
   const Eigen::Matrix4d& GetPose() const { return mTcw; }
-  Eigen::Vector3d GetCameraCenter() const { return mOw; }
-  Eigen::Matrix3d GetRotationInverse() const { return mRwc; }
 
   // Projects a map point and fills its tracking fields when it falls in the image,
   // within its scale-invariance distances and with a viewing angle under the limit.

@@ -84,18 +84,9 @@ void KeyFrame::UpdateBestCovisibles() {
     return a.first != b.first ? a.first > b.first : a.second->mnId < b.second->mnId;
   });
   mvpOrderedConnectedKeyFrames.clear();
-  mvOrderedWeights.clear();
   for (auto& [w, kf] : pairs) {
     mvpOrderedConnectedKeyFrames.push_back(kf);
-    mvOrderedWeights.push_back(w);
   }
-}
-
-KeyFrameSet KeyFrame::GetConnectedKeyFrames() {
-  std::lock_guard<std::mutex> lock(mMutexConnections);
-  KeyFrameSet s;
-  for (auto& [kf, w] : mConnectedKeyFrameWeights) s.insert(kf);
-  return s;
 }
 
 std::vector<KeyFrame*> KeyFrame::GetVectorCovisibleKeyFrames() {
@@ -161,10 +152,8 @@ void KeyFrame::UpdateConnections() {
   std::lock_guard<std::mutex> lock(mMutexConnections);
   mConnectedKeyFrameWeights = counter;
   mvpOrderedConnectedKeyFrames.clear();
-  mvOrderedWeights.clear();
   for (auto& [w, kf] : pairs) {
     mvpOrderedConnectedKeyFrames.push_back(kf);
-    mvOrderedWeights.push_back(w);
   }
   if (mbFirstConnection && mnId != 0) {
     mpParent = mvpOrderedConnectedKeyFrames.front();
@@ -277,22 +266,6 @@ bool KeyFrame::IsInImage(float x, float y) const {
   return x >= mCam.minX && x < mCam.maxX && y >= mCam.minY && y < mCam.maxY;
 }
 
-float KeyFrame::ComputeSceneMedianDepth(int q) {
-  std::vector<MapPoint*> mps;
-  Eigen::Matrix4d Tcw;
-  {
-    std::lock_guard<std::mutex> lock(mMutexFeatures);
-    mps = mvpMapPoints;
-  }
-  Tcw = GetPose();
-  std::vector<double> depths;
-  for (MapPoint* mp : mps)
-    if (mp) depths.push_back(Tcw.block<1, 3>(2, 0).dot(mp->GetWorldPos()) + Tcw(2, 3));
-  if (depths.empty()) return -1;
-  std::sort(depths.begin(), depths.end());
-  return static_cast<float>(depths[(depths.size() - 1) / q]);
-}
-
 bool KeyFrame::isBad() {
   std::lock_guard<std::mutex> lock(mMutexConnections);
   return mbBad;
@@ -314,7 +287,6 @@ void KeyFrame::SetBadFlag() {
   std::lock_guard<std::mutex> lock2(mMutexFeatures);
   mConnectedKeyFrameWeights.clear();
   mvpOrderedConnectedKeyFrames.clear();
-  mvOrderedWeights.clear();
 
   // Reattach each child to the candidate parent it shares most points with, growing the
   // candidate set with every reattached child; the rest go to this keyframe's parent.

@@ -30,7 +30,6 @@ class KeyFrame {
   void AddConnection(KeyFrame* kf, int weight);
   void EraseConnection(KeyFrame* kf);
   void UpdateConnections();
-  KeyFrameSet GetConnectedKeyFrames();
   std::vector<KeyFrame*> GetVectorCovisibleKeyFrames();
   std::vector<KeyFrame*> GetBestCovisibilityKeyFrames(int n);
   int GetWeight(KeyFrame* kf);
@@ -57,8 +56,6 @@ class KeyFrame {
   std::vector<size_t> GetFeaturesInArea(float x, float y, float r) const;
   bool UnprojectStereo(int i, Eigen::Vector3d& x3D);
   bool IsInImage(float x, float y) const;
-  // Depth quantile q of the keyframe's map points in its own frame.
-  float ComputeSceneMedianDepth(int q);
 
   // Removes the keyframe from the graph, reattaching its children (never the first).
   void SetBadFlag();
@@ -94,7 +91,6 @@ class KeyFrame {
 
   KeyFrameMap<int> mConnectedKeyFrameWeights;
   std::vector<KeyFrame*> mvpOrderedConnectedKeyFrames;
-  std::vector<int> mvOrderedWeights;
   bool mbFirstConnection = true;
   KeyFrame* mpParent = nullptr;
   KeyFrameSet mspChildrens;

@@ -14,7 +14,6 @@ Map::~Map() = default;
 void Map::AddKeyFrame(KeyFrame* kf) {
   std::lock_guard<std::mutex> lock(mMutexMap);
   mspKeyFrames.insert(kf);
-  mnMaxKFid = std::max(mnMaxKFid, kf->mnId);
   if (!mOwned.insert(kf).second) return;
   mOwnedKeyFrames.emplace_back(kf);
 }
@@ -36,11 +35,6 @@ void Map::EraseKeyFrame(KeyFrame* kf) {
   mspKeyFrames.erase(kf);
 }
 
-void Map::SetReferenceMapPoints(const std::vector<MapPoint*>& mps) {
-  std::lock_guard<std::mutex> lock(mMutexMap);
-  mvpReferenceMapPoints = mps;
-}
-
 std::vector<KeyFrame*> Map::GetAllKeyFrames() {
   std::lock_guard<std::mutex> lock(mMutexMap);
   return {mspKeyFrames.begin(), mspKeyFrames.end()};
@@ -51,24 +45,9 @@ std::vector<MapPoint*> Map::GetAllMapPoints() {
   return {mspMapPoints.begin(), mspMapPoints.end()};
 }
 
-std::vector<MapPoint*> Map::GetReferenceMapPoints() {
-  std::lock_guard<std::mutex> lock(mMutexMap);
-  return mvpReferenceMapPoints;
-}
-
-long Map::MapPointsInMap() {
-  std::lock_guard<std::mutex> lock(mMutexMap);
-  return static_cast<long>(mspMapPoints.size());
-}
-
 long Map::KeyFramesInMap() {
   std::lock_guard<std::mutex> lock(mMutexMap);
   return static_cast<long>(mspKeyFrames.size());
-}
-
-long Map::GetMaxKFid() {
-  std::lock_guard<std::mutex> lock(mMutexMap);
-  return mnMaxKFid;
 }
 
 long Map::NextKeyFrameId() {
@@ -85,12 +64,9 @@ void Map::clear() {
   std::lock_guard<std::mutex> lock(mMutexMap);
   mspKeyFrames.clear();
   mspMapPoints.clear();
-  mvpReferenceMapPoints.clear();
-  mvpKeyFrameOrigins.clear();
   mOwnedKeyFrames.clear();
   mOwnedMapPoints.clear();
   mOwned.clear();
-  mnMaxKFid = 0;
   mnNextKFid = 0;
   mnNextMPid = 0;
 }

@@ -26,32 +26,25 @@ class Map {
   void AddMapPoint(MapPoint* mp);
   void EraseMapPoint(MapPoint* mp);
   void EraseKeyFrame(KeyFrame* kf);
-  void SetReferenceMapPoints(const std::vector<MapPoint*>& mps);
 
   std::vector<KeyFrame*> GetAllKeyFrames();
   std::vector<MapPoint*> GetAllMapPoints();
-  std::vector<MapPoint*> GetReferenceMapPoints();
-  long MapPointsInMap();
   long KeyFramesInMap();
-  long GetMaxKFid();
 
   long NextKeyFrameId();
   long NextMapPointId();
   // Frees everything (reset after an early loss).
   void clear();
 
-  std::vector<KeyFrame*> mvpKeyFrameOrigins;
   // Held by tracking for a whole frame and by local mapping when it changes the map.
   std::mutex mMutexMapUpdate;
 
  private:
   KeyFrameSet mspKeyFrames;
   MapPointSet mspMapPoints;
-  std::vector<MapPoint*> mvpReferenceMapPoints;
   std::vector<std::unique_ptr<KeyFrame>> mOwnedKeyFrames;
   std::vector<std::unique_ptr<MapPoint>> mOwnedMapPoints;
   std::unordered_set<const void*> mOwned;  // adding twice must not own twice
-  long mnMaxKFid = 0;
   long mnNextKFid = 0;
   long mnNextMPid = 0;
   std::mutex mMutexMap;

@@ -12,7 +12,6 @@ namespace sfgslam {
 MapPoint::MapPoint(const Eigen::Vector3d& pos, KeyFrame* refKF, Map* map, long id)
     : mnId(id),
       mnFirstKFid(refKF->mnId),
-      mnFirstFrame(refKF->mnFrameId),
       mWorldPos(pos),
       mpRefKF(refKF),
       mpMap(map) {}
@@ -30,11 +29,6 @@ Eigen::Vector3d MapPoint::GetWorldPos() {
 Eigen::Vector3d MapPoint::GetNormal() {
   std::lock_guard<std::mutex> lock(mMutexPos);
   return mNormalVector;
-}
-
-KeyFrame* MapPoint::GetReferenceKeyFrame() {
-  std::lock_guard<std::mutex> lock(mMutexFeatures);
-  return mpRefKF;
 }
 
 void MapPoint::AddObservation(KeyFrame* kf, size_t idx) {

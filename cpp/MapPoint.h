@@ -22,7 +22,6 @@ class MapPoint {
   void SetWorldPos(const Eigen::Vector3d& pos);
   Eigen::Vector3d GetWorldPos();
   Eigen::Vector3d GetNormal();
-  KeyFrame* GetReferenceKeyFrame();
 
   KeyFrameMap<size_t> GetObservations();
   int Observations();
@@ -53,7 +52,6 @@ class MapPoint {
 
   long mnId;
   long mnFirstKFid;
-  long mnFirstFrame;
   int nObs = 0;
 
   // Tracking scratch.

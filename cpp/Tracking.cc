@@ -182,13 +182,10 @@ void Tracking::StereoInitialization() {
   mbNewKeyFrame = true;
   mLastFrame = mCurrentFrame;
   mnLastKeyFrameId = mCurrentFrame.mnId;
-  mpLastKeyFrame = kf;
   mvpLocalKeyFrames = {kf};
   mvpLocalMapPoints = mpMap->GetAllMapPoints();
   mpReferenceKF = kf;
   mCurrentFrame.mpReferenceKF = kf;
-  mpMap->SetReferenceMapPoints(mvpLocalMapPoints);
-  mpMap->mvpKeyFrameOrigins.push_back(kf);
   mState = OK;
 }
 
@@ -275,7 +272,6 @@ bool Tracking::TrackLocalMap() {
 }
 
 void Tracking::UpdateLocalMap() {
-  mpMap->SetReferenceMapPoints(mvpLocalMapPoints);
   UpdateLocalKeyFrames();
   UpdateLocalPoints();
 }
@@ -421,7 +417,6 @@ void Tracking::CreateNewKeyFrame() {
   mpLocalMapper->InsertKeyFrame(kf);
   mbNewKeyFrame = true;
   mnLastKeyFrameId = mCurrentFrame.mnId;
-  mpLastKeyFrame = kf;
 }
 
 void Tracking::Reset() {
@@ -445,7 +440,6 @@ void Tracking::Reset() {
   mCurrentFrame.mpReferenceKF = nullptr;
   std::fill(mCurrentFrame.mvpMapPoints.begin(), mCurrentFrame.mvpMapPoints.end(), nullptr);
   mpReferenceKF = nullptr;
-  mpLastKeyFrame = nullptr;
   mvpLocalKeyFrames.clear();
   mvpLocalMapPoints.clear();
   mbVelocity = false;

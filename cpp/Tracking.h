@@ -87,7 +87,6 @@ class Tracking {
 
   Frame mLastFrame;
   KeyFrame* mpReferenceKF = nullptr;
-  KeyFrame* mpLastKeyFrame = nullptr;
   long mnLastKeyFrameId = 0;
   std::vector<KeyFrame*> mvpLocalKeyFrames;
   std::vector<MapPoint*> mvpLocalMapPoints;
