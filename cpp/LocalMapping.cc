@@ -1,7 +1,7 @@
 #include "LocalMapping.h"
 
-#include <chrono>
 #include <cmath>
+#include <exception>
 
 #include <Eigen/LU>
 #include <Eigen/SVD>
@@ -115,7 +115,14 @@ void LocalMapping::ResetIfRequested() {
 void LocalMapping::Run() {
   for (;;) {
     SetAcceptKeyFrames(false);
-    if (CheckNewKeyFrames()) ProcessKeyFrame();
+    if (CheckNewKeyFrames()) {
+      // An exception must not leave the thread (it would terminate the process): the
+      // keyframe stays in the map as far as it was processed.
+      try {
+        ProcessKeyFrame();
+      } catch (const std::exception&) {
+      }
+    }
     ResetIfRequested();
     SetAcceptKeyFrames(true);
     std::unique_lock<std::mutex> lock(mMutexNewKFs);

@@ -1,5 +1,6 @@
 #include "Optimizer.h"
 
+#include <exception>
 #include <vector>
 
 #include "Frame.h"
@@ -46,7 +47,14 @@ int Optimizer::PoseOptimization(Frame* F) {
   }
   if (static_cast<int>(obs.size()) < kMinPoseObservations) return 0;
   Eigen::Matrix4d Tcw = F->GetPose();
-  const int inliers = optimize::OptimizePose(ToPinhole(F->mCam), Tcw, obs);
+  int inliers = 0;
+  try {
+    inliers = optimize::OptimizePose(ToPinhole(F->mCam), Tcw, obs);
+  } catch (const std::exception&) {
+    // Degenerate input (non-finite point or pose): the frame counts as not tracked.
+    for (int i : index) F->mvbOutlier[i] = true;
+    return 0;
+  }
   for (size_t k = 0; k < obs.size(); k++) F->mvbOutlier[index[k]] = obs[k].outlier;
   F->SetPose(Tcw);
   return inliers;
@@ -121,7 +129,11 @@ void Optimizer::LocalBundleAdjustment(KeyFrame* kf, bool* stop, Map* map) {
 
   optimize::BAOptions options;
   options.stop = stop;
-  optimize::BundleAdjust(ToPinhole(kf->mCam), poses, bapoints, obs, options);
+  try {
+    optimize::BundleAdjust(ToPinhole(kf->mCam), poses, bapoints, obs, options);
+  } catch (const std::exception&) {
+    return;  // degenerate input: keep the map as it is rather than write garbage back
+  }
 
   std::lock_guard<std::mutex> lock(map->mMutexMapUpdate);
   for (size_t i = 0; i < obs.size(); i++) {
