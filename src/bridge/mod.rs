@@ -8,5 +8,6 @@
 pub mod features;
 pub mod geometry;
 pub mod optim;
+pub mod system;
 pub mod vision;
 pub mod vocab;

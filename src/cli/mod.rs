@@ -5,6 +5,7 @@ pub mod demo;
 pub mod eval;
 pub mod masks;
 pub mod motion_args;
+pub mod run;
 pub mod synth;
 pub mod vocab;
 
@@ -33,6 +34,8 @@ pub enum Command {
     Masks(masks::MasksArgs),
     /// Render synthetic dynamic-scene sequences with full ground truth.
     Synth(synth::SynthArgs),
+    /// Track a sequence: `run rgbd` (TUM layout) or `run stereo` (KITTI layout).
+    Run(run::RunArgs),
     /// Train, convert (text <-> binary) and inspect bag-of-words vocabularies.
     Vocab(vocab::VocabArgs),
 }
@@ -45,6 +48,7 @@ pub fn main() -> anyhow::Result<()> {
         Command::Synth(args) => synth::run(&args),
         Command::Masks(args) => masks::run(&args),
         Command::Bench(args) => bench::run(&args),
+        Command::Run(args) => run::run(&args),
         Command::Vocab(args) => vocab::run(&args),
     }
 }

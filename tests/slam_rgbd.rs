@@ -1,0 +1,260 @@
+//! End-to-end RGB-D tracking on `sfgslam synth tum` sequences: accuracy against the
+//! ground truth (SE(3)-aligned ATE), the mask hook on walking people, determinism.
+
+use std::path::Path;
+
+use sfgslam::cli::motion_args::MotionArgs;
+use sfgslam::eval::align::{align_trajectory, Alignment};
+use sfgslam::eval::ape::ape_errors;
+use sfgslam::eval::assoc::associate;
+use sfgslam::eval::PoseRelation;
+use sfgslam::motion::Variant;
+use sfgslam::slam::run::{run_rgbd_tum, RunOptions, RunSummary};
+use sfgslam::synth::{render_tum, TumPreset};
+use sfgslam::trajectory::Trajectory;
+
+/// SE(3)-aligned ATE RMSE (metres) of a TUM trajectory file against the ground truth.
+fn ate_rmse(gt: &Path, est: &Path) -> f64 {
+    let gt = Trajectory::read_tum(gt).unwrap();
+    let est = Trajectory::read_tum(est).unwrap();
+    let (r, mut e) = associate(&gt, &est, 0.01, 0.0).unwrap();
+    align_trajectory(&mut e, &r, Alignment::Se3).unwrap();
+    let errs = ape_errors(&r, &e, PoseRelation::Trans).unwrap();
+    (errs.iter().map(|x| x * x).sum::<f64>() / errs.len() as f64).sqrt()
+}
+
+struct Run {
+    summary: RunSummary,
+    ate: f64,
+    camera: String,
+}
+
+fn run(
+    dir: &Path,
+    preset: TumPreset,
+    frames: usize,
+    seed: u64,
+    variant: Variant,
+    deterministic: bool,
+    tag: &str,
+) -> Run {
+    let seq = dir.join(format!("{}-{seed}", preset.name()));
+    if !seq.join("associations.txt").exists() {
+        render_tum(preset, frames, seed, &seq).unwrap();
+    }
+    let out = dir.join(format!("out-{tag}"));
+    let motion = MotionArgs {
+        variant,
+        instances: Some(seq.join("gt/instances")),
+        ..MotionArgs::default()
+    };
+    let summary = run_rgbd_tum(
+        &seq.join("settings.yaml"),
+        &seq,
+        &seq.join("associations.txt"),
+        &RunOptions {
+            out: out.clone(),
+            deterministic,
+            realtime: false,
+            motion,
+            max_frames: None,
+        },
+    )
+    .unwrap();
+    let cam = out.join("CameraTrajectory.txt");
+    let ate = ate_rmse(&seq.join("groundtruth.txt"), &cam);
+    eprintln!(
+        "{tag}: ATE {:.2} cm over {} frames ({} tracked), median {:.1} ms",
+        ate * 100.0,
+        summary.frames,
+        summary.tracked,
+        summary.median_ms
+    );
+    Run {
+        summary,
+        ate,
+        camera: std::fs::read_to_string(cam).unwrap(),
+    }
+}
+
+#[test]
+fn static_room_is_tracked_to_the_centimetre() {
+    let dir = tempfile::tempdir().unwrap();
+    // Threaded local mapping, as ORB-SLAM2 runs (the other default tests use lockstep).
+    let r = run(
+        dir.path(),
+        TumPreset::Static,
+        90,
+        1,
+        Variant::Off,
+        false,
+        "static",
+    );
+    assert_eq!(r.summary.frames, 90);
+    assert!(r.summary.tracked >= 88, "{:?}", r.summary);
+    assert!(r.ate < 0.01, "ATE {} m", r.ate);
+    let stats = std::fs::read_to_string(dir.path().join("out-static/stats.json")).unwrap();
+    let stats: serde_json::Value = serde_json::from_str(&stats).unwrap();
+    assert_eq!(stats.as_array().unwrap().len(), 90);
+    assert!(dir
+        .path()
+        .join("out-static/KeyFrameTrajectory.txt")
+        .exists());
+}
+
+#[test]
+fn deterministic_runs_are_identical() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = run(
+        dir.path(),
+        TumPreset::Static,
+        40,
+        2,
+        Variant::Off,
+        true,
+        "det-a",
+    );
+    let b = run(
+        dir.path(),
+        TumPreset::Static,
+        40,
+        2,
+        Variant::Off,
+        true,
+        "det-b",
+    );
+    assert_eq!(a.summary.tracked, 40);
+    assert_eq!(a.camera, b.camera);
+    let kf = |t: &str| {
+        std::fs::read_to_string(dir.path().join(format!("out-{t}/KeyFrameTrajectory.txt"))).unwrap()
+    };
+    assert_eq!(kf("det-a"), kf("det-b"));
+    assert!(a.ate < 0.01);
+}
+
+#[test]
+fn a_broken_frame_is_an_error_and_the_trajectory_so_far_is_saved() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = dir.path().join("seq");
+    let synth = render_tum(TumPreset::Static, 30, 4, &seq).unwrap();
+    // Frame 20's image becomes garbage.
+    let broken = seq.join("rgb").join(format!("{}.png", synth.stems[20]));
+    std::fs::write(&broken, b"not a png").unwrap();
+    let out = dir.path().join("out");
+    let err = run_rgbd_tum(
+        &synth.settings,
+        &seq,
+        &seq.join("associations.txt"),
+        &RunOptions {
+            out: out.clone(),
+            deterministic: true,
+            realtime: false,
+            motion: MotionArgs {
+                variant: Variant::Off,
+                ..MotionArgs::default()
+            },
+            max_frames: None,
+        },
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains(&synth.stems[20]), "{err}");
+    let saved = Trajectory::read_tum(&out.join("CameraTrajectory.txt")).unwrap();
+    assert_eq!(saved.len(), 20);
+    // A settings file that does not exist is named in the error.
+    let err = run_rgbd_tum(
+        &dir.path().join("missing.yaml"),
+        &seq,
+        &seq.join("associations.txt"),
+        &RunOptions {
+            out,
+            deterministic: true,
+            realtime: false,
+            motion: MotionArgs::default(),
+            max_frames: None,
+        },
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("missing.yaml"), "{err}");
+}
+
+#[test]
+fn masking_walking_people_cuts_the_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let frames = 60;
+    let off = run(
+        dir.path(),
+        TumPreset::WalkingXyz,
+        frames,
+        1,
+        Variant::Off,
+        true,
+        "walk-off",
+    );
+    let sem = run(
+        dir.path(),
+        TumPreset::WalkingXyz,
+        frames,
+        1,
+        Variant::Semantic,
+        true,
+        "walk-semantic",
+    );
+    assert!(sem.summary.masked_share > 0.05, "{:?}", sem.summary);
+    assert_eq!(off.summary.masked_share, 0.0);
+    assert!(
+        2.0 * sem.ate <= off.ate,
+        "semantic {} m vs off {} m",
+        sem.ate,
+        off.ate
+    );
+    assert!(sem.ate < 0.02, "semantic ATE {} m", sem.ate);
+}
+
+/// Acceptance: 300 frames of the static room, ATE <= 1 cm.
+#[test]
+#[ignore]
+fn static_room_300_frames_ate_under_one_centimetre() {
+    let dir = tempfile::tempdir().unwrap();
+    let r = run(
+        dir.path(),
+        TumPreset::Static,
+        300,
+        1,
+        Variant::Off,
+        false,
+        "static-300",
+    );
+    assert!(r.ate <= 0.01, "ATE {} m", r.ate);
+}
+
+/// Acceptance: 300 frames of walking_xyz, semantic masks from the ground-truth
+/// instances at least halve the error of the unmasked baseline.
+#[test]
+#[ignore]
+fn walking_xyz_300_frames_semantic_halves_the_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let off = run(
+        dir.path(),
+        TumPreset::WalkingXyz,
+        300,
+        1,
+        Variant::Off,
+        false,
+        "w-off",
+    );
+    let sem = run(
+        dir.path(),
+        TumPreset::WalkingXyz,
+        300,
+        1,
+        Variant::Semantic,
+        false,
+        "w-sem",
+    );
+    assert!(
+        2.0 * sem.ate <= off.ate,
+        "semantic {} vs off {}",
+        sem.ate,
+        off.ate
+    );
+}
