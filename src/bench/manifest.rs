@@ -64,7 +64,7 @@ pub struct SequenceSpec {
     #[serde(default)]
     pub associations: Option<PathBuf>,
     pub groundtruth: PathBuf,
-    /// rgbd | stereo | mono (default by format).
+    /// rgbd | stereo (default by format).
     #[serde(default)]
     pub sensor: Option<String>,
     #[serde(default)]
@@ -139,15 +139,10 @@ impl Manifest {
                     *a = s.path.join(&*a);
                 }
             }
-            if s.format == SequenceFormat::Tum && s.sensor() == "rgbd" && s.associations.is_none() {
+            // Monocular runs arrive with the monocular initialiser.
+            if !matches!(s.sensor(), "rgbd" | "stereo") {
                 return Err(err(format!(
-                    "sequence {:?}: a TUM RGB-D sequence needs `associations`",
-                    s.name
-                )));
-            }
-            if !matches!(s.sensor(), "rgbd" | "stereo" | "mono") {
-                return Err(err(format!(
-                    "sequence {:?}: sensor must be rgbd, stereo or mono",
+                    "sequence {:?}: sensor must be rgbd or stereo",
                     s.name
                 )));
             }
@@ -381,13 +376,10 @@ args = ["--motion-removal", "semantic-flow", "--m-th", "0.3"]
         assert_eq!(m.sequences[0].sensor(), "stereo");
         let p = write(
             dir.path(),
-            "[[sequence]]\nname = \"w\"\nformat = \"tum\"\npath = \"k\"\nsettings = \"s\"\ngroundtruth = \"g\"\n",
+            "[[sequence]]\nname = \"w\"\nformat = \"tum\"\nsensor = \"mono\"\npath = \"k\"\nsettings = \"s\"\ngroundtruth = \"g\"\n",
         );
         let e = Manifest::load(&p).unwrap_err().to_string();
-        assert!(
-            e.contains("bench.toml") && e.contains("associations"),
-            "{e}"
-        );
+        assert!(e.contains("bench.toml") && e.contains("sensor"), "{e}");
         let p = write(dir.path(), "variants = [\"fast\"]\n[[sequence]]\nname = \"a\"\nformat = \"kitti\"\npath = \"k\"\nsettings = \"s\"\ngroundtruth = \"g\"\n");
         let e = Manifest::load(&p).unwrap_err().to_string();
         assert!(e.contains("fast"), "{e}");

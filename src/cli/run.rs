@@ -7,7 +7,9 @@ use std::path::PathBuf;
 use clap::{Args, Parser, Subcommand};
 
 use super::motion_args::MotionArgs;
-use crate::slam::run::{run_rgbd_tum, run_stereo_kitti, RunOptions, RunSummary};
+use crate::slam::run::{
+    run_rgbd_tum, run_rgbd_tum_lists, run_stereo_kitti, RunOptions, RunSummary,
+};
 
 /// Options shared by every run.
 #[derive(Debug, Clone, Args)]
@@ -82,12 +84,60 @@ pub struct RunArgs {
     pub mode: RunMode,
 }
 
+/// `sfgslam run rgbd|stereo`: the drop-in binaries' inputs as named options.
 #[derive(Debug, Subcommand)]
 pub enum RunMode {
     /// RGB-D (TUM layout), as rgbd_tum.
-    Rgbd(RgbdArgs),
+    Rgbd(NamedRgbdArgs),
     /// Stereo (KITTI layout), as stereo_kitti.
-    Stereo(StereoArgs),
+    Stereo(NamedStereoArgs),
+}
+
+#[derive(Debug, Clone, Args)]
+pub struct NamedRgbdArgs {
+    /// ORB vocabulary (`-`: the shipped default).
+    #[arg(long, default_value = "-")]
+    pub vocabulary: PathBuf,
+    #[arg(long)]
+    pub settings: PathBuf,
+    /// Sequence folder (rgb/, depth/).
+    #[arg(long)]
+    pub sequence: PathBuf,
+    /// Associations file; default: associate rgb.txt and depth.txt as TUM's
+    /// associate.py does.
+    #[arg(long)]
+    pub associations: Option<PathBuf>,
+    /// Dataset layout (only `tum` for RGB-D).
+    #[arg(long, default_value = "tum")]
+    pub format: String,
+    #[command(flatten)]
+    pub common: CommonArgs,
+}
+
+#[derive(Debug, Clone, Args)]
+pub struct NamedStereoArgs {
+    /// ORB vocabulary (`-`: the shipped default).
+    #[arg(long, default_value = "-")]
+    pub vocabulary: PathBuf,
+    #[arg(long)]
+    pub settings: PathBuf,
+    /// Sequence folder (times.txt, image_0/, image_1/).
+    #[arg(long)]
+    pub sequence: PathBuf,
+    /// Dataset layout.
+    #[arg(long, default_value = "kitti")]
+    pub format: String,
+    #[command(flatten)]
+    pub common: CommonArgs,
+}
+
+fn check_format(format: &str, supported: &[&str]) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        supported.contains(&format),
+        "--format {format:?} is not supported here (supported: {})",
+        supported.join(", ")
+    );
+    Ok(())
 }
 
 pub fn run_rgbd(args: &RgbdArgs) -> anyhow::Result<RunSummary> {
@@ -109,7 +159,19 @@ pub fn run_stereo(args: &StereoArgs) -> anyhow::Result<RunSummary> {
 
 pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     match &args.mode {
-        RunMode::Rgbd(a) => run_rgbd(a).map(|_| ()),
-        RunMode::Stereo(a) => run_stereo(a).map(|_| ()),
+        RunMode::Rgbd(a) => {
+            check_format(&a.format, &["tum"])?;
+            let summary = match &a.associations {
+                Some(assoc) => run_rgbd_tum(&a.settings, &a.sequence, assoc, &a.common.options())?,
+                None => run_rgbd_tum_lists(&a.settings, &a.sequence, &a.common.options())?,
+            };
+            println!("{}", summary.report());
+        }
+        RunMode::Stereo(a) => {
+            check_format(&a.format, &["kitti"])?;
+            let summary = run_stereo_kitti(&a.settings, &a.sequence, &a.common.options())?;
+            println!("{}", summary.report());
+        }
     }
+    Ok(())
 }

@@ -192,7 +192,10 @@ fn run_sequence(
                 bf: settings.camera.bf,
             },
         };
-        Some(opts.motion.build(intrinsics(&settings), depth, settings.camera.fps)?)
+        Some(
+            opts.motion
+                .build(intrinsics(&settings), depth, settings.camera.fps)?,
+        )
     };
     let system = System::new(SlamConfig::from_settings(
         &settings,
@@ -267,6 +270,17 @@ pub fn run_rgbd_tum(
     opts: &RunOptions,
 ) -> Result<RunSummary, RunError> {
     let seq = dataset::tum::open_associations(sequence, associations)?;
+    run_sequence(settings, seq, Sensor::Rgbd, opts)
+}
+
+/// An RGB-D TUM sequence without an associations file: rgb.txt and depth.txt are
+/// associated as TUM's associate.py does.
+pub fn run_rgbd_tum_lists(
+    settings: &Path,
+    sequence: &Path,
+    opts: &RunOptions,
+) -> Result<RunSummary, RunError> {
+    let seq = dataset::tum::open_rgbd(sequence)?;
     run_sequence(settings, seq, Sensor::Rgbd, opts)
 }
 
