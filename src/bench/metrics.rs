@@ -80,6 +80,23 @@ pub fn evaluate(
     Ok(m)
 }
 
+/// The estimate associated with the reference by stamps and aligned to it (SE(3);
+/// Sim(3) for monocular), with the matching reference poses.
+pub fn aligned(
+    reference: &Trajectory,
+    estimate: &Trajectory,
+    monocular: bool,
+) -> Result<(Trajectory, Trajectory), BenchError> {
+    let (gt, mut est) = assoc::associate(reference, estimate, assoc::DEFAULT_T_MAX_DIFF, 0.0)?;
+    let mode = if monocular {
+        Alignment::Sim3
+    } else {
+        Alignment::Se3
+    };
+    align::align_trajectory(&mut est, &gt, mode)?;
+    Ok((gt, est))
+}
+
 /// Tracking share and median time from `stats.json` when the run wrote one: either a
 /// list of per-frame records or an object with a `frames` list; each record may carry
 /// `ms` and `state` (tracked when it is "ok"/"OK" or a number 2, ORB-SLAM2's OK).

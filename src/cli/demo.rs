@@ -1,74 +1,121 @@
-//! `sfgslam demo`: the main job on an embedded default, needing no user files.
+//! `sfgslam demo` (`make demo`): the main job on an embedded default, no user files.
 //!
-//! Until synthetic sequences exist this is a built-in example: a procedural image goes
-//! across the bridge with a mask, the C++ side reports keypoints inside and outside it,
-//! and the shipped person-segmentation model runs on the same image.
+//! Renders a small dynamic sequence (`sfgslam synth tum --preset walking_xyz`), runs the
+//! ORB-SLAM2 baseline and semantic flow-guided motion removal side by side on it, prints
+//! the paper's figures for both and writes a plot of the trajectories.
 
+use std::path::PathBuf;
+
+use anyhow::Context;
 use clap::Args;
-use rand::{Rng, SeedableRng};
 
-use crate::bridge::features::ffi;
-use crate::infer::PersonSegmenter;
+use super::motion_args::MotionArgs;
+use crate::bench::manifest::SequenceFormat;
+use crate::bench::metrics::{aligned, evaluate, Metrics, CAMERA_TRAJECTORY};
+use crate::eval::plot::{plot_comparison, ComparisonSpec};
+use crate::motion::Variant;
+use crate::slam::run::{run_rgbd_tum, RunOptions};
+use crate::synth::{render_tum, TumPreset};
+use crate::trajectory::Trajectory;
 
 #[derive(Debug, Args)]
 pub struct DemoArgs {
-    /// Seed of the procedural image.
-    #[arg(long, default_value_t = 1)]
+    /// Frames of the synthetic walking sequence (30 Hz).
+    #[arg(long, default_value_t = 150)]
+    pub frames: usize,
+    #[arg(long, default_value_t = 7)]
     pub seed: u64,
+    /// Where the sequence, the runs and the plot go.
+    #[arg(long, default_value = "demo_out")]
+    pub out: PathBuf,
+    /// Also run semantic-flow with the embedded detector (NanoDet + person
+    /// segmentation) instead of the sequence's ground-truth instance masks.
+    #[arg(long)]
+    pub embedded: bool,
 }
 
-const WIDTH: u32 = 640;
-const HEIGHT: u32 = 480;
-const N_FEATURES: u32 = 1000;
-
-/// A blocky multi-scale texture: random rectangles of every size give corners at
-/// every scale, which is what ORB needs.
-fn procedural_image(seed: u64) -> Vec<u8> {
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let mut img = vec![128u8; (WIDTH * HEIGHT) as usize];
-    for _ in 0..600 {
-        let w = rng.gen_range(4..80);
-        let h = rng.gen_range(4..80);
-        let x0 = rng.gen_range(0..WIDTH - w);
-        let y0 = rng.gen_range(0..HEIGHT - h);
-        let v: u8 = rng.gen();
-        for y in y0..y0 + h {
-            for x in x0..x0 + w {
-                img[(y * WIDTH + x) as usize] = v;
-            }
-        }
-    }
-    img
+struct Column {
+    name: &'static str,
+    motion: MotionArgs,
 }
 
 pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
-    let gray = procedural_image(args.seed);
-    // Mask the middle third of the image, as a moving object would be.
-    let mut mask = vec![0u8; gray.len()];
-    for y in HEIGHT / 3..2 * HEIGHT / 3 {
-        for x in WIDTH / 3..2 * WIDTH / 3 {
-            mask[(y * WIDTH + x) as usize] = 255;
-        }
+    let seq_dir = args.out.join("sequence");
+    println!(
+        "rendering {} frames of a walking scene into {} ...",
+        args.frames,
+        seq_dir.display()
+    );
+    let synth = render_tum(TumPreset::WalkingXyz, args.frames, args.seed, &seq_dir)?;
+    let instances = synth.gt_dir.join("instances");
+    let mut columns = vec![
+        Column {
+            name: "ORB-SLAM2 (off)",
+            motion: MotionArgs {
+                variant: Variant::Off,
+                ..MotionArgs::default()
+            },
+        },
+        Column {
+            name: "semantic-flow",
+            motion: MotionArgs {
+                variant: Variant::SemanticFlow,
+                instances: Some(instances),
+                ..MotionArgs::default()
+            },
+        },
+    ];
+    if args.embedded {
+        columns.push(Column {
+            name: "semantic-flow (NanoDet)",
+            motion: MotionArgs::default(),
+        });
     }
-    let count = ffi::orb_mask_count(&gray, WIDTH, HEIGHT, &mask, N_FEATURES)?;
-    let total = count.inside + count.outside;
-    println!("bridge round trip: {total} ORB keypoints on a {WIDTH}x{HEIGHT} procedural image");
+    let assoc = synth.sequence_dir.join("associations.txt");
+    let mut rows: Vec<(&str, Metrics, Trajectory)> = Vec::new();
+    for c in &columns {
+        let out = args.out.join(crate::bench::manifest::sanitize(c.name));
+        println!("running {} ...", c.name);
+        let opts = RunOptions {
+            out: out.clone(),
+            deterministic: true,
+            realtime: false,
+            motion: c.motion.clone(),
+            max_frames: None,
+        };
+        run_rgbd_tum(&synth.settings, &synth.sequence_dir, &assoc, &opts)
+            .with_context(|| format!("run {}", c.name))?;
+        let m = evaluate(SequenceFormat::Tum, false, &synth.groundtruth_file, &out)?;
+        let est = Trajectory::read_tum(&out.join(CAMERA_TRAJECTORY))?;
+        let (_, est) = aligned(&synth.groundtruth, &est, false)?;
+        rows.push((c.name, m, est));
+    }
+    let fmt = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.2}"));
     println!(
-        "  inside the mask (1/9 of the image): {} ({:.1}%), outside: {}",
-        count.inside,
-        100.0 * f64::from(count.inside) / f64::from(total.max(1)),
-        count.outside
+        "\n| variant | APE RMSE (cm) | RPE (cm/frame) | RPE (deg/frame) | tracked | ms/frame |"
     );
-    let rgb = image::RgbImage::from_fn(WIDTH, HEIGHT, |x, y| {
-        let v = gray[(y * WIDTH + x) as usize];
-        image::Rgb([v, v, v])
-    });
-    let mut seg = PersonSegmenter::shipped(1)?;
-    let prob = seg.probability(&rgb)?;
-    let person = prob.data.iter().filter(|&&p| p >= 0.5).count();
-    println!(
-        "person segmentation (ONNX Runtime): {:.1}% of the procedural image is 'person' (expected near 0)",
-        100.0 * person as f64 / prob.data.len() as f64
-    );
+    println!("|---|---:|---:|---:|---:|---:|");
+    for (name, m, _) in &rows {
+        println!(
+            "| {name} | {} | {} | {} | {} | {} |",
+            fmt(m.ape_cm),
+            fmt(m.rpe_t_cm),
+            fmt(m.rpe_r_deg),
+            m.tracked
+                .map_or("-".into(), |t| format!("{:.0}%", 100.0 * t)),
+            fmt(m.median_ms)
+        );
+    }
+    let plot = args.out.join("demo.png");
+    let estimates: Vec<(&str, &Trajectory)> = rows.iter().map(|(n, _, t)| (*n, t)).collect();
+    plot_comparison(
+        &plot,
+        &ComparisonSpec {
+            reference: &synth.groundtruth,
+            estimates: &estimates,
+            title: "synthetic walking_xyz: ground truth vs ORB-SLAM2 and semantic-flow",
+        },
+    )?;
+    println!("\nplot: {}", plot.display());
     Ok(())
 }

@@ -50,15 +50,46 @@ fn font_loaded() -> Result<(), String> {
         .clone()
 }
 
+/// What to draw in a comparison: several estimates (e.g. the variants of a benchmark)
+/// against one reference.
+pub struct ComparisonSpec<'a> {
+    pub reference: &'a Trajectory,
+    /// (legend name, aligned estimate)
+    pub estimates: &'a [(&'a str, &'a Trajectory)],
+    pub title: &'a str,
+}
+
+/// Colours of the compared estimates, in order (a qualitative palette).
+const PALETTE: [RGBColor; 6] = [
+    RGBColor(214, 39, 40),
+    RGBColor(31, 119, 180),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+];
+
 /// Draws `spec` into a PNG at `path`.
 pub fn plot_trajectories(path: &Path, spec: &PlotSpec) -> Result<(), EvalError> {
+    render_png(path, |buf| draw(buf, spec))
+}
+
+/// Draws every estimate of `spec` in its own colour over the dashed reference.
+pub fn plot_comparison(path: &Path, spec: &ComparisonSpec) -> Result<(), EvalError> {
+    render_png(path, |buf| draw_comparison(buf, spec))
+}
+
+fn render_png(
+    path: &Path,
+    draw: impl FnOnce(&mut [u8]) -> Result<(), String>,
+) -> Result<(), EvalError> {
     let fail = |message: String| EvalError::Plot {
         path: path.to_path_buf(),
         message,
     };
     font_loaded().map_err(fail)?;
     let mut buf = vec![0u8; (WIDTH * HEIGHT * 3) as usize];
-    draw(&mut buf, spec).map_err(fail)?;
+    draw(&mut buf).map_err(fail)?;
     image::RgbImage::from_raw(WIDTH, HEIGHT, buf)
         .ok_or_else(|| fail("internal: image buffer size".into()))?
         .save(path)
@@ -71,24 +102,35 @@ fn spread(values: impl Iterator<Item = f64> + Clone) -> (f64, f64) {
     (lo, hi)
 }
 
-fn draw(buf: &mut [u8], spec: &PlotSpec) -> Result<(), String> {
+type Chart<'a, 'b> = ChartContext<
+    'a,
+    BitMapBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// The view from above shared by both plots: the plane with the most spread, equal
+/// scales, axes, and the dashed reference. Returns the chart and the index (1: y,
+/// 2: z) of the second plotted coordinate.
+fn frame_chart<'a, 'b>(
+    root: &'a DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
+    title: &str,
+    reference: &Trajectory,
+    all: &[&Trajectory],
+) -> Result<(Chart<'a, 'b>, usize), String> {
     let err = |e: &dyn std::fmt::Display| e.to_string();
-    let both = || spec.reference.poses.iter().chain(&spec.estimate.poses);
+    let both = || all.iter().flat_map(|t| t.poses.iter());
     let (ylo, yhi) = spread(both().map(|p| p.translation.y));
     let (zlo, zhi) = spread(both().map(|p| p.translation.z));
     let second = if zhi - zlo > yhi - ylo { 2 } else { 1 };
     let axis_name = if second == 2 { "z (m)" } else { "y (m)" };
-    let xy = |p: &nalgebra::Isometry3<f64>| (p.translation.x, p.translation.vector[second]);
     let (xlo, xhi) = spread(both().map(|p| p.translation.x));
     let (vlo, vhi) = spread(both().map(|p| p.translation.vector[second]));
     // Same scale on both axes, with a margin, so shapes are not distorted.
     let half = 0.55 * (xhi - xlo).max(vhi - vlo).max(1e-6);
     let (cx, cv) = (0.5 * (xlo + xhi), 0.5 * (vlo + vhi));
-
-    let root = BitMapBackend::with_buffer(buf, (WIDTH, HEIGHT)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(spec.title, (FONT_FAMILY, 22))
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, (FONT_FAMILY, 22))
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(65)
@@ -101,11 +143,13 @@ fn draw(buf: &mut [u8], spec: &PlotSpec) -> Result<(), String> {
         .label_style((FONT_FAMILY, 15))
         .draw()
         .map_err(|e| err(&e))?;
-
     let gt_style = ShapeStyle::from(&BLACK).stroke_width(2);
     chart
         .draw_series(DashedLineSeries::new(
-            spec.reference.poses.iter().map(xy),
+            reference
+                .poses
+                .iter()
+                .map(|p| (p.translation.x, p.translation.vector[second])),
             8,
             5,
             gt_style,
@@ -113,7 +157,35 @@ fn draw(buf: &mut [u8], spec: &PlotSpec) -> Result<(), String> {
         .map_err(|e| err(&e))?
         .label("ground truth")
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], gt_style));
+    Ok((chart, second))
+}
 
+fn finish_chart<'a, 'b>(
+    root: &'a DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
+    chart: &mut Chart<'a, 'b>,
+) -> Result<(), String> {
+    let err = |e: &dyn std::fmt::Display| e.to_string();
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .label_font((FONT_FAMILY, 16))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))
+}
+
+fn draw(buf: &mut [u8], spec: &PlotSpec) -> Result<(), String> {
+    let err = |e: &dyn std::fmt::Display| e.to_string();
+    let root = BitMapBackend::with_buffer(buf, (WIDTH, HEIGHT)).into_drawing_area();
+    let (mut chart, second) = frame_chart(
+        &root,
+        spec.title,
+        spec.reference,
+        &[spec.reference, spec.estimate],
+    )?;
+    let xy = |p: &nalgebra::Isometry3<f64>| (p.translation.x, p.translation.vector[second]);
     let finite = spec.errors.iter().copied().filter(|e| e.is_finite());
     let (elo, ehi) = spread(finite);
     let colour = |e: f64| -> RGBColor {
@@ -147,14 +219,27 @@ fn draw(buf: &mut [u8], spec: &PlotSpec) -> Result<(), String> {
         .map_err(|e| err(&e))?
         .label(label)
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], mid.stroke_width(2)));
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .label_font((FONT_FAMILY, 16))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| err(&e))?;
-    root.present().map_err(|e| err(&e))?;
-    Ok(())
+    finish_chart(&root, &mut chart)
+}
+
+fn draw_comparison(buf: &mut [u8], spec: &ComparisonSpec) -> Result<(), String> {
+    let err = |e: &dyn std::fmt::Display| e.to_string();
+    let root = BitMapBackend::with_buffer(buf, (WIDTH, HEIGHT)).into_drawing_area();
+    let mut all: Vec<&Trajectory> = vec![spec.reference];
+    all.extend(spec.estimates.iter().map(|(_, t)| *t));
+    let (mut chart, second) = frame_chart(&root, spec.title, spec.reference, &all)?;
+    for (i, (name, traj)) in spec.estimates.iter().enumerate() {
+        let style = PALETTE[i % PALETTE.len()].stroke_width(2);
+        chart
+            .draw_series(LineSeries::new(
+                traj.poses
+                    .iter()
+                    .map(|p| (p.translation.x, p.translation.vector[second])),
+                style,
+            ))
+            .map_err(|e| err(&e))?
+            .label(name.to_string())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+    }
+    finish_chart(&root, &mut chart)
 }
