@@ -25,6 +25,11 @@ const DIFFUSE: f32 = 0.45;
 /// Grazing-angle floor of the footprint's cosine: keeps the texture prefilter finite on
 /// surfaces seen edge-on.
 const MIN_COSINE: f64 = 0.2;
+/// Texture coordinate standing in for the normal coordinate of box face `f`
+/// (`f * FACE_TEXTURE_OFFSET`): decorrelates the faces of one box; not a lattice multiple.
+const FACE_TEXTURE_OFFSET: f64 = 3.17;
+/// Nearest camera depth (m) treated as in front of the camera when bounding parts.
+const NEAR_PLANE: f64 = 1e-3;
 /// Colour weight of the pixel-centre ray; the four corners share the rest.
 const CENTRE_WEIGHT: f32 = 0.5;
 
@@ -130,7 +135,7 @@ impl<'w> View<'w> {
                 // coordinate is replaced by a per-face constant (no rounding flicker).
                 let face = face_index(&local, &h);
                 let mut coords = local;
-                coords[face / 2] = 3.17 * face as f64;
+                coords[face / 2] = FACE_TEXTURE_OFFSET * face as f64;
                 (part.materials[face], coords)
             }
             Shape::Ellipsoid(_) => (part.materials[0], local),
@@ -170,7 +175,7 @@ fn part_rect(
         let sign = |bit: usize| if corner & bit == 0 { -1.0 } else { 1.0 };
         let local = Vector3::new(sign(1) * half.x, sign(2) * half.y, sign(4) * half.z);
         let c = centre + to_camera * local;
-        if c.z <= 1e-3 {
+        if c.z <= NEAR_PLANE {
             return screen_rect(&centre, radius, intr);
         }
         let (u, v) = (intr.cx + intr.fx * c.x / c.z, intr.cy + intr.fy * c.y / c.z);
@@ -199,7 +204,7 @@ fn screen_rect(c: &Vector3<f64>, radius: Option<f64>, intr: &Intrinsics) -> Opti
     if c.z + r <= 0.0 {
         return None;
     }
-    if c.z - r <= 1e-3 {
+    if c.z - r <= NEAR_PLANE {
         return Some(full);
     }
     let bound = |x: f64, f: f64, centre: f64| {

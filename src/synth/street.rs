@@ -58,8 +58,8 @@ fn layout(preset: KittiPreset) -> Layout {
             oncoming: vec![(-11.0, 20.0), (-14.7, 17.0)],
             parking: vec![6.2],
             dashes: vec![1.85, -1.85, -12.85],
-            sidewalks: vec![(7.6, 9.0), (-18.5, -16.6)],
-            fronts: vec![(9.0, 1.0), (-18.5, -1.0)],
+            sidewalks: vec![(7.6, 10.0), (-18.5, -16.6)],
+            fronts: vec![(10.0, 1.0), (-18.5, -1.0)],
             median: Some(-7.4),
             trees: vec![8.3, -17.5],
         },
@@ -255,7 +255,7 @@ fn street(b: &mut Builder, l: &Layout, z_end: f64) -> Vec<Part> {
                     bark,
                     pose * Iso::translation(0.0, -1.5, 0.0),
                 ));
-                let r = b.rng.gen_range(1.2..1.8);
+                let r = b.rng.gen_range(0.9..1.4);
                 parts.push(Part::new(
                     Shape::Ellipsoid(Vector3::new(r, r * 1.1, r)),
                     leaves,
