@@ -26,13 +26,13 @@ const STRIDE: f64 = 1.3;
 const LEG_SWING: f64 = 0.4;
 const ARM_SWING: f64 = 0.3;
 /// The walking ellipse: centre (x, y) and semi-axes (m).
-const WALK_CENTRE: [f64; 2] = [0.0, 0.4];
-const WALK_AXES: [f64; 2] = [1.05, 0.75];
+const WALK_CENTRE: [f64; 2] = [0.0, 0.35];
+const WALK_AXES: [f64; 2] = [1.05, 0.8];
 /// Starting angles of the two walkers on the ellipse (apart, so that one is in view while
 /// the other turns at an end).
 const WALK_START: [f64; 2] = [-PI / 2.0 + 0.2, -PI / 2.0 + 2.2];
 
-/// Builds materials with colours jittered by the seed.
+/// Builds materials; the seed varies their patterns (not their colours: see [`look`]).
 struct Materials {
     list: Vec<Material>,
     rng: ChaCha8Rng,
@@ -41,8 +41,6 @@ struct Materials {
 
 impl Materials {
     fn add(&mut self, dark: [f32; 3], light: [f32; 3], cell: f64) -> u16 {
-        let jitter = self.rng.gen_range(0.9..1.1f32);
-        let light = light.map(|c| (c * jitter).min(255.0));
         let index = self.list.len() as u16;
         self.list.push(Material::new(
             dark,
@@ -85,18 +83,22 @@ struct Look {
     skin: u16,
 }
 
-fn look(m: &mut Materials) -> Look {
+/// The clothes of person number `index`. Colours are fixed per index and of one
+/// brightness (luma ~175) so that, whatever the seed, persons offer ORB the same contrast
+/// (OpenCV keeps the strongest corners image-wide, so a brighter shirt would take a larger
+/// share of the keypoints).
+fn look(m: &mut Materials, index: usize) -> Look {
     let shirts = [
-        [200.0, 60.0, 50.0],
-        [60.0, 110.0, 200.0],
-        [230.0, 200.0, 70.0],
-        [90.0, 180.0, 90.0],
-        [230.0, 230.0, 230.0],
+        [210.0, 180.0, 70.0],
+        [130.0, 180.0, 250.0],
+        [255.0, 150.0, 120.0],
+        [130.0, 215.0, 130.0],
+        [175.0, 175.0, 180.0],
     ];
-    let shirt = shirts[m.rng.gen_range(0..shirts.len())];
+    let shirt = shirts[index % shirts.len()];
     Look {
-        shirt: m.add([40.0, 40.0, 45.0], shirt, 0.13),
-        trousers: m.add([35.0, 35.0, 45.0], [130.0, 140.0, 200.0], 0.12),
+        shirt: m.add([20.0, 20.0, 25.0], shirt, 0.13),
+        trousers: m.add([18.0, 18.0, 26.0], [130.0, 140.0, 200.0], 0.12),
         skin: m.add([60.0, 35.0, 25.0], [245.0, 200.0, 170.0], 0.06),
     }
 }
@@ -366,7 +368,7 @@ pub fn build(preset: TumPreset, seed: u64) -> World {
         TumPreset::SittingXyz => {
             for (i, (x, y)) in [(-0.45, 1.5), (0.8, 1.45)].into_iter().enumerate() {
                 let pose = yawed(x, y, 0.0, PI + 0.3 * (i as f64 - 0.5));
-                let person_look = look(&mut m);
+                let person_look = look(&mut m, i);
                 objects.push(seated_person(
                     id(),
                     pose,
@@ -381,8 +383,8 @@ pub fn build(preset: TumPreset, seed: u64) -> World {
         | TumPreset::WalkingStatic
         | TumPreset::WalkingRpy
         | TumPreset::WalkingHalfsphere => {
-            for start in WALK_START {
-                let person_look = look(&mut m);
+            for (i, start) in WALK_START.into_iter().enumerate() {
+                let person_look = look(&mut m, i);
                 objects.push(walking_person(id(), start, person_look));
             }
         }
@@ -390,7 +392,7 @@ pub fn build(preset: TumPreset, seed: u64) -> World {
     // The static movable-class objects every preset has: a seated person on a chair by
     // the left wall, and an empty chair on the right.
     let seat = yawed(-1.75, 1.6, 0.0, -2.5);
-    let person_look = look(&mut m);
+    let person_look = look(&mut m, 4);
     objects.push(seated_person(id(), seat, person_look, 0.0, seed));
     objects.push(chair(id(), seat, chair_material));
     objects.push(chair(id(), yawed(1.8, 1.15, 0.0, 1.9), chair_material));
