@@ -286,6 +286,19 @@ fn same_seed_same_bytes_other_seed_other_scene() {
 }
 
 #[test]
+fn frames_do_not_depend_on_the_thread_count() {
+    let scene = TumScene::new(TumPreset::WalkingHalfsphere, 20, 6).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let single = pool.install(|| scene.render(7).unwrap());
+    let parallel = scene.render(7).unwrap();
+    assert!(single.rgb == parallel.rgb && single.depth == parallel.depth);
+    assert!(single.instances == parallel.instances && single.dynamic == parallel.dynamic);
+}
+
+#[test]
 fn static_preset_has_no_moving_pixels_and_loop_closes() {
     let scene = TumScene::new(TumPreset::Static, 30, 1).unwrap();
     assert!(scene.objects().iter().all(|o| !o.moving));
