@@ -49,7 +49,8 @@ impl CommonArgs {
     about = "ORB-SLAM2 RGB-D on a TUM sequence, with motion removal"
 )]
 pub struct RgbdArgs {
-    /// ORB vocabulary (`-`: none; not used until place recognition lands).
+    /// ORB vocabulary, DBoW2 text (`ORBvoc.txt`) or our binary format; `-`: none.
+    /// Loaded and checked; used once relocalisation and loop closing land.
     pub vocabulary: PathBuf,
     /// ORB-SLAM2 settings YAML.
     pub settings: PathBuf,
@@ -68,7 +69,8 @@ pub struct RgbdArgs {
     about = "ORB-SLAM2 stereo on a KITTI sequence, with motion removal"
 )]
 pub struct StereoArgs {
-    /// ORB vocabulary (`-`: none; not used until place recognition lands).
+    /// ORB vocabulary, DBoW2 text (`ORBvoc.txt`) or our binary format; `-`: none.
+    /// Loaded and checked; used once relocalisation and loop closing land.
     pub vocabulary: PathBuf,
     /// ORB-SLAM2 settings YAML.
     pub settings: PathBuf,
@@ -95,7 +97,8 @@ pub enum RunMode {
 
 #[derive(Debug, Clone, Args)]
 pub struct NamedRgbdArgs {
-    /// ORB vocabulary (`-`: the shipped default).
+    /// ORB vocabulary (DBoW2 text or our binary format; `-`: none). Loaded and checked;
+    /// used once relocalisation and loop closing land.
     #[arg(long, default_value = "-")]
     pub vocabulary: PathBuf,
     #[arg(long)]
@@ -116,7 +119,8 @@ pub struct NamedRgbdArgs {
 
 #[derive(Debug, Clone, Args)]
 pub struct NamedStereoArgs {
-    /// ORB vocabulary (`-`: the shipped default).
+    /// ORB vocabulary (DBoW2 text or our binary format; `-`: none). Loaded and checked;
+    /// used once relocalisation and loop closing land.
     #[arg(long, default_value = "-")]
     pub vocabulary: PathBuf,
     #[arg(long)]
@@ -131,6 +135,27 @@ pub struct NamedStereoArgs {
     pub common: CommonArgs,
 }
 
+/// Loads the vocabulary (unless `-`) so that a missing or malformed file is reported
+/// before any frame is read, as ORB-SLAM2 does at start-up.
+fn check_vocabulary(path: &std::path::Path) -> anyhow::Result<()> {
+    if path.as_os_str() == "-" {
+        return Ok(());
+    }
+    anyhow::ensure!(
+        path.is_file(),
+        "{}: vocabulary file not found",
+        path.display()
+    );
+    let voc = crate::bridge::vocab::ffi::load_vocabulary(&path.to_string_lossy())
+        .map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.what()))?;
+    let info = voc
+        .as_ref()
+        .map(crate::bridge::vocab::ffi::vocabulary_info)
+        .ok_or_else(|| anyhow::anyhow!("{}: vocabulary did not load", path.display()))?;
+    eprintln!("vocabulary {}: {} words", path.display(), info.words);
+    Ok(())
+}
+
 fn check_format(format: &str, supported: &[&str]) -> anyhow::Result<()> {
     anyhow::ensure!(
         supported.contains(&format),
@@ -141,6 +166,7 @@ fn check_format(format: &str, supported: &[&str]) -> anyhow::Result<()> {
 }
 
 pub fn run_rgbd(args: &RgbdArgs) -> anyhow::Result<RunSummary> {
+    check_vocabulary(&args.vocabulary)?;
     let summary = run_rgbd_tum(
         &args.settings,
         &args.sequence,
@@ -152,6 +178,7 @@ pub fn run_rgbd(args: &RgbdArgs) -> anyhow::Result<RunSummary> {
 }
 
 pub fn run_stereo(args: &StereoArgs) -> anyhow::Result<RunSummary> {
+    check_vocabulary(&args.vocabulary)?;
     let summary = run_stereo_kitti(&args.settings, &args.sequence, &args.common.options())?;
     println!("{}", summary.report());
     Ok(summary)
@@ -161,6 +188,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     match &args.mode {
         RunMode::Rgbd(a) => {
             check_format(&a.format, &["tum"])?;
+            check_vocabulary(&a.vocabulary)?;
             let summary = match &a.associations {
                 Some(assoc) => run_rgbd_tum(&a.settings, &a.sequence, assoc, &a.common.options())?,
                 None => run_rgbd_tum_lists(&a.settings, &a.sequence, &a.common.options())?,
@@ -169,6 +197,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         }
         RunMode::Stereo(a) => {
             check_format(&a.format, &["kitti"])?;
+            check_vocabulary(&a.vocabulary)?;
             let summary = run_stereo_kitti(&a.settings, &a.sequence, &a.common.options())?;
             println!("{}", summary.report());
         }
