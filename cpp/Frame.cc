@@ -1,6 +1,7 @@
 #include "Frame.h"
 
 #include <algorithm>
+#include <cstdlib>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -301,21 +302,25 @@ void Frame::ComputeStereoMatches(ORBextractor* extLeft, ORBextractor* extRight,
     const cv::Mat& imR = extRight->mvImagePyramid[levelL];
     if (svL - w < 0 || svL + w + 1 > imL.rows || suL - w < 0 || suL + w + 1 > imL.cols) continue;
     if (suR0 - L - w < 0 || suR0 + L + w + 1 > imR.cols) continue;
-    cv::Mat IL;
-    imL.rowRange(svL - w, svL + w + 1).colRange(suL - w, suL + w + 1).convertTo(IL, CV_32F);
-    IL = IL - IL.at<float>(w, w);
+    // SAD of the patches with their centre intensity removed (robust to a gain offset
+    // between the cameras), in integers, without temporaries.
+    const int centreL = imL.at<uchar>(svL, suL);
     float bestSad = std::numeric_limits<float>::max();
     int bestInc = 0;
-    cv::Mat IR;
     for (int inc = -L; inc <= L; inc++) {
-      imR.rowRange(svL - w, svL + w + 1).colRange(suR0 + inc - w, suR0 + inc + w + 1).convertTo(IR, CV_32F);
-      IR = IR - IR.at<float>(w, w);
-      const float sad = static_cast<float>(cv::norm(IL, IR, cv::NORM_L1));
+      const int centreR = imR.at<uchar>(svL, suR0 + inc);
+      int sad = 0;
+      for (int dy = -w; dy <= w; dy++) {
+        const uchar* rowL = imL.ptr<uchar>(svL + dy) + suL;
+        const uchar* rowR = imR.ptr<uchar>(svL + dy) + suR0 + inc;
+        for (int dx = -w; dx <= w; dx++)
+          sad += std::abs((rowL[dx] - centreL) - (rowR[dx] - centreR));
+      }
       if (sad < bestSad) {
-        bestSad = sad;
+        bestSad = static_cast<float>(sad);
         bestInc = inc;
       }
-      dists[L + inc] = sad;
+      dists[L + inc] = static_cast<float>(sad);
     }
     if (bestInc == -L || bestInc == L) continue;  // minimum at the window's end: no parabola
     const float d1 = dists[L + bestInc - 1], d2 = dists[L + bestInc], d3 = dists[L + bestInc + 1];
