@@ -181,13 +181,15 @@ fn a_broken_frame_is_an_error_and_the_trajectory_so_far_is_saved() {
 fn masking_walking_people_cuts_the_error() {
     let dir = tempfile::tempdir().unwrap();
     let frames = 60;
+    // Threaded: unmasked, people make a keyframe of nearly every frame, and lockstep
+    // local mapping would make the baseline slow.
     let off = run(
         dir.path(),
         TumPreset::WalkingXyz,
         frames,
         1,
         Variant::Off,
-        true,
+        false,
         "walk-off",
     );
     let sem = run(
