@@ -433,6 +433,9 @@ void Tracking::Reset() {
     }
     r.Tcr = r.Tcr * Trw * kf->GetPose();
     r.ref = nullptr;
+    // The new map has a new origin: the old poses stay as KITTI lines but, as in
+    // ORB-SLAM2, are no longer part of the tracked trajectory.
+    r.lost = true;
   }
   mpMap->clear();
   mState = NO_IMAGES_YET;

@@ -260,3 +260,53 @@ fn walking_xyz_300_frames_semantic_halves_the_error() {
         off.ate
     );
 }
+
+#[test]
+fn lost_frames_are_reported_and_tracking_recovers() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = dir.path().join("seq");
+    let synth = render_tum(TumPreset::Static, 50, 5, &seq).unwrap();
+    // Black frames: 3-4 (a young map: reset and re-initialise) and 30-32 (lost, then
+    // found again from the last pose).
+    let black = image::RgbImage::new(640, 480);
+    for i in [3, 4, 30, 31, 32] {
+        black
+            .save(seq.join("rgb").join(format!("{}.png", synth.stems[i])))
+            .unwrap();
+    }
+    let out = dir.path().join("out");
+    let summary = run_rgbd_tum(
+        &synth.settings,
+        &seq,
+        &seq.join("associations.txt"),
+        &RunOptions {
+            out: out.clone(),
+            deterministic: true,
+            realtime: false,
+            motion: MotionArgs {
+                variant: Variant::Off,
+                ..MotionArgs::default()
+            },
+            max_frames: None,
+        },
+    )
+    .unwrap();
+    assert_eq!(summary.frames, 50);
+    let stats: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("stats.json")).unwrap()).unwrap();
+    let state = |i: usize| stats[i]["state"].as_str().unwrap().to_string();
+    for i in [3, 4, 30, 31, 32] {
+        assert_ne!(state(i), "ok", "frame {i}");
+    }
+    for i in (6..30).chain(34..50) {
+        assert_eq!(state(i), "ok", "frame {i}");
+    }
+    // The frames before the reset belong to a discarded map: not in the trajectory.
+    let traj = Trajectory::read_tum(&out.join("CameraTrajectory.txt")).unwrap();
+    assert!(traj.stamps[0] > synth.groundtruth.stamps[4]);
+    let ate = ate_rmse(
+        &seq.join("groundtruth.txt"),
+        &out.join("CameraTrajectory.txt"),
+    );
+    assert!(ate < 0.01, "ATE {ate} m");
+}
