@@ -3,12 +3,11 @@
 //! and the van is not.
 
 use sfgslam::bridge::vision::ffi;
+use sfgslam::dataset::Frame;
 use sfgslam::infer::nanodet::NanoDet;
 use sfgslam::infer::EmbeddedSegmenter;
 use sfgslam::motion::flow::{DisFlow, DisPreset};
-use sfgslam::motion::pipeline::{
-    DepthSource, FlowDirection, FrameInput, MonoResidual, MotionRemoval,
-};
+use sfgslam::motion::pipeline::{DepthSource, FlowDirection, MonoResidual, MotionRemoval};
 use sfgslam::motion::{Intrinsics, MaskConfig};
 
 const VIDEO: &str = "/usr/share/doc/opencv-doc/examples/data/vtest.avi";
@@ -65,23 +64,15 @@ fn walking_people_are_flagged_and_the_van_is_not() {
         k,
         DepthSource::Monocular(MonoResidual::Homography),
         FlowDirection::Backward,
+        sfgslam::motion::pipeline::default_flow_gap(10.0),
         Some(Box::new(seg)),
         Some(Box::new(DisFlow::new(DisPreset::Fast).unwrap())),
     )
     .unwrap();
     let (mut persons, mut persons_moving, mut vans, mut vans_moving) = (0, 0, 0, 0);
     for (i, rgb) in frames(90..110).into_iter().enumerate() {
-        let gray = image::DynamicImage::ImageRgb8(rgb.clone()).to_luma8();
         let out = removal
-            .push(FrameInput {
-                index: i,
-                stem: format!("{i:06}"),
-                stamp: i as f64 / 10.0,
-                rgb,
-                gray,
-                right: None,
-                depth: None,
-            })
+            .push(Frame::from_rgb(i, format!("{i:06}"), i as f64 / 10.0, rgb))
             .unwrap()
             .unwrap();
         if i == 0 {

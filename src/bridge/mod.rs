@@ -6,6 +6,7 @@
 //! these files and `cpp/`).
 
 pub mod features;
+pub mod geometry;
 pub mod optim;
 pub mod system;
 pub mod vision;

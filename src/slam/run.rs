@@ -7,9 +7,8 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use crate::cli::motion_args::MotionArgs;
-use crate::dataset::{self, DatasetError, FrameRecord, SensorKind, Sequence};
-use crate::motion::pipeline::{DepthSource, FrameInput, MaskOutput, MotionRemoval};
-use crate::motion::rigid::DepthMap;
+use crate::dataset::{self, DatasetError, Frame, FrameRecord, SensorKind, Sequence};
+use crate::motion::pipeline::{process_stream, DepthSource, MaskOutput, MotionRemoval};
 use crate::motion::{Intrinsics, MotionError, Variant};
 use crate::settings::{Settings, SettingsError};
 
@@ -100,55 +99,19 @@ fn check_size(
     Ok(())
 }
 
-/// Loads one frame as the motion pipeline takes it (rgb only when a segmenter needs it).
-fn load(
-    frame: &FrameRecord,
-    settings: &Settings,
-    sensor: Sensor,
-    needs_rgb: bool,
-) -> Result<FrameInput, RunError> {
-    let gray = frame.load_gray()?;
-    check_size(&frame.image, "image", gray.width(), gray.height(), settings)?;
-    let rgb = if needs_rgb {
-        frame.load_rgb()?
-    } else {
-        image::RgbImage::new(0, 0)
-    };
-    let (right, depth) = match sensor {
-        Sensor::Stereo => {
-            let right = frame.load_right_gray()?;
-            check_size(
-                &frame.image,
-                "right image",
-                right.width(),
-                right.height(),
-                settings,
-            )?;
-            (Some(right), None)
-        }
-        Sensor::Rgbd => {
-            let d = frame.load_depth_m(settings.depth_map_factor)?;
-            let path = frame.depth.clone().unwrap_or_else(|| frame.image.clone());
-            check_size(&path, "depth image", d.width(), d.height(), settings)?;
-            (
-                None,
-                Some(DepthMap {
-                    width: d.width(),
-                    height: d.height(),
-                    data: d.into_raw(),
-                }),
-            )
-        }
-    };
-    Ok(FrameInput {
-        index: frame.index,
-        stem: frame.stem.clone(),
-        stamp: frame.stamp,
-        rgb,
-        gray,
-        right,
-        depth,
-    })
+/// Loads one frame and checks its sizes against the settings.
+fn load(frame: &FrameRecord, settings: &Settings) -> Result<Frame, RunError> {
+    let f = frame.load(settings.depth_map_factor)?;
+    let (w, h) = f.gray.dimensions();
+    check_size(&frame.image, "image", w, h, settings)?;
+    if let Some(r) = &f.right {
+        check_size(&frame.image, "right image", r.width(), r.height(), settings)?;
+    }
+    if let Some(d) = &f.depth {
+        let path = frame.depth.clone().unwrap_or_else(|| frame.image.clone());
+        check_size(&path, "depth image", d.width(), d.height(), settings)?;
+    }
+    Ok(f)
 }
 
 struct Runner {
@@ -164,7 +127,7 @@ struct Runner {
 impl Runner {
     fn track(
         &mut self,
-        input: &FrameInput,
+        input: &Frame,
         mask: &[u8],
         next_stamp: Option<f64>,
     ) -> Result<(), RunError> {
@@ -173,7 +136,7 @@ impl Runner {
                 let depth = input
                     .depth
                     .as_ref()
-                    .map(|d| d.data.as_slice())
+                    .map(|d| d.as_raw().as_slice())
                     .unwrap_or(&[]);
                 self.system
                     .track_rgbd(input.gray.as_raw(), depth, mask, input.stamp)?
@@ -229,9 +192,11 @@ fn run_sequence(
                 bf: settings.camera.bf,
             },
         };
-        Some(opts.motion.build(intrinsics(&settings), depth)?)
+        Some(
+            opts.motion
+                .build(intrinsics(&settings), depth, settings.camera.fps)?,
+        )
     };
-    let needs_rgb = variant.needs_instances();
     let system = System::new(SlamConfig::from_settings(
         &settings,
         sensor,
@@ -255,28 +220,24 @@ fn run_sequence(
 
     let result = (|| -> Result<(), RunError> {
         let mut done = 0usize;
-        let emit = |runner: &mut Runner, out: MaskOutput, done: &mut usize| {
-            *done += 1;
-            let next = stamps.get(*done).copied();
-            runner.track(&out.frame, &out.mask, next)
-        };
-        for (i, frame) in frames.iter().enumerate() {
-            let input = load(frame, &runner.settings, sensor, needs_rgb)?;
-            match removal.as_mut() {
-                None => runner.track(&input, &[], stamps.get(i + 1).copied())?,
-                Some(r) => {
-                    if let Some(out) = r.push(input)? {
-                        emit(&mut runner, out, &mut done)?;
-                    }
+        match removal.take() {
+            None => {
+                for (i, frame) in frames.iter().enumerate() {
+                    let input = load(frame, &runner.settings)?;
+                    runner.track(&input, &[], stamps.get(i + 1).copied())?;
                 }
+                Ok(())
+            }
+            // Masks are made in their own thread, one frame ahead of tracking.
+            Some(r) => {
+                let settings = runner.settings.clone();
+                let inputs = frames.iter().map(|f| load(f, &settings));
+                process_stream(r, inputs, |out: MaskOutput| {
+                    done += 1;
+                    runner.track(&out.frame, &out.mask, stamps.get(done).copied())
+                })
             }
         }
-        if let Some(r) = removal.as_mut() {
-            if let Some(out) = r.finish()? {
-                emit(&mut runner, out, &mut done)?;
-            }
-        }
-        Ok(())
     })();
     // Saved on every path: a failing frame still leaves the trajectory so far.
     let saved = runner.system.save_all(&opts.out);
@@ -309,6 +270,17 @@ pub fn run_rgbd_tum(
     opts: &RunOptions,
 ) -> Result<RunSummary, RunError> {
     let seq = dataset::tum::open_associations(sequence, associations)?;
+    run_sequence(settings, seq, Sensor::Rgbd, opts)
+}
+
+/// An RGB-D TUM sequence without an associations file: rgb.txt and depth.txt are
+/// associated as TUM's associate.py does.
+pub fn run_rgbd_tum_lists(
+    settings: &Path,
+    sequence: &Path,
+    opts: &RunOptions,
+) -> Result<RunSummary, RunError> {
+    let seq = dataset::tum::open_rgbd(sequence)?;
     run_sequence(settings, seq, Sensor::Rgbd, opts)
 }
 
