@@ -38,7 +38,43 @@ rust::Vec<double> to_vec(const cv::Mat& m) {
   return out;
 }
 
+sfgslam::vision::RectifyCamera rectify_camera(const RectifyCalib& c) {
+  sfgslam::vision::RectifyCamera cam;
+  for (int i = 0; i < 9; ++i) cam.K.val[i] = c.k[i];
+  for (int i = 0; i < 5; ++i) cam.D[i] = c.d[i];
+  for (int i = 0; i < 9; ++i) cam.R.val[i] = c.r[i];
+  // P is 3x4 row-major; its left 3x3 block is the new camera matrix.
+  for (int r = 0; r < 3; ++r)
+    for (int col = 0; col < 3; ++col) cam.P(r, col) = c.p[4 * r + col];
+  cam.size = cv::Size(static_cast<int>(c.width), static_cast<int>(c.height));
+  return cam;
+}
+
 }  // namespace
+
+Rectifier::Rectifier(const RectifyCalib& left, const RectifyCalib& right)
+    : impl_(rectify_camera(left), rectify_camera(right)) {}
+
+void Rectifier::rectify(rust::Slice<const uint8_t> left, rust::Slice<const uint8_t> right,
+                        uint32_t width, uint32_t height, rust::Slice<uint8_t> out_left,
+                        rust::Slice<uint8_t> out_right) const {
+  const cv::Mat l = gray_view(left, width, height, "left image");
+  const cv::Mat r = gray_view(right, width, height, "right image");
+  const size_t n = static_cast<size_t>(width) * height;
+  if (out_left.size() != n || out_right.size() != n)
+    throw std::invalid_argument("rectified image buffers: expected " + std::to_string(n) +
+                                " bytes each");
+  // Views on the caller's buffers: remap writes in place when size and type match.
+  cv::Mat outL(l.rows, l.cols, CV_8UC1, out_left.data());
+  cv::Mat outR(r.rows, r.cols, CV_8UC1, out_right.data());
+  impl_.Rectify(l, r, outL, outR);
+  if (outL.data != out_left.data() || outR.data != out_right.data())
+    throw std::logic_error("remap reallocated a rectified image buffer");
+}
+
+std::unique_ptr<Rectifier> new_rectifier(const RectifyCalib& left, const RectifyCalib& right) {
+  return std::make_unique<Rectifier>(left, right);
+}
 
 void DenseFlow::compute(rust::Slice<const uint8_t> from, rust::Slice<const uint8_t> to,
                         uint32_t width, uint32_t height, rust::Slice<float> flow) {

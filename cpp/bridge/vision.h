@@ -11,6 +11,18 @@
 namespace sfgslam::bridge::vision {
 
 struct PnpResult;
+struct RectifyCalib;
+
+class Rectifier {
+ public:
+  Rectifier(const RectifyCalib& left, const RectifyCalib& right);
+  void rectify(rust::Slice<const uint8_t> left, rust::Slice<const uint8_t> right, uint32_t width,
+               uint32_t height, rust::Slice<uint8_t> out_left,
+               rust::Slice<uint8_t> out_right) const;
+
+ private:
+  sfgslam::vision::Rectifier impl_;
+};
 
 class DenseFlow {
  public:
@@ -47,6 +59,7 @@ rust::Vec<double> fit_fundamental(rust::Slice<const float> from, rust::Slice<con
                                   double threshold, uint64_t seed);
 rust::Vec<float> detect_orb(rust::Slice<const uint8_t> gray, uint32_t width, uint32_t height,
                             uint32_t n_features);
+std::unique_ptr<Rectifier> new_rectifier(const RectifyCalib& left, const RectifyCalib& right);
 std::unique_ptr<VideoReader> open_video(rust::Str path);
 
 }  // namespace sfgslam::bridge::vision

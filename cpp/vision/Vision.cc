@@ -1,6 +1,7 @@
 #include "vision/Vision.h"
 
 #include <stdexcept>
+#include <string>
 
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
@@ -92,6 +93,41 @@ bool VideoReader::Next(cv::Mat& rgb) {
   if (!cap_.read(bgr) || bgr.empty()) return false;
   cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
   return true;
+}
+
+namespace {
+
+void BuildMaps(const RectifyCamera& cam, const char* side, cv::Mat& mapX, cv::Mat& mapY) {
+  if (cam.size.width <= 0 || cam.size.height <= 0)
+    throw std::invalid_argument(std::string(side) + ": rectification size must be positive");
+  // CV_32F maps as ORB-SLAM2's stereo_euroc builds them; remap converts them to its
+  // fixed-point form per call, which is exact for the identity.
+  cv::initUndistortRectifyMap(cv::Mat(cam.K), cv::Mat(cam.D), cv::Mat(cam.R), cv::Mat(cam.P),
+                              cam.size, CV_32F, mapX, mapY);
+}
+
+void RemapOne(const cv::Mat& in, const cv::Size& size, const cv::Mat& mapX, const cv::Mat& mapY,
+              const char* side, cv::Mat& out) {
+  if (in.type() != CV_8UC1 || in.size() != size)
+    throw std::invalid_argument(std::string(side) + " image: expected 8-bit grey " +
+                                std::to_string(size.width) + "x" + std::to_string(size.height) +
+                                ", got " + std::to_string(in.cols) + "x" +
+                                std::to_string(in.rows));
+  cv::remap(in, out, mapX, mapY, cv::INTER_LINEAR);
+}
+
+}  // namespace
+
+Rectifier::Rectifier(const RectifyCamera& left, const RectifyCamera& right)
+    : leftSize_(left.size), rightSize_(right.size) {
+  BuildMaps(left, "LEFT", leftMapX_, leftMapY_);
+  BuildMaps(right, "RIGHT", rightMapX_, rightMapY_);
+}
+
+void Rectifier::Rectify(const cv::Mat& left, const cv::Mat& right, cv::Mat& outLeft,
+                        cv::Mat& outRight) const {
+  RemapOne(left, leftSize_, leftMapX_, leftMapY_, "left", outLeft);
+  RemapOne(right, rightSize_, rightMapX_, rightMapY_, "right", outRight);
 }
 
 }  // namespace sfgslam::vision

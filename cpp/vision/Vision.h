@@ -57,6 +57,32 @@ cv::Mat FitHomography(const std::vector<cv::Point2f>& from, const std::vector<cv
 cv::Mat FitFundamental(const std::vector<cv::Point2f>& from, const std::vector<cv::Point2f>& to,
                        double threshold, uint64_t seed);
 
+// One camera of an online stereo rectification: the inputs of cv::initUndistortRectifyMap
+// (EuRoC.yaml's LEFT.* / RIGHT.*). P is the 3x3 left block of the 3x4 projection.
+struct RectifyCamera {
+  cv::Matx33d K;
+  cv::Vec<double, 5> D;  // k1 k2 p1 p2 k3
+  cv::Matx33d R;
+  cv::Matx33d P;
+  cv::Size size;
+};
+
+// ORB-SLAM2's stereo_euroc rectification: undistort/rectify maps built once per camera,
+// then a bilinear cv::remap of every raw pair into the rectified cameras the tracker uses.
+class Rectifier {
+ public:
+  Rectifier(const RectifyCamera& left, const RectifyCamera& right);
+  // Raw CV_8UC1 pair in (each the size its camera was built with), rectified pair out.
+  void Rectify(const cv::Mat& left, const cv::Mat& right, cv::Mat& outLeft,
+               cv::Mat& outRight) const;
+  cv::Size leftSize() const { return leftSize_; }
+  cv::Size rightSize() const { return rightSize_; }
+
+ private:
+  cv::Mat leftMapX_, leftMapY_, rightMapX_, rightMapY_;
+  cv::Size leftSize_, rightSize_;
+};
+
 // Any file OpenCV's videoio reads, frame by frame as RGB.
 class VideoReader {
  public:

@@ -1,5 +1,6 @@
 //! Bridge to OpenCV's classical vision (`cpp/vision/`): DIS optical flow, SGBM
-//! disparity, PnP / homography / fundamental RANSAC, video decoding. Plain data across.
+//! disparity, PnP / homography / fundamental RANSAC, stereo rectification, video
+//! decoding. Plain data across.
 
 #[cxx::bridge(namespace = "sfgslam::bridge::vision")]
 pub mod ffi {
@@ -14,11 +15,25 @@ pub mod ffi {
         inlier_mask: Vec<u8>,
     }
 
+    /// One camera of an online rectification (EuRoC.yaml's `LEFT.*` / `RIGHT.*`),
+    /// row-major; only the left 3x3 block of `p` is used.
+    #[derive(Debug, Clone, Copy, Default)]
+    struct RectifyCalib {
+        k: [f64; 9],
+        /// k1 k2 p1 p2 k3.
+        d: [f64; 5],
+        r: [f64; 9],
+        p: [f64; 12],
+        width: u32,
+        height: u32,
+    }
+
     unsafe extern "C++" {
         include!("sfgslam/cpp/bridge/vision.h");
 
         type DenseFlow;
         type VideoReader;
+        type Rectifier;
 
         /// DIS flow with an OpenCV preset (0 ultrafast, 1 fast, 2 medium).
         fn new_dense_flow(preset: i32) -> Result<UniquePtr<DenseFlow>>;
@@ -65,6 +80,21 @@ pub mod ffi {
         /// OpenCV ORB keypoints (x, y pairs) of a grey image, for overlays.
         fn detect_orb(gray: &[u8], width: u32, height: u32, n_features: u32) -> Result<Vec<f32>>;
 
+        /// Undistort/rectify maps of both cameras (`cv::initUndistortRectifyMap`), built once.
+        fn new_rectifier(left: &RectifyCalib, right: &RectifyCalib)
+            -> Result<UniquePtr<Rectifier>>;
+        /// Bilinear remap of a raw grey pair (both `width` x `height`, the cameras' sizes)
+        /// into the rectified cameras, written to `out_left` / `out_right` (same size).
+        fn rectify(
+            self: &Rectifier,
+            left: &[u8],
+            right: &[u8],
+            width: u32,
+            height: u32,
+            out_left: &mut [u8],
+            out_right: &mut [u8],
+        ) -> Result<()>;
+
         fn open_video(path: &str) -> Result<UniquePtr<VideoReader>>;
         /// Next frame as packed RGB into `rgb` (resized to width * height * 3); false at the end.
         fn next_frame(self: Pin<&mut VideoReader>, rgb: &mut Vec<u8>) -> Result<bool>;
@@ -78,3 +108,7 @@ pub mod ffi {
 // thread at a time (the motion pipeline moves them into its worker thread).
 unsafe impl Send for ffi::DenseFlow {}
 unsafe impl Send for ffi::VideoReader {}
+// SAFETY: after construction the rectifier only reads its maps (`cv::remap` into
+// caller-owned buffers), so sharing or moving it across threads is sound.
+unsafe impl Send for ffi::Rectifier {}
+unsafe impl Sync for ffi::Rectifier {}

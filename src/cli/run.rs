@@ -1,13 +1,15 @@
 //! `sfgslam run rgbd|stereo ...` and the argument sets of the drop-in binaries
-//! `rgbd_tum` and `stereo_kitti`: ORB-SLAM2's positional arguments plus the motion
-//! removal and output options. The loop itself is [`crate::slam::run`].
+//! `rgbd_tum`, `stereo_kitti` and `stereo_euroc`: ORB-SLAM2's positional arguments plus
+//! the motion removal and output options. The loop itself is [`crate::slam::run`].
 
 use std::path::PathBuf;
 
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, Parser, Subcommand, ValueEnum};
 
 use super::motion_args::MotionArgs;
-use crate::slam::run::{run_rgbd_tum, run_stereo_kitti, RunOptions, RunSummary};
+use crate::slam::run::{
+    run_rgbd_tum, run_stereo_euroc, run_stereo_euroc_asl, run_stereo_kitti, RunOptions, RunSummary,
+};
 
 /// Options shared by every run.
 #[derive(Debug, Clone, Args)]
@@ -59,6 +61,16 @@ pub struct RgbdArgs {
     pub common: CommonArgs,
 }
 
+/// The on-disk layout of a stereo sequence.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ValueEnum)]
+pub enum StereoFormat {
+    /// KITTI odometry (times.txt, image_0/, image_1/); KITTI-format trajectory.
+    #[default]
+    Kitti,
+    /// EuRoC MAV (mav0/cam0, mav0/cam1), rectified online; TUM-format trajectory.
+    Euroc,
+}
+
 /// `stereo_kitti VOCABULARY SETTINGS SEQUENCE`.
 #[derive(Debug, Clone, Parser)]
 #[command(
@@ -70,8 +82,32 @@ pub struct StereoArgs {
     pub vocabulary: PathBuf,
     /// ORB-SLAM2 settings YAML.
     pub settings: PathBuf,
-    /// Sequence folder (times.txt, image_0/, image_1/).
+    /// Sequence folder (KITTI: times.txt, image_0/, image_1/; EuRoC: holding mav0/).
     pub sequence: PathBuf,
+    /// Layout of the sequence folder.
+    #[arg(long, value_enum, default_value_t = StereoFormat::Kitti)]
+    pub format: StereoFormat,
+    #[command(flatten)]
+    pub common: CommonArgs,
+}
+
+/// `stereo_euroc VOCABULARY SETTINGS LEFT_DIR RIGHT_DIR TIMES`.
+#[derive(Debug, Clone, Parser)]
+#[command(
+    name = "stereo_euroc",
+    about = "ORB-SLAM2 stereo on a EuRoC sequence (rectified online), with motion removal"
+)]
+pub struct StereoEurocArgs {
+    /// ORB vocabulary (`-`: none; not used until place recognition lands).
+    pub vocabulary: PathBuf,
+    /// ORB-SLAM2 settings YAML with LEFT.* / RIGHT.* rectification (EuRoC.yaml).
+    pub settings: PathBuf,
+    /// Left image folder (mav0/cam0/data), images named `<ns>.png`.
+    pub left: PathBuf,
+    /// Right image folder (mav0/cam1/data).
+    pub right: PathBuf,
+    /// Time stamps, one integer nanosecond stamp per line (EuRoC_TimeStamps/*.txt).
+    pub times: PathBuf,
     #[command(flatten)]
     pub common: CommonArgs,
 }
@@ -102,7 +138,23 @@ pub fn run_rgbd(args: &RgbdArgs) -> anyhow::Result<RunSummary> {
 }
 
 pub fn run_stereo(args: &StereoArgs) -> anyhow::Result<RunSummary> {
-    let summary = run_stereo_kitti(&args.settings, &args.sequence, &args.common.options())?;
+    let opts = args.common.options();
+    let summary = match args.format {
+        StereoFormat::Kitti => run_stereo_kitti(&args.settings, &args.sequence, &opts)?,
+        StereoFormat::Euroc => run_stereo_euroc_asl(&args.settings, &args.sequence, &opts)?,
+    };
+    println!("{}", summary.report());
+    Ok(summary)
+}
+
+pub fn run_euroc(args: &StereoEurocArgs) -> anyhow::Result<RunSummary> {
+    let summary = run_stereo_euroc(
+        &args.settings,
+        &args.left,
+        &args.right,
+        &args.times,
+        &args.common.options(),
+    )?;
     println!("{}", summary.report());
     Ok(summary)
 }

@@ -3,6 +3,9 @@
 //! `mav0/state_groundtruth_estimate0/data.csv`. Stamps are integer nanoseconds; frames
 //! get seconds computed as evo does (the integer as a double, divided by 1e9). The
 //! images are raw: stereo runs rectify them with the settings' `LEFT.*` / `RIGHT.*`.
+//!
+//! [`open_stereo_folders`] reads the layout ORB-SLAM2's `stereo_euroc` example takes
+//! instead: a left and a right image folder plus a file of nanosecond stamps.
 
 use std::path::{Path, PathBuf};
 
@@ -122,6 +125,58 @@ pub fn open_mono(dir: &Path) -> Result<Sequence, DatasetError> {
     Ok(Sequence {
         kind: SensorKind::Mono,
         root: dir.to_path_buf(),
+        frames,
+    })
+}
+
+/// A stereo sequence in the layout ORB-SLAM2's `stereo_euroc` reads: `times` lists one
+/// integer nanosecond stamp per line (EuRoC_TimeStamps/*.txt), and frame `t` is
+/// `left_dir/<t>.png` with `right_dir/<t>.png`. The folders and `times` must exist; the
+/// images are not checked here: as in ORB-SLAM2, an image missing in the middle ends the
+/// run at that frame (loading names the file), and the trajectory so far is kept.
+pub fn open_stereo_folders(
+    left_dir: &Path,
+    right_dir: &Path,
+    times: &Path,
+) -> Result<Sequence, DatasetError> {
+    for (dir, what) in [(left_dir, "left"), (right_dir, "right")] {
+        if !dir.is_dir() {
+            return Err(DatasetError::Missing {
+                path: dir.to_path_buf(),
+                hint: format!(" ({what} image folder)"),
+            });
+        }
+    }
+    let text = read_text(times, " (time stamps, one nanosecond integer per line)")?;
+    let mut frames = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let t = line.trim();
+        if t.is_empty() {
+            continue;
+        }
+        let ns: u64 = t.parse().map_err(|_| DatasetError::Parse {
+            path: times.to_path_buf(),
+            line: i + 1,
+            message: format!("time stamp is not integer nanoseconds: {t:?}"),
+        })?;
+        let name = format!("{ns}.png");
+        let index = frames.len();
+        frames.push(record(
+            index,
+            ns,
+            left_dir.join(&name),
+            Some(right_dir.join(&name)),
+        ));
+    }
+    if frames.is_empty() {
+        return Err(DatasetError::Invalid {
+            path: times.to_path_buf(),
+            message: "lists no time stamps".into(),
+        });
+    }
+    Ok(Sequence {
+        kind: SensorKind::Stereo,
+        root: left_dir.to_path_buf(),
         frames,
     })
 }

@@ -1,18 +1,31 @@
-//! The dataset loop behind `rgbd_tum`, `stereo_kitti` and `sfgslam run`: read the
-//! settings and the sequence, compute each frame's motion mask (unless off), track it,
-//! and write the trajectory files and `stats.json`, also when a frame fails: the
-//! trajectory so far is saved before the error is returned.
+//! The dataset loop behind `rgbd_tum`, `stereo_kitti`, `stereo_euroc` and `sfgslam run`:
+//! read the settings and the sequence, compute each frame's motion mask (unless off),
+//! track it, and write the trajectory files and `stats.json`, also when a frame fails:
+//! the trajectory so far is saved before the error is returned.
+//!
+//! Stereo settings that carry `LEFT.*` / `RIGHT.*` (EuRoC.yaml) get each raw pair
+//! rectified online right after loading, as ORB-SLAM2's `stereo_euroc` does, so the
+//! motion pipeline and the tracker both see the rectified cameras; `Camera.*` must then
+//! be the rectified camera (`LEFT.P`).
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
+use cxx::UniquePtr;
+use image::{DynamicImage, GrayImage};
+
+use crate::bridge::vision::ffi::{new_rectifier, Rectifier, RectifyCalib};
 use crate::cli::motion_args::MotionArgs;
 use crate::dataset::{self, DatasetError, Frame, FrameRecord, SensorKind, Sequence};
 use crate::motion::pipeline::{process_stream, DepthSource, MaskOutput, MotionRemoval};
 use crate::motion::{Intrinsics, MotionError, Variant};
-use crate::settings::{Settings, SettingsError};
+use crate::settings::{RectifyCamera, Settings, SettingsError};
 
-use super::{median_mean, Sensor, SlamConfig, SlamError, System, TrackingState};
+use super::{median_mean, Sensor, SlamConfig, SlamError, System, TrackingState, CAMERA_TRAJECTORY};
+
+/// How far `Camera.fx/fy/cx/cy` may be from `LEFT.P`'s (pixels): EuRoC.yaml writes the
+/// same decimals in both, so anything larger means `Camera.*` is not the rectified camera.
+const RECTIFIED_CAMERA_TOLERANCE_PX: f64 = 1e-3;
 
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
@@ -99,9 +112,129 @@ fn check_size(
     Ok(())
 }
 
-/// Loads one frame and checks its sizes against the settings.
-fn load(frame: &FrameRecord, settings: &Settings) -> Result<Frame, RunError> {
-    let f = frame.load(settings.depth_map_factor)?;
+/// The online rectification of a stereo run, built once from the settings.
+struct OnlineRectification {
+    rectifier: UniquePtr<Rectifier>,
+    /// Raw (and rectified) image size, `LEFT.width` x `LEFT.height`.
+    width: u32,
+    height: u32,
+}
+
+fn calib(c: &RectifyCamera) -> RectifyCalib {
+    RectifyCalib {
+        k: c.k,
+        d: c.d,
+        r: c.r,
+        p: c.p,
+        width: c.width,
+        height: c.height,
+    }
+}
+
+impl OnlineRectification {
+    /// `None` unless the settings carry `LEFT.*` / `RIGHT.*`; checks that `Camera.*` is
+    /// `LEFT.P` (the tracker's camera is the rectified one) and that both cameras share
+    /// one size.
+    fn from_settings(settings: &Settings, path: &Path) -> Result<Option<Self>, RunError> {
+        let Some(rect) = &settings.rectification else {
+            return Ok(None);
+        };
+        let invalid = |message: String| RunError::Input {
+            path: path.to_path_buf(),
+            message,
+        };
+        let c = &settings.camera;
+        let p = &rect.left.p;
+        // P = [fx 0 cx tx; 0 fy cy ty; 0 0 1 0], row-major.
+        for (key, camera, rectified) in [
+            ("fx", c.fx, p[0]),
+            ("fy", c.fy, p[5]),
+            ("cx", c.cx, p[2]),
+            ("cy", c.cy, p[6]),
+        ] {
+            if (camera - rectified).abs() > RECTIFIED_CAMERA_TOLERANCE_PX {
+                return Err(invalid(format!(
+                    "Camera.{key} = {camera} differs from LEFT.P's {key} = {rectified}: with \
+                     online rectification Camera.* must be the rectified camera (LEFT.P)"
+                )));
+            }
+        }
+        let (l, r) = (&rect.left, &rect.right);
+        if (l.width, l.height) != (r.width, r.height) {
+            return Err(invalid(format!(
+                "LEFT is {}x{} but RIGHT is {}x{}: both cameras must have one size",
+                l.width, l.height, r.width, r.height
+            )));
+        }
+        let rectifier = new_rectifier(&calib(l), &calib(r))
+            .map_err(|e| invalid(format!("rectification maps: {e}")))?;
+        Ok(Some(OnlineRectification {
+            rectifier,
+            width: l.width,
+            height: l.height,
+        }))
+    }
+
+    /// Replaces the raw pair of `f` by the rectified one (the colour image becomes the
+    /// rectified grey, replicated: EuRoC's cameras are grey).
+    fn apply(&self, f: &mut Frame, record: &FrameRecord) -> Result<(), RunError> {
+        let input = |path: &Path, message: String| RunError::Input {
+            path: path.to_path_buf(),
+            message,
+        };
+        let right_path = record.right.as_deref().unwrap_or(&record.image);
+        let right = f
+            .right
+            .as_ref()
+            .ok_or_else(|| input(&record.image, "stereo frame without a right image".into()))?;
+        for (path, image) in [(&*record.image, &f.gray), (right_path, right)] {
+            if image.dimensions() != (self.width, self.height) {
+                return Err(input(
+                    path,
+                    format!(
+                        "raw image is {}x{} but the settings say LEFT.width x LEFT.height = {}x{}",
+                        image.width(),
+                        image.height(),
+                        self.width,
+                        self.height
+                    ),
+                ));
+            }
+        }
+        let n = self.width as usize * self.height as usize;
+        let (mut left_out, mut right_out) = (vec![0u8; n], vec![0u8; n]);
+        self.rectifier
+            .rectify(
+                f.gray.as_raw(),
+                right.as_raw(),
+                self.width,
+                self.height,
+                &mut left_out,
+                &mut right_out,
+            )
+            .map_err(|e| input(&record.image, format!("rectification: {e}")))?;
+        let image = |data: Vec<u8>| {
+            GrayImage::from_raw(self.width, self.height, data)
+                .ok_or_else(|| input(&record.image, "rectified image has the wrong size".into()))
+        };
+        f.gray = image(left_out)?;
+        f.right = Some(image(right_out)?);
+        f.rgb = DynamicImage::ImageLuma8(f.gray.clone()).into_rgb8();
+        Ok(())
+    }
+}
+
+/// Loads one frame, rectifies it when the run does, and checks its sizes against the
+/// settings.
+fn load(
+    frame: &FrameRecord,
+    settings: &Settings,
+    rectification: Option<&OnlineRectification>,
+) -> Result<Frame, RunError> {
+    let mut f = frame.load(settings.depth_map_factor)?;
+    if let Some(r) = rectification {
+        r.apply(&mut f, frame)?;
+    }
     let (w, h) = f.gray.dimensions();
     check_size(&frame.image, "image", w, h, settings)?;
     if let Some(r) = &f.right {
@@ -170,10 +303,20 @@ impl Runner {
     }
 }
 
+/// The format of `CameraTrajectory.txt`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum CameraFormat {
+    /// What [`System::save_all`] writes for the sensor (RGB-D TUM, stereo KITTI).
+    Sensor,
+    /// TUM with stamps in seconds, as ORB-SLAM2's `stereo_euroc` writes.
+    Tum,
+}
+
 fn run_sequence(
     settings_path: &Path,
     seq: Sequence,
     sensor: Sensor,
+    camera_format: CameraFormat,
     opts: &RunOptions,
 ) -> Result<RunSummary, RunError> {
     let settings = Settings::load(settings_path)?;
@@ -182,6 +325,10 @@ fn run_sequence(
         Sensor::Stereo => SensorKind::Stereo,
     };
     settings.validate_for(kind, settings_path)?;
+    let rectification = match sensor {
+        Sensor::Stereo => OnlineRectification::from_settings(&settings, settings_path)?,
+        Sensor::Rgbd => None,
+    };
     let variant = opts.motion.variant;
     let mut removal: Option<MotionRemoval> = if variant == Variant::Off {
         None
@@ -192,7 +339,10 @@ fn run_sequence(
                 bf: settings.camera.bf,
             },
         };
-        Some(opts.motion.build(intrinsics(&settings), depth, settings.camera.fps)?)
+        Some(
+            opts.motion
+                .build(intrinsics(&settings), depth, settings.camera.fps)?,
+        )
     };
     let system = System::new(SlamConfig::from_settings(
         &settings,
@@ -220,7 +370,7 @@ fn run_sequence(
         match removal.take() {
             None => {
                 for (i, frame) in frames.iter().enumerate() {
-                    let input = load(frame, &runner.settings)?;
+                    let input = load(frame, &runner.settings, rectification.as_ref())?;
                     runner.track(&input, &[], stamps.get(i + 1).copied())?;
                 }
                 Ok(())
@@ -228,7 +378,9 @@ fn run_sequence(
             // Masks are made in their own thread, one frame ahead of tracking.
             Some(r) => {
                 let settings = runner.settings.clone();
-                let inputs = frames.iter().map(|f| load(f, &settings));
+                let inputs = frames
+                    .iter()
+                    .map(|f| load(f, &settings, rectification.as_ref()));
                 process_stream(r, inputs, |out: MaskOutput| {
                     done += 1;
                     runner.track(&out.frame, &out.mask, stamps.get(done).copied())
@@ -237,7 +389,16 @@ fn run_sequence(
         }
     })();
     // Saved on every path: a failing frame still leaves the trajectory so far.
-    let saved = runner.system.save_all(&opts.out);
+    let saved = runner
+        .system
+        .save_all(&opts.out)
+        .and_then(|()| match camera_format {
+            CameraFormat::Sensor => Ok(()),
+            // Rewritten in place of the sensor's default format.
+            CameraFormat::Tum => runner
+                .system
+                .save_trajectory_tum(&opts.out.join(CAMERA_TRAJECTORY)),
+        });
     result?;
     saved?;
 
@@ -267,7 +428,7 @@ pub fn run_rgbd_tum(
     opts: &RunOptions,
 ) -> Result<RunSummary, RunError> {
     let seq = dataset::tum::open_associations(sequence, associations)?;
-    run_sequence(settings, seq, Sensor::Rgbd, opts)
+    run_sequence(settings, seq, Sensor::Rgbd, CameraFormat::Sensor, opts)
 }
 
 /// `stereo_kitti SETTINGS SEQUENCE`.
@@ -277,5 +438,29 @@ pub fn run_stereo_kitti(
     opts: &RunOptions,
 ) -> Result<RunSummary, RunError> {
     let seq = dataset::kitti::open_stereo(sequence)?;
-    run_sequence(settings, seq, Sensor::Stereo, opts)
+    run_sequence(settings, seq, Sensor::Stereo, CameraFormat::Sensor, opts)
+}
+
+/// `stereo_euroc SETTINGS LEFT_DIR RIGHT_DIR TIMES`: raw pairs `LEFT_DIR/<ns>.png`,
+/// `RIGHT_DIR/<ns>.png` for each nanosecond stamp in `times`, rectified online when the
+/// settings carry `LEFT.*` / `RIGHT.*`; `CameraTrajectory.txt` in TUM format (seconds).
+pub fn run_stereo_euroc(
+    settings: &Path,
+    left: &Path,
+    right: &Path,
+    times: &Path,
+    opts: &RunOptions,
+) -> Result<RunSummary, RunError> {
+    let seq = dataset::euroc::open_stereo_folders(left, right, times)?;
+    run_sequence(settings, seq, Sensor::Stereo, CameraFormat::Tum, opts)
+}
+
+/// A EuRoC sequence in its own (ASL `mav0/`) layout, otherwise as [`run_stereo_euroc`].
+pub fn run_stereo_euroc_asl(
+    settings: &Path,
+    sequence: &Path,
+    opts: &RunOptions,
+) -> Result<RunSummary, RunError> {
+    let seq = dataset::euroc::open_stereo(sequence)?;
+    run_sequence(settings, seq, Sensor::Stereo, CameraFormat::Tum, opts)
 }
