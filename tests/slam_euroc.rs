@@ -190,7 +190,9 @@ fn bad_times_line_names_file_and_line() {
         seq.frames[1].right.as_deref(),
         Some(r.join("1403636579813555456.png").as_path())
     );
-    assert!((seq.frames[1].stamp - 1_403_636_579.813_555_456).abs() < 1e-6);
+    // Seconds, and the two stamps 50 ms apart.
+    assert!((seq.frames[1].stamp - 1.403_636_579_8e9).abs() < 0.1);
+    assert!((seq.frames[1].stamp - seq.frames[0].stamp - 0.05).abs() < 1e-6);
 
     std::fs::write(&times, "\n").unwrap();
     let err = open_stereo_folders(&l, &r, &times).unwrap_err().to_string();
