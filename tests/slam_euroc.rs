@@ -12,7 +12,7 @@ use sfgslam::dataset::euroc::open_stereo_folders;
 use sfgslam::dataset::DatasetError;
 use sfgslam::motion::Variant;
 use sfgslam::settings::{Rectification, RectifyCamera, Settings};
-use sfgslam::slam::run::{run_stereo_euroc, run_stereo_kitti, RunOptions};
+use sfgslam::slam::run::{run_stereo_euroc, run_stereo_euroc_asl, run_stereo_kitti, RunOptions};
 use sfgslam::synth::{render_kitti, KittiPreset, SynthSummary};
 use sfgslam::trajectory::Trajectory;
 
@@ -163,6 +163,39 @@ fn missing_image_mid_sequence_saves_the_partial_trajectory() {
     assert!(err.contains("missing"), "{err}");
     let partial = Trajectory::read_tum(&out.join("CameraTrajectory.txt")).unwrap();
     assert_eq!(partial.len(), missing);
+}
+
+/// `sfgslam run stereo --format euroc`: the same frames in EuRoC's own `mav0/` layout
+/// give the same trajectory as the ORB-SLAM2 folder layout.
+#[test]
+fn asl_layout_matches_folder_layout() {
+    let dir = tempfile::tempdir().unwrap();
+    let frames = 6;
+    let synth = render_kitti(KittiPreset::Static, frames, 4, &dir.path().join("kitti")).unwrap();
+    let mav0 = dir.path().join("MH_01").join("mav0");
+    let e = euroc_from_kitti(&synth, &mav0, |_| {});
+    for (cam, images) in [("cam0", &e.left), ("cam1", &e.right)] {
+        // mav0/camN/ -> mav0/camN/data/.
+        let moved = mav0.join(format!("{cam}_images"));
+        std::fs::rename(images, &moved).unwrap();
+        std::fs::create_dir_all(mav0.join(cam)).unwrap();
+        std::fs::rename(&moved, mav0.join(cam).join("data")).unwrap();
+        let mut csv = String::from("#timestamp [ns],filename\n");
+        for ns in &e.stamps_ns {
+            writeln!(csv, "{ns},{ns}.png").unwrap();
+        }
+        std::fs::write(mav0.join(cam).join("data.csv"), csv).unwrap();
+    }
+    let out_asl = dir.path().join("out_asl");
+    let asl = run_stereo_euroc_asl(&e.settings, &mav0, &options(&out_asl)).unwrap();
+    assert_eq!(asl.frames, frames);
+    let (l, r) = (mav0.join("cam0/data"), mav0.join("cam1/data"));
+    let out = dir.path().join("out");
+    run_stereo_euroc(&e.settings, &l, &r, &e.times, &options(&out)).unwrap();
+    let a = std::fs::read_to_string(out_asl.join("CameraTrajectory.txt")).unwrap();
+    let b = std::fs::read_to_string(out.join("CameraTrajectory.txt")).unwrap();
+    assert_eq!(a.lines().count(), frames);
+    assert_eq!(a, b);
 }
 
 #[test]
