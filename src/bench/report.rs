@@ -4,14 +4,17 @@
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
-use super::manifest::{Manifest, RunSpec, SequenceFormat};
-use super::metrics::{evaluate, Metrics, CAMERA_TRAJECTORY};
-use super::runner::finished;
+use super::manifest::{sanitize, Manifest, RunSpec, SequenceFormat};
+use super::metrics::{aligned, evaluate, Metrics, CAMERA_TRAJECTORY};
+use super::runner::recorded;
 use super::{io_err, BenchError};
+use crate::eval::plot::{plot_comparison, ComparisonSpec};
+use crate::eval::{align, Alignment};
+use crate::trajectory::Trajectory;
 
 #[derive(Debug, Clone, Serialize)]
 pub struct RunResult {
@@ -60,11 +63,11 @@ const KITTI_METRICS: [MetricDef; 3] = [
     },
 ];
 
-/// Evaluates every run of the plan (finished or not).
+/// Evaluates every run of the plan (finished or not; by the record in its folder).
 pub fn collect(runs: &[RunSpec]) -> Vec<RunResult> {
     runs.iter()
         .map(|r| {
-            let (status, metrics) = match finished(r) {
+            let (status, metrics) = match recorded(r) {
                 None => ("not run".to_string(), Metrics::default()),
                 Some(rec) if !rec.succeeded() && !r.dir.join(CAMERA_TRAJECTORY).exists() => (
                     format!("failed (exit {:?}, see log.txt)", rec.exit_code),
@@ -215,6 +218,68 @@ pub fn write_reports(
     let table = markdown(manifest, results);
     write("table.md", &table)?;
     Ok(table)
+}
+
+/// One plot per sequence, `DIR/plots/<sequence>.png`: the ground truth and, for each
+/// variant, its first finished repeat, aligned as it is evaluated.
+pub fn write_plots(
+    out: &Path,
+    manifest: &Manifest,
+    runs: &[RunSpec],
+) -> Result<Vec<PathBuf>, BenchError> {
+    let dir = out.join("plots");
+    std::fs::create_dir_all(&dir).map_err(io_err(&dir))?;
+    let mut written = Vec::new();
+    for s in &manifest.sequences {
+        let gt = match s.format {
+            SequenceFormat::Kitti => Trajectory::read_kitti(&s.groundtruth),
+            SequenceFormat::Tum => Trajectory::read_tum(&s.groundtruth),
+            SequenceFormat::Euroc => Trajectory::read_euroc_csv(&s.groundtruth),
+        };
+        let Ok(gt) = gt else { continue };
+        let mut series: Vec<(String, Trajectory)> = Vec::new();
+        for v in &manifest.variants {
+            let run = runs.iter().find(|r| {
+                r.sequence.name == s.name
+                    && r.variant.name == v.name
+                    && recorded(r).is_some()
+                    && r.dir.join(CAMERA_TRAJECTORY).is_file()
+            });
+            let Some(run) = run else { continue };
+            let est_path = run.dir.join(CAMERA_TRAJECTORY);
+            let est = match s.format {
+                SequenceFormat::Kitti => {
+                    Trajectory::read_kitti(&est_path).ok().and_then(|mut e| {
+                        align::align_trajectory(&mut e, &gt, Alignment::Se3)
+                            .ok()
+                            .map(|_| e)
+                    })
+                }
+                _ => Trajectory::read_tum(&est_path)
+                    .ok()
+                    .and_then(|e| aligned(&gt, &e, s.sensor() == "mono").ok().map(|(_, e)| e)),
+            };
+            if let Some(est) = est {
+                series.push((v.name.clone(), est));
+            }
+        }
+        if series.is_empty() {
+            continue;
+        }
+        let estimates: Vec<(&str, &Trajectory)> =
+            series.iter().map(|(n, t)| (n.as_str(), t)).collect();
+        let path = dir.join(format!("{}.png", sanitize(&s.name)));
+        plot_comparison(
+            &path,
+            &ComparisonSpec {
+                reference: &gt,
+                estimates: &estimates,
+                title: &s.name,
+            },
+        )?;
+        written.push(path);
+    }
+    Ok(written)
 }
 
 #[cfg(test)]

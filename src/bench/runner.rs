@@ -33,9 +33,14 @@ impl RunRecord {
 
 /// The record of a finished run whose key matches (a rerun skips it).
 pub fn finished(run: &RunSpec) -> Option<RunRecord> {
+    recorded(run).filter(|rec| rec.key == run.key)
+}
+
+/// The record in the run's folder, whatever build or inputs made it (what
+/// `--collect-only` tabulates).
+pub fn recorded(run: &RunSpec) -> Option<RunRecord> {
     let text = std::fs::read_to_string(run.dir.join(RUN_RECORD)).ok()?;
-    let rec: RunRecord = serde_json::from_str(&text).ok()?;
-    (rec.key == run.key).then_some(rec)
+    serde_json::from_str(&text).ok()
 }
 
 /// Identifies the build of `exe` (size and modification time), part of every run key.

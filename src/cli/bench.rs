@@ -64,6 +64,9 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     let results = report::collect(&runs);
     let table = report::write_reports(&args.out, &manifest, &results)?;
     println!("{table}");
+    for p in report::write_plots(&args.out, &manifest, &runs)? {
+        println!("plot: {}", p.display());
+    }
     let failed = results.iter().filter(|r| r.status != "ok").count();
     if failed > 0 {
         println!(
