@@ -41,12 +41,7 @@ fn score(summary: &SynthSummary, variant: Variant) -> Scores {
         &summary.sequence_dir.join("associations.txt"),
     )
     .unwrap();
-    let k = Intrinsics {
-        fx: settings.camera.fx,
-        fy: settings.camera.fy,
-        cx: settings.camera.cx,
-        cy: settings.camera.cy,
-    };
+    let k = Intrinsics::from_settings(&settings);
     let config = MaskConfig {
         variant,
         ..MaskConfig::default()

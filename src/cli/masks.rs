@@ -123,12 +123,7 @@ const IMAGES_FPS: f64 = 30.0;
 
 fn open_source(args: &MasksArgs) -> anyhow::Result<Source> {
     let settings = args.settings.as_deref().map(Settings::load).transpose()?;
-    let intrinsics = settings.as_ref().map(|s| Intrinsics {
-        fx: s.camera.fx,
-        fy: s.camera.fy,
-        cx: s.camera.cx,
-        cy: s.camera.cy,
-    });
+    let intrinsics = settings.as_ref().map(Intrinsics::from_settings);
     let mono = DepthSource::Monocular(MonoResidual::Homography);
     let need_settings = || {
         settings.as_ref().with_context(|| {

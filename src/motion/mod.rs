@@ -34,6 +34,16 @@ pub struct Intrinsics {
 }
 
 impl Intrinsics {
+    /// The pinhole part of an ORB-SLAM2 settings file (`Camera.fx fy cx cy`).
+    pub fn from_settings(settings: &crate::settings::Settings) -> Self {
+        Self {
+            fx: settings.camera.fx,
+            fy: settings.camera.fy,
+            cx: settings.camera.cx,
+            cy: settings.camera.cy,
+        }
+    }
+
     /// The default for footage without settings: fx = fy = image width, centred.
     pub fn guess(width: u32, height: u32) -> Self {
         Self {

@@ -84,15 +84,6 @@ impl RunSummary {
     }
 }
 
-fn intrinsics(settings: &Settings) -> Intrinsics {
-    Intrinsics {
-        fx: settings.camera.fx,
-        fy: settings.camera.fy,
-        cx: settings.camera.cx,
-        cy: settings.camera.cy,
-    }
-}
-
 fn check_size(
     path: &Path,
     what: &str,
@@ -339,10 +330,11 @@ fn run_sequence(
                 bf: settings.camera.bf,
             },
         };
-        Some(
-            opts.motion
-                .build(intrinsics(&settings), depth, settings.camera.fps)?,
-        )
+        Some(opts.motion.build(
+            Intrinsics::from_settings(&settings),
+            depth,
+            settings.camera.fps,
+        )?)
     };
     let system = System::new(SlamConfig::from_settings(
         &settings,
