@@ -73,6 +73,14 @@ pub enum StereoFormat {
     Euroc,
 }
 
+/// The on-disk layout of an RGB-D sequence.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ValueEnum)]
+pub enum RgbdFormat {
+    /// TUM RGB-D (rgb.txt, depth.txt or an associations file).
+    #[default]
+    Tum,
+}
+
 /// `stereo_kitti VOCABULARY SETTINGS SEQUENCE`.
 #[derive(Debug, Clone, Parser)]
 #[command(
@@ -101,7 +109,8 @@ pub struct StereoArgs {
     about = "ORB-SLAM2 stereo on a EuRoC sequence (rectified online), with motion removal"
 )]
 pub struct StereoEurocArgs {
-    /// ORB vocabulary (`-`: none; not used until place recognition lands).
+    /// ORB vocabulary, DBoW2 text (`ORBvoc.txt`) or our binary format; `-`: none.
+    /// Loaded and checked; used once relocalisation and loop closing land.
     pub vocabulary: PathBuf,
     /// ORB-SLAM2 settings YAML with LEFT.* / RIGHT.* rectification (EuRoC.yaml).
     pub settings: PathBuf,
@@ -145,9 +154,9 @@ pub struct NamedRgbdArgs {
     /// associate.py does.
     #[arg(long)]
     pub associations: Option<PathBuf>,
-    /// Dataset layout (only `tum` for RGB-D).
-    #[arg(long, default_value = "tum")]
-    pub format: String,
+    /// Dataset layout.
+    #[arg(long, value_enum, default_value_t = RgbdFormat::Tum)]
+    pub format: RgbdFormat,
     #[command(flatten)]
     pub common: CommonArgs,
 }
@@ -164,9 +173,9 @@ pub struct NamedStereoArgs {
     /// holding mav0/).
     #[arg(long)]
     pub sequence: PathBuf,
-    /// Dataset layout: kitti or euroc.
-    #[arg(long, default_value = "kitti")]
-    pub format: String,
+    /// Dataset layout.
+    #[arg(long, value_enum, default_value_t = StereoFormat::Kitti)]
+    pub format: StereoFormat,
     #[command(flatten)]
     pub common: CommonArgs,
 }
@@ -189,15 +198,6 @@ fn check_vocabulary(path: &std::path::Path) -> anyhow::Result<()> {
         .map(crate::bridge::vocab::ffi::vocabulary_info)
         .ok_or_else(|| anyhow::anyhow!("{}: vocabulary did not load", path.display()))?;
     eprintln!("vocabulary {}: {} words", path.display(), info.words);
-    Ok(())
-}
-
-fn check_format(format: &str, supported: &[&str]) -> anyhow::Result<()> {
-    anyhow::ensure!(
-        supported.contains(&format),
-        "--format {format:?} is not supported here (supported: {})",
-        supported.join(", ")
-    );
     Ok(())
 }
 
@@ -239,25 +239,30 @@ pub fn run_euroc(args: &StereoEurocArgs) -> anyhow::Result<RunSummary> {
 
 pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     match &args.mode {
-        RunMode::Rgbd(a) => {
-            check_format(&a.format, &["tum"])?;
-            check_vocabulary(&a.vocabulary)?;
-            let summary = match &a.associations {
-                Some(assoc) => run_rgbd_tum(&a.settings, &a.sequence, assoc, &a.common.options())?,
-                None => run_rgbd_tum_lists(&a.settings, &a.sequence, &a.common.options())?,
-            };
-            println!("{}", summary.report());
-        }
+        RunMode::Rgbd(a) => match &a.associations {
+            Some(assoc) => {
+                run_rgbd(&RgbdArgs {
+                    vocabulary: a.vocabulary.clone(),
+                    settings: a.settings.clone(),
+                    sequence: a.sequence.clone(),
+                    associations: assoc.clone(),
+                    common: a.common.clone(),
+                })?;
+            }
+            None => {
+                check_vocabulary(&a.vocabulary)?;
+                let summary = run_rgbd_tum_lists(&a.settings, &a.sequence, &a.common.options())?;
+                println!("{}", summary.report());
+            }
+        },
         RunMode::Stereo(a) => {
-            check_format(&a.format, &["kitti", "euroc"])?;
-            check_vocabulary(&a.vocabulary)?;
-            let opts = a.common.options();
-            let summary = if a.format == "euroc" {
-                run_stereo_euroc_asl(&a.settings, &a.sequence, &opts)?
-            } else {
-                run_stereo_kitti(&a.settings, &a.sequence, &opts)?
-            };
-            println!("{}", summary.report());
+            run_stereo(&StereoArgs {
+                vocabulary: a.vocabulary.clone(),
+                settings: a.settings.clone(),
+                sequence: a.sequence.clone(),
+                format: a.format,
+                common: a.common.clone(),
+            })?;
         }
     }
     Ok(())
