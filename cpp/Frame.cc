@@ -350,4 +350,10 @@ void Frame::ComputeStereoMatches(ORBextractor* extLeft, ORBextractor* extRight,
   }
 }
 
+void Frame::ComputeBoW(const ORBVocabulary& vocabulary) {
+  if (mbBowComputed) return;
+  vocabulary.Transform(mDescriptors, mvbMasked, mBowVec, mFeatVec, vocabulary.FeatureLevelsUp());
+  mbBowComputed = true;
+}
+
 }  // namespace sfgslam

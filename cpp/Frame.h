@@ -10,6 +10,8 @@
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
+#include "Vocabulary.h"
+
 namespace sfgslam {
 
 class MapPoint;
@@ -60,6 +62,8 @@ class Frame {
                                         int maxLevel = -1) const;
   // World coordinates of keypoint i from its depth; false without depth.
   bool UnprojectStereo(int i, Eigen::Vector3d& x3D) const;
+  // BoW and feature vectors of the unmasked descriptors (once; later calls keep them).
+  void ComputeBoW(const ORBVocabulary& vocabulary);
 
   double mTimeStamp = 0;
   long mnId = 0;
@@ -73,6 +77,9 @@ class Frame {
   std::vector<bool> mvbOutlier;
   std::vector<bool> mvbMasked;
   std::vector<size_t> mGrid[FRAME_GRID_COLS][FRAME_GRID_ROWS];
+  BowVector mBowVec;
+  FeatureVector mFeatVec;
+  bool mbBowComputed = false;
 
   int mnScaleLevels = 0;
   float mfScaleFactor = 0, mfLogScaleFactor = 0;

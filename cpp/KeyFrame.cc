@@ -31,6 +31,8 @@ KeyFrame::KeyFrame(const Frame& F, Map* map, long id)
       mvScaleFactors(F.mvScaleFactors),
       mvLevelSigma2(F.mvLevelSigma2),
       mvInvLevelSigma2(F.mvInvLevelSigma2),
+      mBowVec(F.mBowVec),
+      mFeatVec(F.mFeatVec),
       mvpMapPoints(F.mvpMapPoints),
       mpMap(map) {
   mGrid.assign(FRAME_GRID_COLS, std::vector<std::vector<size_t>>(FRAME_GRID_ROWS));
@@ -271,8 +273,54 @@ bool KeyFrame::isBad() {
   return mbBad;
 }
 
+void KeyFrame::ComputeBoW(const ORBVocabulary& vocabulary) {
+  std::lock_guard<std::mutex> lock(mMutexFeatures);
+  if (!mBowVec.empty()) return;
+  vocabulary.Transform(mDescriptors, mvbMasked, mBowVec, mFeatVec, vocabulary.FeatureLevelsUp());
+}
+
+void KeyFrame::SetNotErase() {
+  std::lock_guard<std::mutex> lock(mMutexConnections);
+  mbNotErase = true;
+}
+
+void KeyFrame::SetErase() {
+  {
+    std::lock_guard<std::mutex> lock(mMutexConnections);
+    // A keyframe with loop edges stays: the essential graph needs it.
+    if (mspLoopEdges.empty()) mbNotErase = false;
+  }
+  if (mbToBeErased) SetBadFlag();
+}
+
+void KeyFrame::AddLoopEdge(KeyFrame* kf) {
+  std::lock_guard<std::mutex> lock(mMutexConnections);
+  mbNotErase = true;
+  mspLoopEdges.insert(kf);
+}
+
+KeyFrameSet KeyFrame::GetLoopEdges() {
+  std::lock_guard<std::mutex> lock(mMutexConnections);
+  return mspLoopEdges;
+}
+
+KeyFrameSet KeyFrame::GetConnectedKeyFrames() {
+  std::lock_guard<std::mutex> lock(mMutexConnections);
+  KeyFrameSet out;
+  for (auto& [kf, w] : mConnectedKeyFrameWeights) out.insert(kf);
+  return out;
+}
+
 void KeyFrame::SetBadFlag() {
   if (mnId == 0 || GetParent() == nullptr) return;  // the origin of the map stays
+  {
+    std::lock_guard<std::mutex> lock(mMutexConnections);
+    if (mbBad) return;
+    if (mbNotErase) {
+      mbToBeErased = true;
+      return;
+    }
+  }
   KeyFrameMap<int> connected;
   {
     std::lock_guard<std::mutex> lock(mMutexConnections);

@@ -58,6 +58,17 @@ class KeyFrame {
   bool IsInImage(float x, float y) const;
 
   // Removes the keyframe from the graph, reattaching its children (never the first).
+  // Needs the frame's BoW computed first (Tracking does, before making a keyframe).
+  void ComputeBoW(const ORBVocabulary& vocabulary);
+
+  // Loop closing pins the keyframes it works with: culling marks them and SetErase
+  // carries the culling out once loop closing lets go.
+  void SetNotErase();
+  void SetErase();
+  void AddLoopEdge(KeyFrame* kf);
+  KeyFrameSet GetLoopEdges();
+  KeyFrameSet GetConnectedKeyFrames();
+
   void SetBadFlag();
   bool isBad();
 
@@ -80,6 +91,17 @@ class KeyFrame {
   long mnBALocalForKF = -1;
   long mnBAFixedForKF = -1;
 
+  BowVector mBowVec;
+  FeatureVector mFeatVec;
+  // Keyframe database scratch (loop and relocalisation queries).
+  long mnLoopQuery = -1, mnRelocQuery = -1;
+  int mnLoopWords = 0, mnRelocWords = 0;
+  double mLoopScore = 0, mRelocScore = 0;
+  // Global BA: the optimised pose, and the pose before it (for propagating to new
+  // keyframes made while it ran).
+  Eigen::Matrix4d mTcwGBA = Eigen::Matrix4d::Identity(), mTcwBefGBA = Eigen::Matrix4d::Identity();
+  long mnBAGlobalForKF = -1;
+
  private:
   void UpdateBestCovisibles();
 
@@ -95,6 +117,8 @@ class KeyFrame {
   KeyFrame* mpParent = nullptr;
   KeyFrameSet mspChildrens;
   bool mbBad = false;
+  bool mbNotErase = false, mbToBeErased = false;
+  KeyFrameSet mspLoopEdges;
   Map* mpMap;
 
   std::mutex mMutexPose;

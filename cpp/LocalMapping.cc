@@ -8,6 +8,7 @@
 
 #include "KeyFrame.h"
 #include "Map.h"
+#include "LoopClosing.h"
 #include "MapPoint.h"
 #include "ORBmatcher.h"
 #include "Optimizer.h"
@@ -81,6 +82,11 @@ void LocalMapping::InterruptBA() {
   mbAbortBA = true;
 }
 
+std::unique_lock<std::mutex> LocalMapping::Pause() {
+  InterruptBA();
+  return std::unique_lock<std::mutex>(mMutexProcessing);
+}
+
 void LocalMapping::RequestFinish() {
   {
     std::lock_guard<std::mutex> lock(mMutexNewKFs);
@@ -145,6 +151,7 @@ void LocalMapping::RunOnce() {
 }
 
 void LocalMapping::ProcessKeyFrame() {
+  std::lock_guard<std::mutex> processing(mMutexProcessing);
   ProcessNewKeyFrame();
   MapPointCulling();
   CreateNewMapPoints();
@@ -158,6 +165,7 @@ void LocalMapping::ProcessKeyFrame() {
       Optimizer::LocalBundleAdjustment(mpCurrentKeyFrame, &mbAbortBA, mpMap);
     KeyFrameCulling();
   }
+  if (mpLoopCloser) mpLoopCloser->InsertKeyFrame(mpCurrentKeyFrame);
 }
 
 void LocalMapping::ProcessNewKeyFrame() {

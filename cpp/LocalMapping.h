@@ -13,12 +13,18 @@
 namespace sfgslam {
 
 class KeyFrame;
+class LoopClosing;
 class Map;
 class MapPoint;
 
 class LocalMapping {
  public:
   explicit LocalMapping(Map* map);
+  // Processed keyframes go on to loop closing.
+  void SetLoopCloser(LoopClosing* loopCloser) { mpLoopCloser = loopCloser; }
+  // Stops local mapping between keyframes (ORB-SLAM2's RequestStop / Release): aborts a
+  // running local BA and holds the lock it takes per keyframe until the returned lock dies.
+  std::unique_lock<std::mutex> Pause();
 
   // Thread body: processes keyframes until RequestFinish.
   void Run();
@@ -47,6 +53,8 @@ class LocalMapping {
   void ResetIfRequested();
 
   Map* mpMap;
+  LoopClosing* mpLoopCloser = nullptr;
+  std::mutex mMutexProcessing;  // held while one keyframe is processed
   KeyFrame* mpCurrentKeyFrame = nullptr;
   std::list<MapPoint*> mlpRecentAddedMapPoints;
 

@@ -4,6 +4,7 @@
 #include <unordered_set>
 
 #include "KeyFrame.h"
+#include "KeyFrameDatabase.h"
 #include "MapPoint.h"
 
 namespace sfgslam {
@@ -31,8 +32,11 @@ void Map::EraseMapPoint(MapPoint* mp) {
 }
 
 void Map::EraseKeyFrame(KeyFrame* kf) {
-  std::lock_guard<std::mutex> lock(mMutexMap);
-  mspKeyFrames.erase(kf);
+  {
+    std::lock_guard<std::mutex> lock(mMutexMap);
+    mspKeyFrames.erase(kf);
+  }
+  if (mpKeyFrameDB) mpKeyFrameDB->erase(kf);
 }
 
 std::vector<KeyFrame*> Map::GetAllKeyFrames() {
@@ -61,6 +65,7 @@ long Map::NextMapPointId() {
 }
 
 void Map::clear() {
+  if (mpKeyFrameDB) mpKeyFrameDB->clear();
   std::lock_guard<std::mutex> lock(mMutexMap);
   mspKeyFrames.clear();
   mspMapPoints.clear();

@@ -13,6 +13,7 @@
 namespace sfgslam {
 
 class KeyFrame;
+class KeyFrameDatabase;
 class MapPoint;
 
 class Map {
@@ -25,7 +26,9 @@ class Map {
   void AddKeyFrame(KeyFrame* kf);
   void AddMapPoint(MapPoint* mp);
   void EraseMapPoint(MapPoint* mp);
+  // Also takes the keyframe out of the place-recognition database, if one is attached.
   void EraseKeyFrame(KeyFrame* kf);
+  void SetKeyFrameDatabase(KeyFrameDatabase* db) { mpKeyFrameDB = db; }
 
   std::vector<KeyFrame*> GetAllKeyFrames();
   std::vector<MapPoint*> GetAllMapPoints();
@@ -45,6 +48,7 @@ class Map {
   std::vector<std::unique_ptr<KeyFrame>> mOwnedKeyFrames;
   std::vector<std::unique_ptr<MapPoint>> mOwnedMapPoints;
   std::unordered_set<const void*> mOwned;  // adding twice must not own twice
+  KeyFrameDatabase* mpKeyFrameDB = nullptr;
   long mnNextKFid = 0;
   long mnNextMPid = 0;
   std::mutex mMutexMap;

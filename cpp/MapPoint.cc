@@ -233,4 +233,9 @@ int MapPoint::PredictScale(float dist, float logScaleFactor, int nLevels) {
   return std::clamp(level, 0, nLevels - 1);
 }
 
+KeyFrame* MapPoint::GetReferenceKeyFrame() {
+  std::lock_guard<std::mutex> lock(mMutexFeatures);
+  return mpRefKF;
+}
+
 }  // namespace sfgslam

@@ -64,6 +64,15 @@ class MapPoint {
   // Local mapping scratch.
   long mnBALocalForKF = -1;
   long mnFuseCandidateForKF = -1;
+  // Loop closing scratch.
+  long mnLoopPointForKF = -1;
+  long mnCorrectedByKF = -1;
+  long mnCorrectedReference = -1;
+  // Global BA: the optimised position, merged when the BA finishes.
+  Eigen::Vector3d mPosGBA = Eigen::Vector3d::Zero();
+  long mnBAGlobalForKF = -1;
+
+  KeyFrame* GetReferenceKeyFrame();
 
  private:
   Eigen::Vector3d mWorldPos;

@@ -71,6 +71,21 @@ int ORBmatcher::RotationBin(float angle1, float angle2) {
   return bin % HISTO_LENGTH;
 }
 
+template <class Drop>
+int ORBmatcher::DropRotationOutliers(const std::vector<int>* rotHist, Drop drop) {
+  int i1, i2, i3;
+  ComputeThreeMaxima(rotHist, i1, i2, i3);
+  int dropped = 0;
+  for (int b = 0; b < HISTO_LENGTH; b++) {
+    if (b == i1 || b == i2 || b == i3) continue;
+    for (int idx : rotHist[b]) {
+      drop(idx);
+      dropped++;
+    }
+  }
+  return dropped;
+}
+
 void ORBmatcher::ComputeThreeMaxima(const std::vector<int>* histo, int& ind1, int& ind2, int& ind3) {
   size_t max1 = 0, max2 = 0, max3 = 0;
   ind1 = ind2 = ind3 = -1;
@@ -194,54 +209,48 @@ int ORBmatcher::SearchByProjection(Frame& current, const Frame& last, float th, 
   return nmatches;
 }
 
-int ORBmatcher::SearchByProjection(Frame& F, KeyFrame* kf, float th) {
+int ORBmatcher::SearchByProjection(Frame& F, KeyFrame* kf, const MapPointSet& alreadyFound,
+                                   float th, int orbDist) {
   int nmatches = 0;
   std::vector<int> rotHist[HISTO_LENGTH];
   const Eigen::Matrix4d& Tcw = F.GetPose();
   const Eigen::Matrix3d Rcw = Tcw.block<3, 3>(0, 0);
   const Eigen::Vector3d tcw = Tcw.block<3, 1>(0, 3);
+  const Eigen::Vector3d Ow = -Rcw.transpose() * tcw;
   const std::vector<MapPoint*> mps = kf->GetMapPointMatches();
   for (size_t i = 0; i < mps.size(); i++) {
     MapPoint* mp = mps[i];
-    if (!mp || mp->isBad()) continue;
-    const Eigen::Vector3d x3Dc = Rcw * mp->GetWorldPos() + tcw;
+    if (!mp || mp->isBad() || alreadyFound.count(mp)) continue;
+    const Eigen::Vector3d x3Dw = mp->GetWorldPos();
+    const Eigen::Vector3d x3Dc = Rcw * x3Dw + tcw;
     if (x3Dc.z() <= 0) continue;
     const double invz = 1.0 / x3Dc.z();
     const float u = static_cast<float>(F.mCam.fx * x3Dc.x() * invz + F.mCam.cx);
     const float v = static_cast<float>(F.mCam.fy * x3Dc.y() * invz + F.mCam.cy);
     if (u < F.mCam.minX || u > F.mCam.maxX || v < F.mCam.minY || v > F.mCam.maxY) continue;
-    const int octave = kf->mvKeysUn[i].octave;
-    const float radius = th * F.mvScaleFactors[octave];
-    const auto indices = F.GetFeaturesInArea(u, v, radius, octave - 1, octave + 1);
+    const float dist = static_cast<float>((x3Dw - Ow).norm());
+    if (dist < mp->GetMinDistanceInvariance() || dist > mp->GetMaxDistanceInvariance()) continue;
+    const int level = mp->PredictScale(dist, F.mfLogScaleFactor, F.mnScaleLevels);
+    const float radius = th * F.mvScaleFactors[level];
+    const auto indices = F.GetFeaturesInArea(u, v, radius, level - 1, level + 1);
     if (indices.empty()) continue;
-    const uint8_t* desc = kf->mDescriptors.ptr<uint8_t>(static_cast<int>(i));
-    int bestDist = 256, bestDist2 = 256, bestIdx = -1;
+    const cv::Mat desc = mp->GetDescriptor();
+    int bestDist = 256, bestIdx = -1;
     for (size_t idx : indices) {
       if (F.mvpMapPoints[idx]) continue;
-      const int d = DescriptorDistance(desc, F.mDescriptors.ptr<uint8_t>(static_cast<int>(idx)));
+      const int d = DescriptorDistance(desc.ptr<uint8_t>(), F.mDescriptors.ptr<uint8_t>(static_cast<int>(idx)));
       if (d < bestDist) {
-        bestDist2 = bestDist;
         bestDist = d;
         bestIdx = static_cast<int>(idx);
-      } else if (d < bestDist2) {
-        bestDist2 = d;
       }
     }
-    if (bestDist > TH_LOW || static_cast<float>(bestDist) >= mfNNratio * bestDist2) continue;
+    if (bestDist > orbDist) continue;
     F.mvpMapPoints[bestIdx] = mp;
     nmatches++;
     if (mbCheckOrientation) rotHist[RotationBin(kf->mvKeysUn[i].angle, F.mvKeysUn[bestIdx].angle)].push_back(bestIdx);
   }
   if (mbCheckOrientation) {
-    int i1, i2, i3;
-    ComputeThreeMaxima(rotHist, i1, i2, i3);
-    for (int b = 0; b < HISTO_LENGTH; b++) {
-      if (b == i1 || b == i2 || b == i3) continue;
-      for (int idx : rotHist[b]) {
-        F.mvpMapPoints[idx] = nullptr;
-        nmatches--;
-      }
-    }
+    nmatches -= DropRotationOutliers(rotHist, [&](int idx) { F.mvpMapPoints[idx] = nullptr; });
   }
   return nmatches;
 }
@@ -408,6 +417,278 @@ int ORBmatcher::Fuse(KeyFrame* kf, const std::vector<MapPoint*>& mapPoints, floa
         if (inKF->Observations() > mp->Observations()) mp->Replace(inKF);
         else inKF->Replace(mp);
       }
+    } else {
+      mp->AddObservation(kf, bestIdx);
+      kf->AddMapPoint(mp, bestIdx);
+    }
+    nFused++;
+  }
+  return nFused;
+}
+
+namespace {
+// Kept when best < ratio x second best, as in the other ratio tests.
+bool PassesRatio(int best, int second, float ratio) {
+  return static_cast<float>(best) < ratio * static_cast<float>(second);
+}
+
+// The similarity as a rotation and translation of points, plus the scale: x' = s R x + t.
+Eigen::Vector3d Apply(const Sim3Solver::Sim3& S, const Eigen::Vector3d& x) {
+  return S.s * (S.R * x) + S.t;
+}
+}  // namespace
+
+int ORBmatcher::SearchByBoW(KeyFrame* kf, Frame& F, std::vector<MapPoint*>& matches) {
+  const std::vector<MapPoint*> mps = kf->GetMapPointMatches();
+  matches.assign(F.N, nullptr);
+  std::vector<int> rotHist[HISTO_LENGTH];
+  int nmatches = 0;
+  auto kit = kf->mFeatVec.begin();
+  auto fit = F.mFeatVec.begin();
+  while (kit != kf->mFeatVec.end() && fit != F.mFeatVec.end()) {
+    if (kit->first < fit->first) {
+      kit = kf->mFeatVec.lower_bound(fit->first);
+      continue;
+    }
+    if (fit->first < kit->first) {
+      fit = F.mFeatVec.lower_bound(kit->first);
+      continue;
+    }
+    for (unsigned ik : kit->second) {
+      MapPoint* mp = mps[ik];
+      if (!mp || mp->isBad()) continue;
+      const uint8_t* dk = kf->mDescriptors.ptr<uint8_t>(static_cast<int>(ik));
+      int best = 256, second = 256, bestIdx = -1;
+      for (unsigned jf : fit->second) {
+        if (matches[jf]) continue;
+        const int d = DescriptorDistance(dk, F.mDescriptors.ptr<uint8_t>(static_cast<int>(jf)));
+        if (d < best) {
+          second = best;
+          best = d;
+          bestIdx = static_cast<int>(jf);
+        } else if (d < second) {
+          second = d;
+        }
+      }
+      if (best > TH_LOW || !PassesRatio(best, second, mfNNratio)) continue;
+      matches[bestIdx] = mp;
+      nmatches++;
+      if (mbCheckOrientation)
+        rotHist[RotationBin(kf->mvKeysUn[ik].angle, F.mvKeysUn[bestIdx].angle)].push_back(bestIdx);
+    }
+    ++kit;
+    ++fit;
+  }
+  if (mbCheckOrientation)
+    nmatches -= DropRotationOutliers(rotHist, [&](int idx) { matches[idx] = nullptr; });
+  return nmatches;
+}
+
+int ORBmatcher::SearchByBoW(KeyFrame* kf1, KeyFrame* kf2, std::vector<MapPoint*>& matches12) {
+  const std::vector<MapPoint*> mps1 = kf1->GetMapPointMatches();
+  const std::vector<MapPoint*> mps2 = kf2->GetMapPointMatches();
+  matches12.assign(kf1->N, nullptr);
+  std::vector<bool> matched2(kf2->N, false);
+  std::vector<int> rotHist[HISTO_LENGTH];
+  int nmatches = 0;
+  auto it1 = kf1->mFeatVec.begin();
+  auto it2 = kf2->mFeatVec.begin();
+  while (it1 != kf1->mFeatVec.end() && it2 != kf2->mFeatVec.end()) {
+    if (it1->first < it2->first) {
+      it1 = kf1->mFeatVec.lower_bound(it2->first);
+      continue;
+    }
+    if (it2->first < it1->first) {
+      it2 = kf2->mFeatVec.lower_bound(it1->first);
+      continue;
+    }
+    for (unsigned i1 : it1->second) {
+      MapPoint* mp1 = mps1[i1];
+      if (!mp1 || mp1->isBad()) continue;
+      const uint8_t* d1 = kf1->mDescriptors.ptr<uint8_t>(static_cast<int>(i1));
+      int best = 256, second = 256, bestIdx = -1;
+      for (unsigned i2 : it2->second) {
+        MapPoint* mp2 = mps2[i2];
+        if (matched2[i2] || !mp2 || mp2->isBad()) continue;
+        const int d = DescriptorDistance(d1, kf2->mDescriptors.ptr<uint8_t>(static_cast<int>(i2)));
+        if (d < best) {
+          second = best;
+          best = d;
+          bestIdx = static_cast<int>(i2);
+        } else if (d < second) {
+          second = d;
+        }
+      }
+      if (best > TH_LOW || !PassesRatio(best, second, mfNNratio)) continue;
+      matches12[i1] = mps2[bestIdx];
+      matched2[bestIdx] = true;
+      nmatches++;
+      if (mbCheckOrientation)
+        rotHist[RotationBin(kf1->mvKeysUn[i1].angle, kf2->mvKeysUn[bestIdx].angle)].push_back(
+            static_cast<int>(i1));
+    }
+    ++it1;
+    ++it2;
+  }
+  if (mbCheckOrientation)
+    nmatches -= DropRotationOutliers(rotHist, [&](int idx) { matches12[idx] = nullptr; });
+  return nmatches;
+}
+
+int ORBmatcher::SearchByProjection(KeyFrame* kf, const Sim3Solver::Sim3& Scw,
+                                   const std::vector<MapPoint*>& points,
+                                   std::vector<MapPoint*>& matched, float th) {
+  // The camera centre in world coordinates: Scw maps it to the origin.
+  const Eigen::Vector3d Ow = -(Scw.R.transpose() * Scw.t) / Scw.s;
+  MapPointSet already;
+  for (MapPoint* mp : matched)
+    if (mp) already.insert(mp);
+  const Camera& cam = kf->mCam;
+  int nmatches = 0;
+  for (MapPoint* mp : points) {
+    if (!mp || mp->isBad() || already.count(mp)) continue;
+    const Eigen::Vector3d p3Dw = mp->GetWorldPos();
+    // Only the direction matters for the projection: the scale divides out.
+    const Eigen::Vector3d p3Dc = Apply(Scw, p3Dw);
+    if (p3Dc.z() <= 0) continue;
+    const double invz = 1.0 / p3Dc.z();
+    const float u = static_cast<float>(cam.fx * p3Dc.x() * invz + cam.cx);
+    const float v = static_cast<float>(cam.fy * p3Dc.y() * invz + cam.cy);
+    if (!kf->IsInImage(u, v)) continue;
+    const Eigen::Vector3d PO = p3Dw - Ow;
+    const float dist = static_cast<float>(PO.norm());
+    if (dist < mp->GetMinDistanceInvariance() || dist > mp->GetMaxDistanceInvariance()) continue;
+    if (PO.dot(mp->GetNormal()) < 0.5 * dist) continue;  // viewed within 60 degrees
+    const int level = mp->PredictScale(dist, kf->mfLogScaleFactor, kf->mnScaleLevels);
+    const float radius = th * kf->mvScaleFactors[level];
+    const auto indices = kf->GetFeaturesInArea(u, v, radius);
+    if (indices.empty()) continue;
+    const cv::Mat desc = mp->GetDescriptor();
+    int bestDist = 256, bestIdx = -1;
+    for (size_t idx : indices) {
+      if (matched[idx]) continue;
+      const int octave = kf->mvKeysUn[idx].octave;
+      if (octave < level - 1 || octave > level) continue;
+      const int d = DescriptorDistance(desc.ptr<uint8_t>(), kf->mDescriptors.ptr<uint8_t>(static_cast<int>(idx)));
+      if (d < bestDist) {
+        bestDist = d;
+        bestIdx = static_cast<int>(idx);
+      }
+    }
+    if (bestDist > TH_LOW) continue;
+    matched[bestIdx] = mp;
+    nmatches++;
+  }
+  return nmatches;
+}
+
+int ORBmatcher::SearchBySim3(KeyFrame* kf1, KeyFrame* kf2, std::vector<MapPoint*>& matches12,
+                             const Sim3Solver::Sim3& S12, float th) {
+  const Eigen::Matrix4d T1w = kf1->GetPose(), T2w = kf2->GetPose();
+  const Eigen::Matrix3d R1w = T1w.block<3, 3>(0, 0), R2w = T2w.block<3, 3>(0, 0);
+  const Eigen::Vector3d t1w = T1w.block<3, 1>(0, 3), t2w = T2w.block<3, 1>(0, 3);
+  Sim3Solver::Sim3 S21;
+  S21.s = 1.0 / S12.s;
+  S21.R = S12.R.transpose();
+  S21.t = -S21.s * S21.R * S12.t;
+
+  const std::vector<MapPoint*> mps1 = kf1->GetMapPointMatches();
+  const std::vector<MapPoint*> mps2 = kf2->GetMapPointMatches();
+  std::vector<bool> already1(kf1->N, false), already2(kf2->N, false);
+  for (int i = 0; i < kf1->N; i++) {
+    MapPoint* mp = matches12[i];
+    if (!mp) continue;
+    already1[i] = true;
+    const int i2 = mp->GetIndexInKeyFrame(kf2);
+    if (i2 >= 0 && i2 < kf2->N) already2[i2] = true;
+  }
+
+  // Best keypoint of `kf` for a point seen in camera coordinates p3Dc (world position
+  // p3Dw for the distance checks, through the camera centre Ow); -1 when none.
+  auto searchIn = [&](KeyFrame* kf, MapPoint* mp, const Eigen::Vector3d& p3Dc) {
+    if (p3Dc.z() <= 0) return -1;
+    const double invz = 1.0 / p3Dc.z();
+    const float u = static_cast<float>(kf->mCam.fx * p3Dc.x() * invz + kf->mCam.cx);
+    const float v = static_cast<float>(kf->mCam.fy * p3Dc.y() * invz + kf->mCam.cy);
+    if (!kf->IsInImage(u, v)) return -1;
+    const float dist = static_cast<float>(p3Dc.norm());
+    if (dist < mp->GetMinDistanceInvariance() || dist > mp->GetMaxDistanceInvariance()) return -1;
+    const int level = mp->PredictScale(dist, kf->mfLogScaleFactor, kf->mnScaleLevels);
+    const auto indices = kf->GetFeaturesInArea(u, v, th * kf->mvScaleFactors[level]);
+    const cv::Mat desc = mp->GetDescriptor();
+    int bestDist = 256, bestIdx = -1;
+    for (size_t idx : indices) {
+      const int octave = kf->mvKeysUn[idx].octave;
+      if (octave < level - 1 || octave > level) continue;
+      const int d = DescriptorDistance(desc.ptr<uint8_t>(), kf->mDescriptors.ptr<uint8_t>(static_cast<int>(idx)));
+      if (d < bestDist) {
+        bestDist = d;
+        bestIdx = static_cast<int>(idx);
+      }
+    }
+    return bestDist <= TH_HIGH ? bestIdx : -1;
+  };
+
+  std::vector<int> match1(kf1->N, -1), match2(kf2->N, -1);
+  for (int i1 = 0; i1 < kf1->N; i1++) {
+    MapPoint* mp = mps1[i1];
+    if (!mp || already1[i1] || mp->isBad()) continue;
+    const Eigen::Vector3d p1 = R1w * mp->GetWorldPos() + t1w;
+    match1[i1] = searchIn(kf2, mp, Apply(S21, p1));
+  }
+  for (int i2 = 0; i2 < kf2->N; i2++) {
+    MapPoint* mp = mps2[i2];
+    if (!mp || already2[i2] || mp->isBad()) continue;
+    const Eigen::Vector3d p2 = R2w * mp->GetWorldPos() + t2w;
+    match2[i2] = searchIn(kf1, mp, Apply(S12, p2));
+  }
+  int nFound = 0;
+  for (int i1 = 0; i1 < kf1->N; i1++) {
+    const int i2 = match1[i1];
+    if (i2 < 0 || match2[i2] != i1 || !mps2[i2]) continue;
+    matches12[i1] = mps2[i2];
+    nFound++;
+  }
+  return nFound;
+}
+
+int ORBmatcher::Fuse(KeyFrame* kf, const Sim3Solver::Sim3& Scw, const std::vector<MapPoint*>& mapPoints,
+                     float th, std::vector<MapPoint*>& replacePoint) {
+  const Eigen::Vector3d Ow = -(Scw.R.transpose() * Scw.t) / Scw.s;
+  const Camera& cam = kf->mCam;
+  replacePoint.assign(mapPoints.size(), nullptr);
+  int nFused = 0;
+  for (size_t j = 0; j < mapPoints.size(); j++) {
+    MapPoint* mp = mapPoints[j];
+    if (!mp || mp->isBad() || mp->IsInKeyFrame(kf)) continue;
+    const Eigen::Vector3d p3Dw = mp->GetWorldPos();
+    const Eigen::Vector3d p3Dc = Apply(Scw, p3Dw);
+    if (p3Dc.z() <= 0) continue;
+    const double invz = 1.0 / p3Dc.z();
+    const float u = static_cast<float>(cam.fx * p3Dc.x() * invz + cam.cx);
+    const float v = static_cast<float>(cam.fy * p3Dc.y() * invz + cam.cy);
+    if (!kf->IsInImage(u, v)) continue;
+    const Eigen::Vector3d PO = p3Dw - Ow;
+    const float dist = static_cast<float>(PO.norm());
+    if (dist < mp->GetMinDistanceInvariance() || dist > mp->GetMaxDistanceInvariance()) continue;
+    if (PO.dot(mp->GetNormal()) < 0.5 * dist) continue;
+    const int level = mp->PredictScale(dist, kf->mfLogScaleFactor, kf->mnScaleLevels);
+    const auto indices = kf->GetFeaturesInArea(u, v, th * kf->mvScaleFactors[level]);
+    const cv::Mat desc = mp->GetDescriptor();
+    int bestDist = 256, bestIdx = -1;
+    for (size_t idx : indices) {
+      const int octave = kf->mvKeysUn[idx].octave;
+      if (octave < level - 1 || octave > level) continue;
+      const int d = DescriptorDistance(desc.ptr<uint8_t>(), kf->mDescriptors.ptr<uint8_t>(static_cast<int>(idx)));
+      if (d < bestDist) {
+        bestDist = d;
+        bestIdx = static_cast<int>(idx);
+      }
+    }
+    if (bestDist > TH_LOW) continue;
+    MapPoint* inKF = kf->GetMapPoint(bestIdx);
+    if (inKF) {
+      if (!inKF->isBad()) replacePoint[j] = inKF;
     } else {
       mp->AddObservation(kf, bestIdx);
       kf->AddMapPoint(mp, bestIdx);

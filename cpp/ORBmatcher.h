@@ -8,6 +8,9 @@
 #include <utility>
 #include <vector>
 
+#include "Ordering.h"
+#include "Sim3Solver.h"
+
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
@@ -35,9 +38,24 @@ class ORBmatcher {
   int SearchByProjection(Frame& F, const std::vector<MapPoint*>& mapPoints, float th);
   // The last frame's points into the current frame at its predicted pose.
   int SearchByProjection(Frame& current, const Frame& last, float th, bool mono);
-  // A keyframe's points into the frame at its current pose, with the ratio test (stands
-  // in for bag-of-words matching until the vocabulary exists).
-  int SearchByProjection(Frame& F, KeyFrame* kf, float th);
+  // Relocalisation: a keyframe's points not in `alreadyFound` into the frame at its
+  // current pose, at most `orbDist` bits apart.
+  int SearchByProjection(Frame& F, KeyFrame* kf, const MapPointSet& alreadyFound, float th,
+                         int orbDist);
+  // Loop closing: map points into kf through the similarity Scw (x_c = s R x_w + t);
+  // `matched` (one entry per keypoint of kf) holds the matches so far and gets the new ones.
+  int SearchByProjection(KeyFrame* kf, const Sim3Solver::Sim3& Scw,
+                         const std::vector<MapPoint*>& points, std::vector<MapPoint*>& matched,
+                         float th);
+  // Bag-of-words matching: only descriptors under the same vocabulary node are compared.
+  // kf's map points into the frame (matches[i] for keypoint i of F), and kf1's map points
+  // against kf2's (matches12[i] for keypoint i of kf1).
+  int SearchByBoW(KeyFrame* kf, Frame& F, std::vector<MapPoint*>& matches);
+  int SearchByBoW(KeyFrame* kf1, KeyFrame* kf2, std::vector<MapPoint*>& matches12);
+  // Loop closing: more matches between kf1 and kf2 through S12 (X1 = s R X2 + t), kept
+  // only when the projection both ways agrees; matches12 is extended in place.
+  int SearchBySim3(KeyFrame* kf1, KeyFrame* kf2, std::vector<MapPoint*>& matches12,
+                   const Sim3Solver::Sim3& S12, float th);
   // Keypoints of F1 searched in F2 within a window around the same position, same octave
   // (ORB-SLAM2's monocular initialisation search); matches12[i1] = i2 or -1.
   int SearchForInitialization(const Frame& F1, const Frame& F2, float windowSize,
@@ -47,9 +65,18 @@ class ORBmatcher {
                              std::vector<std::pair<size_t, size_t>>& matches, bool onlyStereo);
   // Projects map points into a keyframe; merges with or adds to what it finds there.
   int Fuse(KeyFrame* kf, const std::vector<MapPoint*>& mapPoints, float th = 3.0f);
+  // Loop fusion through the corrected similarity Scw: where kf already has a point,
+  // replacePoint[j] (one per entry of mapPoints) gets it for the caller to replace under
+  // the map lock; otherwise the point gains the observation.
+  int Fuse(KeyFrame* kf, const Sim3Solver::Sim3& Scw, const std::vector<MapPoint*>& mapPoints,
+           float th, std::vector<MapPoint*>& replacePoint);
 
  private:
   static float RadiusByViewingCos(float viewCos);
+  // Drops the entries of all but the three strongest rotation bins (via drop(index));
+  // returns how many it dropped.
+  template <class Drop>
+  static int DropRotationOutliers(const std::vector<int>* rotHist, Drop drop);
   static void ComputeThreeMaxima(const std::vector<int>* histo, int& ind1, int& ind2, int& ind3);
   static int RotationBin(float angle1, float angle2);
 

@@ -1,6 +1,11 @@
 #include "Optimizer.h"
 
+#include <algorithm>
+#include <cmath>
 #include <exception>
+#include <limits>
+#include <set>
+#include <unordered_map>
 #include <vector>
 
 #include "Frame.h"
@@ -152,6 +157,196 @@ void Optimizer::LocalBundleAdjustment(KeyFrame* kf, bool* stop, Map* map) {
     if (pointMP[i]->isBad()) continue;
     pointMP[i]->SetWorldPos(bapoints[i].Xw);
     pointMP[i]->UpdateNormalAndDepth();
+  }
+}
+
+void Optimizer::GlobalBundleAdjustment(Map* map, int iterations, const bool* stop, long loopKF) {
+  std::vector<KeyFrame*> keyframes;
+  std::vector<MapPoint*> pointMP;
+  std::vector<optimize::BAPose> poses;
+  std::vector<optimize::BAPoint> points;
+  std::vector<optimize::BAObservation> obs;
+  optimize::Pinhole cam;
+  {
+    std::lock_guard<std::mutex> lock(map->mMutexMapUpdate);
+    KeyFrameMap<size_t> poseIndex;
+    for (KeyFrame* kf : map->GetAllKeyFrames()) {
+      if (kf->isBad()) continue;
+      poseIndex[kf] = poses.size();
+      optimize::BAPose p;
+      p.Tcw = kf->GetPose();
+      p.fixed = kf->mnId == 0;
+      poses.push_back(p);
+      keyframes.push_back(kf);
+    }
+    if (keyframes.empty()) return;
+    cam = ToPinhole(keyframes.front()->mCam);
+    for (MapPoint* mp : map->GetAllMapPoints()) {
+      if (mp->isBad()) continue;
+      const size_t before = obs.size();
+      for (auto& [kf, idx] : mp->GetObservations()) {
+        auto it = poseIndex.find(kf);
+        if (it == poseIndex.end() || kf->mvbMasked[idx]) continue;  // the mask rule
+        optimize::BAObservation o;
+        o.pose = it->second;
+        o.point = points.size();
+        o.uv = Eigen::Vector2d(kf->mvKeysUn[idx].pt.x, kf->mvKeysUn[idx].pt.y);
+        o.uR = kf->mvuRight[idx];
+        o.invSigma2 = kf->mvInvLevelSigma2[kf->mvKeysUn[idx].octave];
+        obs.push_back(o);
+      }
+      if (obs.size() == before) continue;
+      optimize::BAPoint p;
+      p.Xw = mp->GetWorldPos();
+      points.push_back(p);
+      pointMP.push_back(mp);
+    }
+  }
+  if (obs.empty()) return;
+  // ORB-SLAM2's global BA: robust kernel, `iterations` LM steps, no outlier pass.
+  optimize::BAOptions options;
+  options.firstIterations = iterations;
+  options.secondIterations = 0;
+  options.stop = stop;
+  try {
+    if (!optimize::BundleAdjust(cam, poses, points, obs, options)) return;
+  } catch (const std::exception&) {
+    return;
+  }
+  std::unique_lock<std::mutex> lock(map->mMutexMapUpdate, std::defer_lock);
+  if (loopKF == 0) lock.lock();
+  for (size_t i = 0; i < keyframes.size(); i++) {
+    if (loopKF == 0) {
+      keyframes[i]->SetPose(poses[i].Tcw);
+    } else {
+      keyframes[i]->mTcwGBA = poses[i].Tcw;
+      keyframes[i]->mnBAGlobalForKF = loopKF;
+    }
+  }
+  for (size_t i = 0; i < pointMP.size(); i++) {
+    if (loopKF == 0) {
+      pointMP[i]->SetWorldPos(points[i].Xw);
+      pointMP[i]->UpdateNormalAndDepth();
+    } else {
+      pointMP[i]->mPosGBA = points[i].Xw;
+      pointMP[i]->mnBAGlobalForKF = loopKF;
+    }
+  }
+}
+
+void Optimizer::OptimizeEssentialGraph(Map* map, KeyFrame* loopKF, KeyFrame* curKF,
+                                       const KeyFrameMap<Sim3Solver::Sim3>& nonCorrected,
+                                       const KeyFrameMap<Sim3Solver::Sim3>& corrected,
+                                       const std::map<KeyFrame*, KeyFrameSet, ById>& loopConnections,
+                                       bool fixScale) {
+  // ORB-SLAM2: covisibility edges need a weight of at least 100 shared points.
+  constexpr int kMinEdgeWeight = 100;
+  using Sim3 = Sim3Solver::Sim3;
+  auto toMatrix = [](const Sim3& S) {
+    Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+    T.block<3, 3>(0, 0) = S.s * S.R;
+    T.block<3, 1>(0, 3) = S.t;
+    return T;
+  };
+  auto inverse = [](const Eigen::Matrix4d& T) {
+    // Inverse of [sR | t]: [R^T / s | -R^T t / s].
+    Eigen::Matrix4d inv = Eigen::Matrix4d::Identity();
+    const Eigen::Matrix3d A = T.block<3, 3>(0, 0);
+    const double s = std::cbrt(A.determinant());
+    inv.block<3, 3>(0, 0) = A.transpose() / (s * s);
+    inv.block<3, 1>(0, 3) = -inv.block<3, 3>(0, 0) * T.block<3, 1>(0, 3);
+    return inv;
+  };
+
+  std::vector<KeyFrame*> keyframes;
+  for (KeyFrame* kf : map->GetAllKeyFrames())
+    if (!kf->isBad()) keyframes.push_back(kf);
+  KeyFrameMap<size_t> index;
+  std::vector<optimize::BAPose> poses;
+  std::vector<double> scales;
+  std::vector<Eigen::Matrix4d> start;  // S_iw before the optimisation (corrected if known)
+  for (KeyFrame* kf : keyframes) {
+    index[kf] = poses.size();
+    auto c = corrected.find(kf);
+    const Sim3 S = c != corrected.end() ? c->second : Sim3{1.0, kf->GetPose().block<3, 3>(0, 0), kf->GetPose().block<3, 1>(0, 3)};
+    optimize::BAPose p;
+    p.Tcw = Eigen::Matrix4d::Identity();
+    p.Tcw.block<3, 3>(0, 0) = S.R;
+    p.Tcw.block<3, 1>(0, 3) = S.t / S.s;
+    p.fixed = kf == loopKF;
+    poses.push_back(p);
+    scales.push_back(S.s);
+    start.push_back(toMatrix(S));
+  }
+  // The relative measurement of an edge: from the poses before the loop correction where
+  // both ends have one (the odometry the graph must keep), else from the start poses.
+  auto measured = [&](KeyFrame* a, KeyFrame* b) {
+    auto pose = [&](KeyFrame* k) {
+      auto nc = nonCorrected.find(k);
+      return nc != nonCorrected.end() ? toMatrix(nc->second) : start[index[k]];
+    };
+    return Eigen::Matrix4d(pose(a) * inverse(pose(b)));
+  };
+  std::vector<optimize::GraphEdge> edges;
+  std::set<std::pair<long, long>> inserted;
+  auto addEdge = [&](KeyFrame* a, KeyFrame* b, const Eigen::Matrix4d& Tab) {
+    if (!index.count(a) || !index.count(b)) return;
+    const auto key = std::minmax(a->mnId, b->mnId);
+    if (!inserted.insert(key).second) return;
+    optimize::GraphEdge e;
+    e.i = index[a];
+    e.j = index[b];
+    e.Tij = Tab;
+    edges.push_back(e);
+  };
+  // New loop links, measured at the corrected poses (they are what the loop asserts).
+  for (auto& [kf, links] : loopConnections)
+    for (KeyFrame* other : links) {
+      if ((kf != curKF || other != loopKF) && kf->GetWeight(other) < kMinEdgeWeight) continue;
+      if (!index.count(kf) || !index.count(other)) continue;
+      addEdge(kf, other, start[index[kf]] * inverse(start[index[other]]));
+    }
+  for (KeyFrame* kf : keyframes) {
+    KeyFrame* parent = kf->GetParent();
+    if (parent) addEdge(kf, parent, measured(kf, parent));
+    for (KeyFrame* l : kf->GetLoopEdges())
+      if (l->mnId < kf->mnId) addEdge(kf, l, measured(kf, l));
+    for (KeyFrame* n : kf->GetBestCovisibilityKeyFrames(std::numeric_limits<int>::max())) {
+      if (n == parent || n->GetParent() == kf || n->mnId >= kf->mnId) continue;
+      if (kf->GetWeight(n) < kMinEdgeWeight) continue;
+      addEdge(kf, n, measured(kf, n));
+    }
+  }
+  try {
+    optimize::OptimizeEssentialGraph(poses, edges, fixScale, &scales);
+  } catch (const std::exception&) {
+    return;  // a degenerate graph: keep the loop-corrected poses
+  }
+  // New poses, and each point moved rigidly with its correcting / reference keyframe.
+  std::vector<Eigen::Matrix4d> finalS(keyframes.size());
+  for (size_t i = 0; i < keyframes.size(); i++) {
+    Eigen::Matrix4d S = poses[i].Tcw;
+    S.block<3, 3>(0, 0) *= scales[i];
+    S.block<3, 1>(0, 3) *= scales[i];
+    finalS[i] = S;
+    keyframes[i]->SetPose(poses[i].Tcw);
+  }
+  std::unordered_map<long, KeyFrame*> byId;
+  for (KeyFrame* kf : keyframes) byId[kf->mnId] = kf;
+  for (MapPoint* mp : map->GetAllMapPoints()) {
+    if (mp->isBad()) continue;
+    KeyFrame* ref = nullptr;
+    if (mp->mnCorrectedByKF == curKF->mnId) {
+      auto it = byId.find(mp->mnCorrectedReference);
+      if (it != byId.end()) ref = it->second;
+    } else {
+      ref = mp->GetReferenceKeyFrame();
+    }
+    if (!ref || !index.count(ref)) continue;
+    const size_t r = index[ref];
+    const Eigen::Matrix4d M = inverse(finalS[r]) * start[r];
+    mp->SetWorldPos(M.block<3, 3>(0, 0) * mp->GetWorldPos() + M.block<3, 1>(0, 3));
+    mp->UpdateNormalAndDepth();
   }
 }
 

@@ -4,6 +4,11 @@
 // residual, and a map point with no unmasked observation is not optimised.
 #pragma once
 
+#include <map>
+
+#include "Ordering.h"
+#include "Sim3Solver.h"
+
 namespace sfgslam {
 
 class Frame;
@@ -19,6 +24,18 @@ class Optimizer {
   // the other keyframes that see those points are held fixed. Outlier observations
   // are removed from the map afterwards. `stop` is polled (may be null).
   static void LocalBundleAdjustment(KeyFrame* kf, bool* stop, Map* map);
+  // BA over every keyframe (the map's origin held) and map point. loopKF = 0 writes the
+  // result into the map; otherwise it goes to mTcwGBA / mPosGBA, tagged mnBAGlobalForKF =
+  // loopKF, for loop closing to merge. `stop` is polled (may be null).
+  static void GlobalBundleAdjustment(Map* map, int iterations, const bool* stop, long loopKF = 0);
+  // Loop closing's pose-graph optimisation over the spanning tree, the loop edges (old and
+  // new) and the strong covisibility edges, with loopKF held; then every map point moves
+  // with the keyframe it was corrected by (or its reference keyframe).
+  static void OptimizeEssentialGraph(Map* map, KeyFrame* loopKF, KeyFrame* curKF,
+                                     const KeyFrameMap<Sim3Solver::Sim3>& nonCorrected,
+                                     const KeyFrameMap<Sim3Solver::Sim3>& corrected,
+                                     const std::map<KeyFrame*, KeyFrameSet, ById>& loopConnections,
+                                     bool fixScale);
 };
 
 }  // namespace sfgslam

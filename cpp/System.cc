@@ -3,8 +3,10 @@
 #include <stdexcept>
 
 #include "KeyFrame.h"
+#include "KeyFrameDatabase.h"
 #include "LocalMapping.h"
 #include "Map.h"
+#include "Vocabulary.h"
 
 namespace sfgslam {
 
@@ -17,11 +19,26 @@ Eigen::Matrix4d Inverse(const Eigen::Matrix4d& T) {
 }
 }  // namespace
 
-System::System(const SystemSettings& settings) : mSettings(settings) {
+System::System(const SystemSettings& settings, std::shared_ptr<const ORBVocabulary> vocabulary)
+    : mSettings(settings), mpVocabulary(std::move(vocabulary)) {
+  if (!mpVocabulary || mpVocabulary->Empty()) throw std::invalid_argument("System: an empty vocabulary");
+  mpKeyFrameDB = std::make_unique<KeyFrameDatabase>(*mpVocabulary);
   mpMap = std::make_unique<Map>();
+  mpMap->SetKeyFrameDatabase(mpKeyFrameDB.get());
   mpLocalMapper = std::make_unique<LocalMapping>(mpMap.get());
-  mpTracker = std::make_unique<Tracking>(settings, mpMap.get(), mpLocalMapper.get());
-  if (!settings.deterministic) mLocalMappingThread = std::thread([this] { mpLocalMapper->Run(); });
+  const bool threaded = !settings.deterministic;
+  // Stereo and RGB-D know the scale: the loop's similarity is rigid.
+  const bool fixScale = true;
+  mpLoopCloser = std::make_unique<LoopClosing>(mpMap.get(), mpKeyFrameDB.get(), mpVocabulary.get(),
+                                               fixScale, settings.loopClosing, threaded);
+  mpLocalMapper->SetLoopCloser(mpLoopCloser.get());
+  mpLoopCloser->SetLocalMapper(mpLocalMapper.get());
+  mpTracker = std::make_unique<Tracking>(settings, mpVocabulary.get(), mpKeyFrameDB.get(), mpMap.get(),
+                                         mpLocalMapper.get(), mpLoopCloser.get());
+  if (threaded) {
+    mLocalMappingThread = std::thread([this] { mpLocalMapper->Run(); });
+    mLoopClosingThread = std::thread([this] { mpLoopCloser->Run(); });
+  }
 }
 
 System::~System() { Shutdown(); }
@@ -35,11 +52,21 @@ void System::Shutdown() {
   } else {
     mpLocalMapper->RunOnce();
   }
+  if (mLoopClosingThread.joinable()) {
+    mpLoopCloser->RequestFinish();
+    mLoopClosingThread.join();
+  } else {
+    mpLoopCloser->RunOnce();
+  }
+  mpLoopCloser->WaitGlobalBA();
 }
 
 void System::AfterTrack() {
   // Lockstep: local mapping runs to completion on the keyframe just inserted.
-  if (mSettings.deterministic && mpTracker->mbNewKeyFrame) mpLocalMapper->RunOnce();
+  if (mSettings.deterministic && mpTracker->mbNewKeyFrame) {
+    mpLocalMapper->RunOnce();
+    mpLoopCloser->RunOnce();
+  }
 }
 
 TrackOutput System::Output(const Eigen::Matrix4d& Tcw) {
@@ -95,6 +122,8 @@ std::vector<StampedPose> System::GetCameraTrajectory() {
   }
   return out;
 }
+
+std::vector<LoopEvent> System::GetLoops() { return mpLoopCloser->GetLoops(); }
 
 std::vector<StampedPose> System::GetKeyFrameTrajectory() {
   std::vector<StampedPose> out;

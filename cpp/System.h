@@ -9,12 +9,15 @@
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
+#include "LoopClosing.h"
 #include "Tracking.h"
 
 namespace sfgslam {
 
+class KeyFrameDatabase;
 class LocalMapping;
 class Map;
+class ORBVocabulary;
 
 // What a Track* call reports about its frame.
 struct TrackOutput {
@@ -35,7 +38,8 @@ struct StampedPose {
 
 class System {
  public:
-  explicit System(const SystemSettings& settings);
+  // The vocabulary is required: relocalisation and loop closing are part of the system.
+  System(const SystemSettings& settings, std::shared_ptr<const ORBVocabulary> vocabulary);
   ~System();
   System(const System&) = delete;
   System& operator=(const System&) = delete;
@@ -52,16 +56,21 @@ class System {
   std::vector<StampedPose> GetCameraTrajectory();
   // The keyframes still in the map, by id.
   std::vector<StampedPose> GetKeyFrameTrajectory();
+  // The loops closed so far.
+  std::vector<LoopEvent> GetLoops();
 
  private:
   TrackOutput Output(const Eigen::Matrix4d& Tcw);
   void AfterTrack();
 
   SystemSettings mSettings;
+  std::shared_ptr<const ORBVocabulary> mpVocabulary;
+  std::unique_ptr<KeyFrameDatabase> mpKeyFrameDB;
   std::unique_ptr<Map> mpMap;
   std::unique_ptr<LocalMapping> mpLocalMapper;
+  std::unique_ptr<LoopClosing> mpLoopCloser;
   std::unique_ptr<Tracking> mpTracker;
-  std::thread mLocalMappingThread;
+  std::thread mLocalMappingThread, mLoopClosingThread;
   bool mbShutdown = false;
 };
 

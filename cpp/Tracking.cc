@@ -2,13 +2,18 @@
 
 #include <algorithm>
 
+#include <cmath>
+
 #include "KeyFrame.h"
+#include "KeyFrameDatabase.h"
 #include "LocalMapping.h"
+#include "LoopClosing.h"
 #include "Map.h"
 #include "MapPoint.h"
 #include "ORBextractor.h"
 #include "ORBmatcher.h"
 #include "Optimizer.h"
+#include "vision/Vision.h"
 
 namespace sfgslam {
 
@@ -20,12 +25,30 @@ constexpr float kMotionRadiusStereo = 7.0f;
 constexpr float kMotionRadiusRGBD = 15.0f;
 constexpr int kMinMotionMatches = 20;
 constexpr float kMotionRatio = 0.9f;
-// Reference keyframe: ratio 0.7, >= 15 matches; the projection search stands in for
-// bag-of-words matching, first at this radius, then at the wide one.
+// Reference keyframe: bag-of-words matching, ratio 0.7, >= 15 matches.
 constexpr float kReferenceRatio = 0.7f;
 constexpr int kMinReferenceMatches = 15;
-constexpr float kReferenceRadius = 10.0f;
-constexpr float kReferenceWideRadius = 30.0f;
+// Relocalisation (ORB-SLAM2): BoW ratio 0.75 and >= 15 matches per candidate; EPnP RANSAC
+// (probability 0.99, 300 iterations, >= 10 inliers, threshold sqrt(5.991) px, the 2-dof
+// chi2 at the finest level); then projection searches at radius 10 (ORB distance 100) and
+// 3 (distance 64) until 50 inliers.
+constexpr float kRelocRatio = 0.75f;
+constexpr int kMinRelocMatches = 15;
+constexpr double kPnPProbability = 0.99;
+constexpr int kPnPIterations = 300;
+constexpr int kMinPnPInliers = 10;
+const float kPnPReprojectionPx = std::sqrt(5.991f);
+constexpr float kRelocWideRadius = 10.0f;
+constexpr int kRelocWideDistance = 100;
+constexpr float kRelocNarrowRadius = 3.0f;
+constexpr int kRelocNarrowDistance = 64;
+constexpr int kMinRelocInliers = 50;
+constexpr int kMinRelocRetryInliers = 30;
+// Right after a relocalisation: no motion model for 2 frames, local search radius 5 for
+// them, and 50 local-map inliers needed (no new keyframe) for fps frames.
+constexpr long kRelocNoMotionFrames = 2;
+constexpr float kLocalRadiusAfterReloc = 5.0f;
+constexpr int kMinLocalInliersAfterReloc = 50;
 // A pose needs at least 10 inlier map points.
 constexpr int kMinPoseInliers = 10;
 // Local map: ratio 0.8, radius 1 (3 for RGB-D), at most 80 keyframes; lost under 30 inliers.
@@ -49,8 +72,15 @@ constexpr int kMaxQueuedKeyFrames = 3;
 constexpr int kMinNewPoints = 100;
 }  // namespace
 
-Tracking::Tracking(const SystemSettings& settings, Map* map, LocalMapping* localMapper)
-    : mSettings(settings), mpMap(map), mpLocalMapper(localMapper) {
+Tracking::Tracking(const SystemSettings& settings, const ORBVocabulary* vocabulary,
+                   KeyFrameDatabase* keyFrameDB, Map* map, LocalMapping* localMapper,
+                   LoopClosing* loopCloser)
+    : mSettings(settings),
+      mpVocabulary(vocabulary),
+      mpKeyFrameDB(keyFrameDB),
+      mpMap(map),
+      mpLocalMapper(localMapper),
+      mpLoopCloser(loopCloser) {
   mpORBextractorLeft = std::make_unique<ORBextractor>(settings.nFeatures, settings.scaleFactor,
                                                       settings.nLevels, settings.iniThFAST,
                                                       settings.minThFAST);
@@ -95,12 +125,12 @@ void Tracking::Track() {
     if (mState == OK) {
       CheckReplacedInLastFrame();
       ok = false;
-      if (mbVelocity) ok = TrackWithMotionModel();
+      const bool justRelocalised =
+          mnLastRelocFrameId >= 0 && mCurrentFrame.mnId < mnLastRelocFrameId + kRelocNoMotionFrames;
+      if (mbVelocity && !justRelocalised) ok = TrackWithMotionModel();
       if (!ok) ok = TrackReferenceKeyFrame();
     } else {
-      // Lost: without a place-recognition database, try the reference keyframe's points
-      // from the last known pose (recovers from short losses).
-      ok = TrackReferenceKeyFrame();
+      ok = Relocalization();
     }
     mCurrentFrame.mpReferenceKF = mpReferenceKF;
     if (ok) ok = TrackLocalMap();
@@ -164,6 +194,7 @@ void Tracking::Record() {
 void Tracking::StereoInitialization() {
   if (mCurrentFrame.N - mCurrentFrame.nMasked <= kMinInitKeyPoints) return;
   mCurrentFrame.SetPose(Eigen::Matrix4d::Identity());
+  mCurrentFrame.ComputeBoW(*mpVocabulary);
   KeyFrame* kf = new KeyFrame(mCurrentFrame, mpMap, mpMap->NextKeyFrameId());
   mpMap->AddKeyFrame(kf);
   for (int i = 0; i < mCurrentFrame.N; i++) {
@@ -224,17 +255,96 @@ int Tracking::DiscardOutliers() {
 
 bool Tracking::TrackReferenceKeyFrame() {
   if (!mpReferenceKF || !mLastFrame.mbPoseSet) return false;
+  mCurrentFrame.ComputeBoW(*mpVocabulary);
   ORBmatcher matcher(kReferenceRatio, true);
+  std::vector<MapPoint*> matches;
+  if (matcher.SearchByBoW(mpReferenceKF, mCurrentFrame, matches) < kMinReferenceMatches) return false;
+  mCurrentFrame.mvpMapPoints = matches;
   mCurrentFrame.SetPose(mLastFrame.GetPose());
-  std::fill(mCurrentFrame.mvpMapPoints.begin(), mCurrentFrame.mvpMapPoints.end(), nullptr);
-  int n = matcher.SearchByProjection(mCurrentFrame, mpReferenceKF, kReferenceRadius);
-  if (n < kMinReferenceMatches) {
-    std::fill(mCurrentFrame.mvpMapPoints.begin(), mCurrentFrame.mvpMapPoints.end(), nullptr);
-    n = matcher.SearchByProjection(mCurrentFrame, mpReferenceKF, kReferenceWideRadius);
-  }
-  if (n < kMinReferenceMatches) return false;
   Optimizer::PoseOptimization(&mCurrentFrame);
   return DiscardOutliers() >= kMinPoseInliers;
+}
+
+bool Tracking::Relocalization() {
+  mCurrentFrame.ComputeBoW(*mpVocabulary);
+  const std::vector<KeyFrame*> candidates = mpKeyFrameDB->DetectRelocalizationCandidates(&mCurrentFrame);
+  ORBmatcher bowMatcher(kRelocRatio, true);
+  ORBmatcher projMatcher(0.9f, true);
+  const cv::Matx33d K(mSettings.cam.fx, 0, mSettings.cam.cx, 0, mSettings.cam.fy, mSettings.cam.cy, 0, 0, 1);
+  for (KeyFrame* kf : candidates) {
+    if (kf->isBad()) continue;
+    std::vector<MapPoint*> matches;
+    if (bowMatcher.SearchByBoW(kf, mCurrentFrame, matches) < kMinRelocMatches) continue;
+    std::vector<cv::Point3f> object;
+    std::vector<cv::Point2f> image;
+    std::vector<int> index;
+    for (int i = 0; i < mCurrentFrame.N; i++) {
+      MapPoint* mp = matches[i];
+      if (!mp || mp->isBad()) continue;
+      const Eigen::Vector3d X = mp->GetWorldPos();
+      object.emplace_back(static_cast<float>(X.x()), static_cast<float>(X.y()), static_cast<float>(X.z()));
+      image.push_back(mCurrentFrame.mvKeysUn[i].pt);
+      index.push_back(i);
+    }
+    if (static_cast<int>(object.size()) < kMinRelocMatches) continue;
+    const vision::PnPSolution pnp =
+        vision::SolvePnPRansac(object, image, K, kPnPIterations, kPnPReprojectionPx, kPnPProbability,
+                               static_cast<uint64_t>(mCurrentFrame.mnId));
+    if (!pnp.ok || pnp.inliers < kMinPnPInliers) continue;
+
+    Eigen::Matrix4d Tcw = Eigen::Matrix4d::Identity();
+    for (int r = 0; r < 3; r++) {
+      for (int c = 0; c < 3; c++) Tcw(r, c) = pnp.R(r, c);
+      Tcw(r, 3) = pnp.t[r];
+    }
+    mCurrentFrame.SetPose(Tcw);
+    std::fill(mCurrentFrame.mvpMapPoints.begin(), mCurrentFrame.mvpMapPoints.end(), nullptr);
+    MapPointSet found;
+    for (size_t k = 0; k < index.size(); k++) {
+      if (!pnp.inlierMask[k]) continue;
+      mCurrentFrame.mvpMapPoints[index[k]] = matches[index[k]];
+      found.insert(matches[index[k]]);
+    }
+    int nGood = Optimizer::PoseOptimization(&mCurrentFrame);
+    if (nGood < kMinPnPInliers) continue;
+    auto dropOutliers = [&] {
+      for (int i = 0; i < mCurrentFrame.N; i++)
+        if (mCurrentFrame.mvbOutlier[i]) {
+          mCurrentFrame.mvpMapPoints[i] = nullptr;
+          mCurrentFrame.mvbOutlier[i] = false;
+        }
+    };
+    dropOutliers();
+    auto currentPoints = [&] {
+      MapPointSet s;
+      for (MapPoint* mp : mCurrentFrame.mvpMapPoints)
+        if (mp) s.insert(mp);
+      return s;
+    };
+    if (nGood < kMinRelocInliers) {
+      const int extra = projMatcher.SearchByProjection(mCurrentFrame, kf, currentPoints(),
+                                                       kRelocWideRadius, kRelocWideDistance);
+      if (extra + nGood >= kMinRelocInliers) {
+        nGood = Optimizer::PoseOptimization(&mCurrentFrame);
+        if (nGood > kMinRelocRetryInliers && nGood < kMinRelocInliers) {
+          // Once more from the refined pose, narrower and stricter.
+          dropOutliers();
+          const int more = projMatcher.SearchByProjection(mCurrentFrame, kf, currentPoints(),
+                                                          kRelocNarrowRadius, kRelocNarrowDistance);
+          if (nGood + more >= kMinRelocInliers) nGood = Optimizer::PoseOptimization(&mCurrentFrame);
+        }
+        dropOutliers();
+      }
+    }
+    if (nGood >= kMinRelocInliers) {
+      mnLastRelocFrameId = mCurrentFrame.mnId;
+      mpReferenceKF = kf;
+      mCurrentFrame.mpReferenceKF = kf;
+      return true;
+    }
+  }
+  std::fill(mCurrentFrame.mvpMapPoints.begin(), mCurrentFrame.mvpMapPoints.end(), nullptr);
+  return false;
 }
 
 bool Tracking::TrackWithMotionModel() {
@@ -268,7 +378,9 @@ bool Tracking::TrackLocalMap() {
       mCurrentFrame.mvpMapPoints[i] = nullptr;
     }
   }
-  return mnMatchesInliers >= kMinLocalInliers;
+  const bool recentReloc =
+      mnLastRelocFrameId >= 0 && mCurrentFrame.mnId < mnLastRelocFrameId + mMaxFrames;
+  return mnMatchesInliers >= (recentReloc ? kMinLocalInliersAfterReloc : kMinLocalInliers);
 }
 
 void Tracking::UpdateLocalMap() {
@@ -354,12 +466,17 @@ void Tracking::SearchLocalPoints() {
   }
   if (toMatch == 0) return;
   ORBmatcher matcher(kLocalMapRatio);
-  const float th = mSettings.sensor == Sensor::RGBD ? kLocalRadiusRGBD : kLocalRadiusStereo;
+  float th = mSettings.sensor == Sensor::RGBD ? kLocalRadiusRGBD : kLocalRadiusStereo;
+  if (mnLastRelocFrameId >= 0 && mCurrentFrame.mnId < mnLastRelocFrameId + kRelocNoMotionFrames)
+    th = kLocalRadiusAfterReloc;
   matcher.SearchByProjection(mCurrentFrame, mvpLocalMapPoints, th);
 }
 
 bool Tracking::NeedNewKeyFrame() {
   const long nKFs = mpMap->KeyFramesInMap();
+  // Not right after a relocalisation (unless the map is still small).
+  if (mnLastRelocFrameId >= 0 && mCurrentFrame.mnId < mnLastRelocFrameId + mMaxFrames && nKFs > mMaxFrames)
+    return false;
   const int minObs = nKFs <= 2 ? 2 : 3;
   const int nRefMatches = mpReferenceKF->TrackedMapPoints(minObs);
   // In lockstep, local mapping has always finished: it counts as idle.
@@ -388,6 +505,7 @@ bool Tracking::NeedNewKeyFrame() {
 }
 
 void Tracking::CreateNewKeyFrame() {
+  mCurrentFrame.ComputeBoW(*mpVocabulary);
   KeyFrame* kf = new KeyFrame(mCurrentFrame, mpMap, mpMap->NextKeyFrameId());
   mpReferenceKF = kf;
   mCurrentFrame.mpReferenceKF = kf;
@@ -421,6 +539,7 @@ void Tracking::CreateNewKeyFrame() {
 
 void Tracking::Reset() {
   mpLocalMapper->RequestReset(!mSettings.deterministic);
+  mpLoopCloser->RequestReset();
   std::lock_guard<std::mutex> lock(mpMap->mMutexMapUpdate);
   // Freeze the poses recorded so far: their keyframes are about to go.
   for (FrameRecord& r : mRecords) {
@@ -446,6 +565,7 @@ void Tracking::Reset() {
   mvpLocalKeyFrames.clear();
   mvpLocalMapPoints.clear();
   mbVelocity = false;
+  mnLastRelocFrameId = -1;
 }
 
 }  // namespace sfgslam

@@ -14,7 +14,9 @@
 namespace sfgslam {
 
 class KeyFrame;
+class KeyFrameDatabase;
 class LocalMapping;
+class LoopClosing;
 class Map;
 class MapPoint;
 class ORBextractor;
@@ -32,6 +34,9 @@ struct SystemSettings {
   double fps = 30;
   Sensor sensor = Sensor::RGBD;
   bool deterministic = false;
+  // Loop detection and correction (off: an ORB-SLAM2 run without its loop closer, for
+  // comparisons); relocalisation works either way.
+  bool loopClosing = true;
 };
 
 // One entry per input frame, for the camera trajectory.
@@ -46,7 +51,9 @@ class Tracking {
  public:
   enum State { SYSTEM_NOT_READY = -1, NO_IMAGES_YET = 0, NOT_INITIALIZED = 1, OK = 2, LOST = 3 };
 
-  Tracking(const SystemSettings& settings, Map* map, LocalMapping* localMapper);
+  Tracking(const SystemSettings& settings, const ORBVocabulary* vocabulary,
+           KeyFrameDatabase* keyFrameDB, Map* map, LocalMapping* localMapper,
+           LoopClosing* loopCloser);
   ~Tracking();
 
   // Each returns the pose Tcw of the frame (meaningful when the state is OK).
@@ -69,6 +76,7 @@ class Tracking {
   bool TrackReferenceKeyFrame();
   bool TrackWithMotionModel();
   bool TrackLocalMap();
+  bool Relocalization();
   void UpdateLocalMap();
   void UpdateLocalKeyFrames();
   void UpdateLocalPoints();
@@ -80,14 +88,18 @@ class Tracking {
   void Record();
 
   SystemSettings mSettings;
+  const ORBVocabulary* mpVocabulary;
+  KeyFrameDatabase* mpKeyFrameDB;
   Map* mpMap;
   LocalMapping* mpLocalMapper;
+  LoopClosing* mpLoopCloser;
   std::unique_ptr<ORBextractor> mpORBextractorLeft, mpORBextractorRight;
   long mnNextFrameId = 0;
 
   Frame mLastFrame;
   KeyFrame* mpReferenceKF = nullptr;
   long mnLastKeyFrameId = 0;
+  long mnLastRelocFrameId = -1;  // -1: never relocalised
   std::vector<KeyFrame*> mvpLocalKeyFrames;
   std::vector<MapPoint*> mvpLocalMapPoints;
   Eigen::Matrix4d mVelocity = Eigen::Matrix4d::Identity();

@@ -367,11 +367,26 @@ struct BinaryLayout {
 
 ORBVocabulary ORBVocabulary::LoadBinary(const std::string& path) {
   auto file = std::make_shared<MappedFile>(path);
+  const char* data = file->data();
+  const std::size_t size = file->size();
+  return FromBinary(std::move(file), data, size, path);
+}
+
+ORBVocabulary ORBVocabulary::LoadBinary(const uint8_t* bytes, std::size_t size, const std::string& name) {
+  // A copy in 8-byte words: the f64 array must be aligned, which a caller's slice need not be.
+  auto copy = std::make_shared<std::vector<uint64_t>>((size + 7) / 8);
+  if (size > 0) std::memcpy(copy->data(), bytes, size);
+  const char* data = reinterpret_cast<const char*>(copy->data());
+  return FromBinary(std::move(copy), data, size, name);
+}
+
+ORBVocabulary ORBVocabulary::FromBinary(std::shared_ptr<const void> owner, const char* data,
+                                        std::size_t size, const std::string& path) {
   BinaryHeader h{};
-  if (file->size() < sizeof(h) || std::memcmp(file->data(), kBinaryMagic, sizeof(kBinaryMagic)) != 0) {
+  if (size < sizeof(h) || std::memcmp(data, kBinaryMagic, sizeof(kBinaryMagic)) != 0) {
     throw std::runtime_error(path + ": not an sfgslam binary vocabulary (bad magic)");
   }
-  std::memcpy(&h, file->data(), sizeof(h));
+  std::memcpy(&h, data, sizeof(h));
   if (h.version != kBinaryVersion) {
     throw std::runtime_error(path + ": binary vocabulary version " + std::to_string(h.version) +
                              ", this build reads version " + std::to_string(kBinaryVersion));
@@ -383,8 +398,8 @@ ORBVocabulary ORBVocabulary::LoadBinary(const std::string& path) {
   }
   const std::size_t n = h.nodes, w = h.words;
   const BinaryLayout at(n, w);
-  if (file->size() != at.end) {
-    throw std::runtime_error(path + ": truncated or oversized (" + std::to_string(file->size()) +
+  if (size != at.end) {
+    throw std::runtime_error(path + ": truncated or oversized (" + std::to_string(size) +
                              " bytes, " + std::to_string(at.end) + " expected for " +
                              std::to_string(n) + " nodes)");
   }
@@ -395,7 +410,7 @@ ORBVocabulary ORBVocabulary::LoadBinary(const std::string& path) {
   voc.weighting_ = static_cast<int>(h.weighting);
   voc.nodeCount_ = n;
   voc.wordCount_ = w;
-  const char* base = file->data();
+  const char* base = data;
   voc.weight_ = reinterpret_cast<const double*>(base + at.weight);
   voc.parent_ = reinterpret_cast<const NodeId*>(base + at.parent);
   voc.childStart_ = reinterpret_cast<const uint32_t*>(base + at.childStart);
@@ -404,7 +419,7 @@ ORBVocabulary ORBVocabulary::LoadBinary(const std::string& path) {
   voc.words_ = reinterpret_cast<const NodeId*>(base + at.words);
   voc.descriptors_ = reinterpret_cast<const uint8_t*>(base + at.descriptors);
   voc.isLeaf_ = reinterpret_cast<const uint8_t*>(base + at.isLeaf);
-  voc.mapping_ = std::move(file);
+  voc.mapping_ = std::move(owner);
 
   // Everything a descent or a save reads is checked, so that a damaged file is an error
   // rather than an out-of-bounds read: a tree (each node's parent precedes it), children
@@ -616,11 +631,19 @@ void NormalizeL1(BowVector& bow) {
 
 void ORBVocabulary::Transform(const cv::Mat& descriptors, BowVector& bow, FeatureVector& features,
                               int levelsUp) const {
+  Transform(descriptors, {}, bow, features, levelsUp);
+}
+
+void ORBVocabulary::Transform(const cv::Mat& descriptors, const std::vector<bool>& skip,
+                              BowVector& bow, FeatureVector& features, int levelsUp) const {
   CheckDescriptors(descriptors);
+  if (!skip.empty() && skip.size() != static_cast<std::size_t>(descriptors.rows))
+    throw std::invalid_argument("Transform: one skip flag per descriptor expected");
   bow.clear();
   features.clear();
   if (Empty()) throw std::logic_error("Transform on an empty vocabulary");
   for (int i = 0; i < descriptors.rows; ++i) {
+    if (!skip.empty() && skip[i]) continue;
     WordValue w = 0;
     NodeId ancestor = 0;
     const WordId word = Quantize(descriptors.ptr<uint8_t>(i), &w, &ancestor, levelsUp);

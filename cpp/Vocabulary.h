@@ -10,6 +10,7 @@
 // so that loading is a handful of bulk reads and a descent touches contiguous memory.
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 #include <map>
 #include <memory>
@@ -85,6 +86,9 @@ class ORBVocabulary {
   static ORBVocabulary Load(const std::string& path);
   static ORBVocabulary LoadText(const std::string& path);
   static ORBVocabulary LoadBinary(const std::string& path);
+  // The binary format from memory (the vocabulary embedded in the program); `name` is what
+  // errors call it. The bytes are copied.
+  static ORBVocabulary LoadBinary(const uint8_t* bytes, std::size_t size, const std::string& name);
   // Writes by extension: ".bin" binary, ".txt" text; anything else throws.
   void Save(const std::string& path) const;
   void SaveText(const std::string& path) const;
@@ -99,6 +103,13 @@ class ORBVocabulary {
   // frame's descriptors (N x 32 CV_8U; empty gives empty vectors).
   void Transform(const cv::Mat& descriptors, BowVector& bow, FeatureVector& features,
                  int levelsUp = kDefaultLevelsUp) const;
+  // The same with the descriptors flagged in `skip` (one flag per row, or empty) left out:
+  // masked keypoints take no part in place recognition. Feature indices stay row indices.
+  void Transform(const cv::Mat& descriptors, const std::vector<bool>& skip, BowVector& bow,
+                 FeatureVector& features, int levelsUp) const;
+  // The levelsUp a frame's feature vector uses: ORB-SLAM2's 4 on ORBvoc (L = 6, nodes at
+  // depth 2); a shallower vocabulary keeps depth 2 so that groups still split the features.
+  int FeatureLevelsUp() const { return std::max(0, std::min(kDefaultLevelsUp, L_ - 2)); }
   // Word and its weight for one descriptor (32 bytes), and the ancestor node at depth
   // L - levelsUp (or the leaf, in a branch shallower than that).
   WordId Quantize(const uint8_t* descriptor, WordValue* weight, NodeId* ancestor,
@@ -137,6 +148,9 @@ class ORBVocabulary {
   // owned_; throws on a structure that is not a tree (a leaf with children, an inner
   // node without any).
   void Index(const std::string& what);
+  // Views a binary image kept alive by `owner`; checks every array.
+  static ORBVocabulary FromBinary(std::shared_ptr<const void> owner, const char* data,
+                                  std::size_t size, const std::string& path);
 
   int k_ = 0, L_ = 0, scoring_ = kScoringL1, weighting_ = kWeightingTfIdf;
   std::size_t nodeCount_ = 0, wordCount_ = 0;

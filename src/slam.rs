@@ -8,6 +8,9 @@
 //! that drives it is [`run`].
 
 pub mod run;
+pub mod vocabulary;
+
+pub use vocabulary::{Vocabulary, VocabularyError};
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -35,6 +38,8 @@ pub enum SlamError {
     },
     #[error(transparent)]
     Trajectory(#[from] TrajectoryError),
+    #[error(transparent)]
+    Vocabulary(#[from] VocabularyError),
     #[error("{path}: {source}")]
     Io {
         path: PathBuf,
@@ -87,6 +92,8 @@ pub struct SlamConfig {
     pub orb: OrbConfig,
     /// Fixed seeds and local mapping in lockstep: two runs give identical files.
     pub deterministic: bool,
+    /// Loop detection and correction (relocalisation works either way).
+    pub loop_closing: bool,
 }
 
 impl SlamConfig {
@@ -120,6 +127,7 @@ impl SlamConfig {
                 min_th_fast: o.min_th_fast,
             },
             deterministic,
+            loop_closing: true,
         }
     }
 }
@@ -176,13 +184,17 @@ fn pose_from_row_major(m: &[f64; 16]) -> Pose {
 }
 
 impl System {
-    pub fn new(config: SlamConfig) -> Result<Self, SlamError> {
-        let inner = sys::new_system(&sys::SystemConfig {
-            camera: config.camera,
-            orb: config.orb,
-            stereo: config.sensor == Sensor::Stereo,
-            deterministic: config.deterministic,
-        })?;
+    pub fn new(config: SlamConfig, vocabulary: Vocabulary) -> Result<Self, SlamError> {
+        let inner = sys::new_system(
+            &sys::SystemConfig {
+                camera: config.camera,
+                orb: config.orb,
+                stereo: config.sensor == Sensor::Stereo,
+                deterministic: config.deterministic,
+                loop_closing: config.loop_closing,
+            },
+            vocabulary.into_inner(),
+        )?;
         Ok(System {
             inner,
             config,
@@ -320,13 +332,34 @@ impl System {
         Ok(self.keyframe_trajectory().write_tum(path)?)
     }
 
-    /// `stats.json`: one object per frame.
-    pub fn save_stats(&self, path: &Path) -> Result<(), SlamError> {
+    /// The loops the core has closed so far.
+    pub fn loop_closures(&mut self) -> Vec<LoopClosure> {
+        self.inner
+            .pin_mut()
+            .loop_closures()
+            .into_iter()
+            .map(|l| LoopClosure {
+                stamp: l.stamp,
+                loop_stamp: l.loop_stamp,
+                keyframe: l.keyframe,
+                loop_keyframe: l.loop_keyframe,
+                matches: l.matches,
+            })
+            .collect()
+    }
+
+    /// `stats.json`: `{"frames": [one object per frame], "loops": [one per closed loop]}`.
+    pub fn save_stats(&mut self, path: &Path) -> Result<(), SlamError> {
         let io = |source| SlamError::Io {
             path: path.to_path_buf(),
             source,
         };
-        let text = serde_json::to_string_pretty(&self.stats).map_err(|e| io(e.into()))?;
+        let loops = self.loop_closures();
+        let stats = RunStats {
+            frames: &self.stats,
+            loops,
+        };
+        let text = serde_json::to_string_pretty(&stats).map_err(|e| io(e.into()))?;
         std::fs::write(path, text + "\n").map_err(io)
     }
 
@@ -346,6 +379,23 @@ impl System {
         self.save_keyframe_trajectory_tum(&dir.join(KEYFRAME_TRAJECTORY))?;
         self.save_stats(&dir.join(STATS))
     }
+}
+
+/// A closed loop as `stats.json` lists it: the stamps (and keyframe ids) of the keyframe
+/// that closed it and of the one it matched, and the map points matched between them.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LoopClosure {
+    pub stamp: f64,
+    pub loop_stamp: f64,
+    pub keyframe: i64,
+    pub loop_keyframe: i64,
+    pub matches: u32,
+}
+
+#[derive(Serialize)]
+struct RunStats<'a> {
+    frames: &'a [FrameStats],
+    loops: Vec<LoopClosure>,
 }
 
 /// ORB-SLAM2's output file names.

@@ -31,6 +31,8 @@ fn options(out: &Path) -> RunOptions {
             ..MotionArgs::default()
         },
         max_frames: None,
+        vocabulary: None,
+        loop_closing: true,
     }
 }
 

@@ -58,6 +58,8 @@ fn run(
             realtime: false,
             motion,
             max_frames: None,
+            vocabulary: None,
+            loop_closing: true,
         },
     )
     .unwrap();
@@ -95,7 +97,7 @@ fn static_room_is_tracked_to_the_centimetre() {
     assert!(r.ate < 0.01, "ATE {} m", r.ate);
     let stats = std::fs::read_to_string(dir.path().join("out-static/stats.json")).unwrap();
     let stats: serde_json::Value = serde_json::from_str(&stats).unwrap();
-    assert_eq!(stats.as_array().unwrap().len(), 90);
+    assert_eq!(stats["frames"].as_array().unwrap().len(), 90);
     assert!(dir
         .path()
         .join("out-static/KeyFrameTrajectory.txt")
@@ -154,6 +156,8 @@ fn a_broken_frame_is_an_error_and_the_trajectory_so_far_is_saved() {
                 ..MotionArgs::default()
             },
             max_frames: None,
+            vocabulary: None,
+            loop_closing: true,
         },
     )
     .unwrap_err();
@@ -171,6 +175,8 @@ fn a_broken_frame_is_an_error_and_the_trajectory_so_far_is_saved() {
             realtime: false,
             motion: MotionArgs::default(),
             max_frames: None,
+            vocabulary: None,
+            loop_closing: true,
         },
     )
     .unwrap_err();
@@ -288,13 +294,15 @@ fn lost_frames_are_reported_and_tracking_recovers() {
                 ..MotionArgs::default()
             },
             max_frames: None,
+            vocabulary: None,
+            loop_closing: true,
         },
     )
     .unwrap();
     assert_eq!(summary.frames, 50);
     let stats: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("stats.json")).unwrap()).unwrap();
-    let state = |i: usize| stats[i]["state"].as_str().unwrap().to_string();
+    let state = |i: usize| stats["frames"][i]["state"].as_str().unwrap().to_string();
     for i in [3, 4, 30, 31, 32] {
         assert_ne!(state(i), "ok", "frame {i}");
     }

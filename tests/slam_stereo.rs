@@ -29,6 +29,8 @@ fn run(dir: &Path, frames: usize, seed: u64) -> (RunSummary, Trajectory, Traject
                 ..MotionArgs::default()
             },
             max_frames: None,
+            vocabulary: None,
+            loop_closing: true,
         },
     )
     .unwrap();

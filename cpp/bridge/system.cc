@@ -34,7 +34,9 @@ rust::Vec<StampedPose> Convert(const std::vector<sfgslam::StampedPose>& poses) {
 
 }  // namespace
 
-std::unique_ptr<SlamSystem> new_system(const SystemConfig& config) {
+std::unique_ptr<SlamSystem> new_system(const SystemConfig& config,
+                                       std::unique_ptr<ORBVocabulary> vocabulary) {
+  if (!vocabulary) throw std::invalid_argument("new_system: no vocabulary");
   SystemSettings s;
   s.cam = MakeCamera(config.camera);
   if (config.camera.bf <= 0) throw std::invalid_argument("camera: bf must be positive for stereo / RGB-D");
@@ -46,7 +48,9 @@ std::unique_ptr<SlamSystem> new_system(const SystemConfig& config) {
   s.fps = config.camera.fps > 0 ? config.camera.fps : 30.0;
   s.sensor = config.stereo ? Sensor::STEREO : Sensor::RGBD;
   s.deterministic = config.deterministic;
-  return std::make_unique<SlamSystem>(s, config.camera.width, config.camera.height);
+  s.loopClosing = config.loop_closing;
+  return std::make_unique<SlamSystem>(s, std::shared_ptr<const ORBVocabulary>(std::move(vocabulary)),
+                                      config.camera.width, config.camera.height);
 }
 
 TrackOutput SlamSystem::track_rgbd(rust::Slice<const uint8_t> gray, rust::Slice<const float> depth,
@@ -66,6 +70,13 @@ TrackOutput SlamSystem::track_stereo(rust::Slice<const uint8_t> left, rust::Slic
 void SlamSystem::shutdown() { system.Shutdown(); }
 
 rust::Vec<StampedPose> SlamSystem::camera_trajectory() { return Convert(system.GetCameraTrajectory()); }
+
+rust::Vec<LoopClosure> SlamSystem::loop_closures() {
+  rust::Vec<LoopClosure> out;
+  for (const LoopEvent& e : system.GetLoops())
+    out.push_back({e.stamp, e.loopStamp, e.keyFrameId, e.loopKeyFrameId, static_cast<uint32_t>(e.matches)});
+  return out;
+}
 
 rust::Vec<StampedPose> SlamSystem::keyframe_trajectory() {
   return Convert(system.GetKeyFrameTrajectory());

@@ -6,6 +6,7 @@
 #include <memory>
 
 #include "System.h"
+#include "Vocabulary.h"
 #include "rust/cxx.h"
 
 namespace sfgslam::bridge {
@@ -13,11 +14,13 @@ namespace sfgslam::bridge {
 struct SystemConfig;
 struct TrackOutput;
 struct StampedPose;
+struct LoopClosure;
 
 class SlamSystem {
  public:
-  SlamSystem(const SystemSettings& settings, uint32_t width, uint32_t height)
-      : system(settings), width(width), height(height) {}
+  SlamSystem(const SystemSettings& settings, std::shared_ptr<const ORBVocabulary> vocabulary,
+             uint32_t width, uint32_t height)
+      : system(settings, std::move(vocabulary)), width(width), height(height) {}
   TrackOutput track_rgbd(rust::Slice<const uint8_t> gray, rust::Slice<const float> depth,
                          rust::Slice<const uint8_t> mask, double stamp);
   TrackOutput track_stereo(rust::Slice<const uint8_t> left, rust::Slice<const uint8_t> right,
@@ -25,12 +28,14 @@ class SlamSystem {
   void shutdown();
   rust::Vec<StampedPose> camera_trajectory();
   rust::Vec<StampedPose> keyframe_trajectory();
+  rust::Vec<LoopClosure> loop_closures();
 
  private:
   System system;
   uint32_t width, height;
 };
 
-std::unique_ptr<SlamSystem> new_system(const SystemConfig& config);
+std::unique_ptr<SlamSystem> new_system(const SystemConfig& config,
+                                       std::unique_ptr<ORBVocabulary> vocabulary);
 
 }  // namespace sfgslam::bridge

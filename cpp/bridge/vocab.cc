@@ -49,6 +49,10 @@ std::unique_ptr<ORBVocabulary> load_vocabulary(rust::Str path) {
   return std::make_unique<ORBVocabulary>(ORBVocabulary::Load(std::string(path)));
 }
 
+std::unique_ptr<ORBVocabulary> load_vocabulary_bytes(rust::Slice<const uint8_t> bytes, rust::Str name) {
+  return std::make_unique<ORBVocabulary>(ORBVocabulary::LoadBinary(bytes.data(), bytes.size(), std::string(name)));
+}
+
 void save_vocabulary(const ORBVocabulary& voc, rust::Str path) { voc.Save(std::string(path)); }
 
 VocabInfo vocabulary_info(const ORBVocabulary& voc) {

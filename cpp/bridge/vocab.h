@@ -15,6 +15,7 @@ struct BowVector;
 struct Bow;
 
 std::unique_ptr<ORBVocabulary> load_vocabulary(rust::Str path);
+std::unique_ptr<ORBVocabulary> load_vocabulary_bytes(rust::Slice<const uint8_t> bytes, rust::Str name);
 void save_vocabulary(const ORBVocabulary& voc, rust::Str path);
 VocabInfo vocabulary_info(const ORBVocabulary& voc);
 bool vocabularies_equal(const ORBVocabulary& a, const ORBVocabulary& b);

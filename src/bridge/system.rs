@@ -12,6 +12,8 @@ pub mod ffi {
         stereo: bool,
         /// Fixed seeds and local mapping in lockstep with tracking.
         deterministic: bool,
+        /// Loop detection and correction (relocalisation works either way).
+        loop_closing: bool,
     }
 
     /// What tracking made of one frame. `state` is ORB-SLAM2's (-1 not ready, 0 no
@@ -27,6 +29,17 @@ pub mod ffi {
         keyframe: bool,
     }
 
+    /// A closed loop: the stamps and ids of the keyframe that closed it and of the keyframe
+    /// it matched, with the number of map points matched between them.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    struct LoopClosure {
+        stamp: f64,
+        loop_stamp: f64,
+        keyframe: i64,
+        loop_keyframe: i64,
+        matches: u32,
+    }
+
     /// A stamped camera-to-world pose (row-major 4x4).
     #[derive(Debug, Clone, Copy, PartialEq)]
     struct StampedPose {
@@ -38,14 +51,20 @@ pub mod ffi {
     unsafe extern "C++" {
         include!("sfgslam/cpp/bridge/system.h");
         include!("sfgslam/src/bridge/features.rs.h");
+        include!("sfgslam/cpp/bridge/vocab.h");
 
         type CameraConfig = crate::bridge::features::ffi::CameraConfig;
         type OrbConfig = crate::bridge::features::ffi::OrbConfig;
+        #[namespace = "sfgslam"]
+        type ORBVocabulary = crate::bridge::vocab::ffi::ORBVocabulary;
 
         /// The C++ `System`.
         type SlamSystem;
 
-        fn new_system(config: &SystemConfig) -> Result<UniquePtr<SlamSystem>>;
+        fn new_system(
+            config: &SystemConfig,
+            vocabulary: UniquePtr<ORBVocabulary>,
+        ) -> Result<UniquePtr<SlamSystem>>;
         /// Grey image, depth in metres (0 = none), mask (empty = none, non-zero = moving).
         fn track_rgbd(
             self: Pin<&mut SlamSystem>,
@@ -68,5 +87,7 @@ pub mod ffi {
         fn camera_trajectory(self: Pin<&mut SlamSystem>) -> Vec<StampedPose>;
         /// The keyframes in the map, by id.
         fn keyframe_trajectory(self: Pin<&mut SlamSystem>) -> Vec<StampedPose>;
+        /// The loops closed so far.
+        fn loop_closures(self: Pin<&mut SlamSystem>) -> Vec<LoopClosure>;
     }
 }

@@ -45,6 +45,8 @@ pub mod ffi {
 
         /// Text (DBoW2 `ORBvoc.txt`) or our binary format, told apart by content.
         fn load_vocabulary(path: &str) -> Result<UniquePtr<ORBVocabulary>>;
+        /// The binary format from memory (`name` is what errors call it).
+        fn load_vocabulary_bytes(bytes: &[u8], name: &str) -> Result<UniquePtr<ORBVocabulary>>;
         /// `.txt`: DBoW2 text; `.bin`: our binary format.
         fn save_vocabulary(voc: &ORBVocabulary, path: &str) -> Result<()>;
         fn vocabulary_info(voc: &ORBVocabulary) -> VocabInfo;

@@ -82,6 +82,8 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
             realtime: false,
             motion: c.motion.clone(),
             max_frames: None,
+            vocabulary: None,
+            loop_closing: true,
         };
         run_rgbd_tum(&synth.settings, &synth.sequence_dir, &assoc, &opts)
             .with_context(|| format!("run {}", c.name))?;

@@ -2,7 +2,7 @@
 //! `rgbd_tum`, `stereo_kitti` and `stereo_euroc`: ORB-SLAM2's positional arguments plus
 //! the motion removal and output options. The loop itself is [`crate::slam::run`].
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
@@ -29,16 +29,21 @@ pub struct CommonArgs {
     /// Stop after this many frames.
     #[arg(long)]
     pub max_frames: Option<usize>,
+    /// Run without loop closing (relocalisation stays on): the drift a loop would correct.
+    #[arg(long)]
+    pub no_loop_closing: bool,
 }
 
 impl CommonArgs {
-    fn options(&self) -> RunOptions {
+    fn options(&self, vocabulary: &Path) -> RunOptions {
         RunOptions {
             out: self.out.clone(),
             deterministic: self.deterministic,
             realtime: self.realtime,
             motion: self.motion.clone(),
             max_frames: self.max_frames,
+            vocabulary: Some(vocabulary.to_path_buf()),
+            loop_closing: !self.no_loop_closing,
         }
     }
 }
@@ -50,8 +55,8 @@ impl CommonArgs {
     about = "ORB-SLAM2 RGB-D on a TUM sequence, with motion removal"
 )]
 pub struct RgbdArgs {
-    /// ORB vocabulary, DBoW2 text (`ORBvoc.txt`) or our binary format; `-`: none.
-    /// Loaded and checked; used once relocalisation and loop closing land.
+    /// ORB vocabulary, DBoW2 text (`ORBvoc.txt`) or our binary format; `-`: the
+    /// embedded one.
     pub vocabulary: PathBuf,
     /// ORB-SLAM2 settings YAML.
     pub settings: PathBuf,
@@ -88,8 +93,8 @@ pub enum RgbdFormat {
     about = "ORB-SLAM2 stereo on a KITTI sequence, with motion removal"
 )]
 pub struct StereoArgs {
-    /// ORB vocabulary, DBoW2 text (`ORBvoc.txt`) or our binary format; `-`: none.
-    /// Loaded and checked; used once relocalisation and loop closing land.
+    /// ORB vocabulary, DBoW2 text (`ORBvoc.txt`) or our binary format; `-`: the
+    /// embedded one.
     pub vocabulary: PathBuf,
     /// ORB-SLAM2 settings YAML.
     pub settings: PathBuf,
@@ -109,8 +114,8 @@ pub struct StereoArgs {
     about = "ORB-SLAM2 stereo on a EuRoC sequence (rectified online), with motion removal"
 )]
 pub struct StereoEurocArgs {
-    /// ORB vocabulary, DBoW2 text (`ORBvoc.txt`) or our binary format; `-`: none.
-    /// Loaded and checked; used once relocalisation and loop closing land.
+    /// ORB vocabulary, DBoW2 text (`ORBvoc.txt`) or our binary format; `-`: the
+    /// embedded one.
     pub vocabulary: PathBuf,
     /// ORB-SLAM2 settings YAML with LEFT.* / RIGHT.* rectification (EuRoC.yaml).
     pub settings: PathBuf,
@@ -141,8 +146,7 @@ pub enum RunMode {
 
 #[derive(Debug, Clone, Args)]
 pub struct NamedRgbdArgs {
-    /// ORB vocabulary (DBoW2 text or our binary format; `-`: none). Loaded and checked;
-    /// used once relocalisation and loop closing land.
+    /// ORB vocabulary (DBoW2 text or our binary format; `-`: the embedded one).
     #[arg(long, default_value = "-")]
     pub vocabulary: PathBuf,
     #[arg(long)]
@@ -163,8 +167,7 @@ pub struct NamedRgbdArgs {
 
 #[derive(Debug, Clone, Args)]
 pub struct NamedStereoArgs {
-    /// ORB vocabulary (DBoW2 text or our binary format; `-`: none). Loaded and checked;
-    /// used once relocalisation and loop closing land.
+    /// ORB vocabulary (DBoW2 text or our binary format; `-`: the embedded one).
     #[arg(long, default_value = "-")]
     pub vocabulary: PathBuf,
     #[arg(long)]
@@ -180,42 +183,19 @@ pub struct NamedStereoArgs {
     pub common: CommonArgs,
 }
 
-/// Loads the vocabulary (unless `-`) so that a missing or malformed file is reported
-/// before any frame is read, as ORB-SLAM2 does at start-up.
-fn check_vocabulary(path: &std::path::Path) -> anyhow::Result<()> {
-    if path.as_os_str() == "-" {
-        return Ok(());
-    }
-    anyhow::ensure!(
-        path.is_file(),
-        "{}: vocabulary file not found",
-        path.display()
-    );
-    let voc = crate::bridge::vocab::ffi::load_vocabulary(&path.to_string_lossy())
-        .map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.what()))?;
-    let info = voc
-        .as_ref()
-        .map(crate::bridge::vocab::ffi::vocabulary_info)
-        .ok_or_else(|| anyhow::anyhow!("{}: vocabulary did not load", path.display()))?;
-    eprintln!("vocabulary {}: {} words", path.display(), info.words);
-    Ok(())
-}
-
 pub fn run_rgbd(args: &RgbdArgs) -> anyhow::Result<RunSummary> {
-    check_vocabulary(&args.vocabulary)?;
     let summary = run_rgbd_tum(
         &args.settings,
         &args.sequence,
         &args.associations,
-        &args.common.options(),
+        &args.common.options(&args.vocabulary),
     )?;
     println!("{}", summary.report());
     Ok(summary)
 }
 
 pub fn run_stereo(args: &StereoArgs) -> anyhow::Result<RunSummary> {
-    check_vocabulary(&args.vocabulary)?;
-    let opts = args.common.options();
+    let opts = args.common.options(&args.vocabulary);
     let summary = match args.format {
         StereoFormat::Kitti => run_stereo_kitti(&args.settings, &args.sequence, &opts)?,
         StereoFormat::Euroc => run_stereo_euroc_asl(&args.settings, &args.sequence, &opts)?,
@@ -225,13 +205,12 @@ pub fn run_stereo(args: &StereoArgs) -> anyhow::Result<RunSummary> {
 }
 
 pub fn run_euroc(args: &StereoEurocArgs) -> anyhow::Result<RunSummary> {
-    check_vocabulary(&args.vocabulary)?;
     let summary = run_stereo_euroc(
         &args.settings,
         &args.left,
         &args.right,
         &args.times,
-        &args.common.options(),
+        &args.common.options(&args.vocabulary),
     )?;
     println!("{}", summary.report());
     Ok(summary)
@@ -250,8 +229,8 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
                 })?;
             }
             None => {
-                check_vocabulary(&a.vocabulary)?;
-                let summary = run_rgbd_tum_lists(&a.settings, &a.sequence, &a.common.options())?;
+                let summary =
+                    run_rgbd_tum_lists(&a.settings, &a.sequence, &a.common.options(&a.vocabulary))?;
                 println!("{}", summary.report());
             }
         },

@@ -21,7 +21,10 @@ use crate::motion::pipeline::{process_stream, DepthSource, MaskOutput, MotionRem
 use crate::motion::{Intrinsics, MotionError, Variant};
 use crate::settings::{RectifyCamera, Settings, SettingsError};
 
-use super::{median_mean, Sensor, SlamConfig, SlamError, System, TrackingState, CAMERA_TRAJECTORY};
+use super::{
+    median_mean, Sensor, SlamConfig, SlamError, System, TrackingState, Vocabulary,
+    CAMERA_TRAJECTORY,
+};
 
 /// How far `Camera.fx/fy/cx/cy` may be from `LEFT.P`'s (pixels): EuRoC.yaml writes the
 /// same decimals in both, so anything larger means `Camera.*` is not the rectified camera.
@@ -52,6 +55,10 @@ pub struct RunOptions {
     pub motion: MotionArgs,
     /// Stop after this many frames.
     pub max_frames: Option<usize>,
+    /// ORB vocabulary file; `None` (or `-`): the embedded one.
+    pub vocabulary: Option<PathBuf>,
+    /// Loop closing (ORB-SLAM2 always runs it; off for comparisons).
+    pub loop_closing: bool,
 }
 
 /// What a run did.
@@ -336,11 +343,12 @@ fn run_sequence(
             settings.camera.fps,
         )?)
     };
-    let system = System::new(SlamConfig::from_settings(
-        &settings,
-        sensor,
-        opts.deterministic,
-    ))?;
+    let vocabulary = Vocabulary::from_arg(opts.vocabulary.as_deref()).map_err(SlamError::from)?;
+    let config = SlamConfig {
+        loop_closing: opts.loop_closing,
+        ..SlamConfig::from_settings(&settings, sensor, opts.deterministic)
+    };
+    let system = System::new(config, vocabulary)?;
     let mut runner = Runner {
         system,
         settings,

@@ -1,0 +1,113 @@
+// Loop closing, per keyframe (ORB-SLAM2's LoopClosing, in its own thread or in lockstep):
+// detect a loop candidate with the keyframe database and check that it stays consistent
+// over three keyframes; estimate the similarity between the two ends from matched map
+// points (scale fixed for stereo and RGB-D); correct the keyframes around the current
+// one, fuse the duplicated map points, optimise the essential graph, and run a global
+// bundle adjustment whose result is merged into the map when it finishes.
+//
+// Masked keypoints take no part: they are in no BoW vector and no search grid, and the
+// optimisers skip them, so a moving object can neither suggest nor support a loop.
+#pragma once
+
+#include <condition_variable>
+#include <deque>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+#include "Ordering.h"
+#include "Sim3Solver.h"
+
+namespace sfgslam {
+
+class KeyFrame;
+class KeyFrameDatabase;
+class LocalMapping;
+class Map;
+class MapPoint;
+class ORBVocabulary;
+
+// A closed loop, for the run's statistics.
+struct LoopEvent {
+  long keyFrameId = 0, loopKeyFrameId = 0;
+  double stamp = 0, loopStamp = 0;
+  int matches = 0;  // map points matched between the two ends
+};
+
+class LoopClosing {
+ public:
+  using KeyFrameAndPose = KeyFrameMap<Sim3Solver::Sim3>;
+
+  // `enabled` false: keyframes only enter the database (relocalisation still works).
+  LoopClosing(Map* map, KeyFrameDatabase* db, const ORBVocabulary* vocabulary, bool fixScale,
+              bool enabled, bool threaded);
+  ~LoopClosing();
+  LoopClosing(const LoopClosing&) = delete;
+  LoopClosing& operator=(const LoopClosing&) = delete;
+
+  void SetLocalMapper(LocalMapping* localMapper) { mpLocalMapper = localMapper; }
+
+  // Thread body: processes keyframes until RequestFinish.
+  void Run();
+  // Lockstep mode: processes every queued keyframe now (global BA included).
+  void RunOnce();
+  void InsertKeyFrame(KeyFrame* kf);
+  void RequestFinish();
+  // Drops queued keyframes and the consistency state (the map is being cleared); stops a
+  // running global BA first.
+  void RequestReset();
+  // Lets a running global BA finish and merges it (Shutdown).
+  void WaitGlobalBA();
+
+  std::vector<LoopEvent> GetLoops();
+
+ private:
+  bool CheckNewKeyFrames();
+  void ProcessKeyFrame();
+  bool DetectLoop();
+  bool ComputeSim3();
+  // Refines S12 on the matches (closed form on the inliers, chi2 test in both images);
+  // drops the outliers from `matches` and returns the inlier count.
+  int RefineSim3(KeyFrame* kf1, KeyFrame* kf2, std::vector<MapPoint*>& matches,
+                 Sim3Solver::Sim3& S12);
+  void CorrectLoop();
+  void SearchAndFuse(const KeyFrameAndPose& correctedPoses);
+  void StartGlobalBA(long loopKF);
+  void RunGlobalBundleAdjustment(long loopKF);
+  void StopGlobalBA();
+  void ResetState();
+
+  Map* mpMap;
+  KeyFrameDatabase* mpKeyFrameDB;
+  const ORBVocabulary* mpVocabulary;
+  LocalMapping* mpLocalMapper = nullptr;
+  const bool mbFixScale, mbEnabled, mbThreaded;
+
+  std::mutex mMutexQueue;
+  std::condition_variable mCondQueue;
+  std::deque<KeyFrame*> mlpLoopKeyFrameQueue;
+  bool mbFinishRequested = false;
+  std::mutex mMutexProcessing;  // held while one keyframe is processed
+
+  // The keyframe being processed and what DetectLoop / ComputeSim3 found for it.
+  KeyFrame* mpCurrentKF = nullptr;
+  KeyFrame* mpMatchedKF = nullptr;
+  std::vector<std::pair<KeyFrameSet, int>> mvConsistentGroups;
+  std::vector<KeyFrame*> mvpEnoughConsistentCandidates;
+  std::vector<KeyFrame*> mvpCurrentConnectedKFs;
+  std::vector<MapPoint*> mvpCurrentMatchedPoints;
+  std::vector<MapPoint*> mvpLoopMapPoints;
+  Sim3Solver::Sim3 mScw;
+  long mLastLoopKFid = 0;
+
+  // Global BA: one at a time; a new loop stops the running one.
+  std::mutex mMutexGBA;
+  std::thread mThreadGBA;
+  bool mbStopGBA = false;
+  unsigned mFullBAIdx = 0;
+
+  std::mutex mMutexLoops;
+  std::vector<LoopEvent> mLoops;
+};
+
+}  // namespace sfgslam

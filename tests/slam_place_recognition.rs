@@ -1,0 +1,172 @@
+//! Place recognition end to end on `sfgslam synth tum` sequences: relocalisation after
+//! the camera goes blind, and loop closing on the `loop` preset (detected, reported in
+//! `stats.json`, and lowering the drift a run without it keeps).
+
+use std::path::Path;
+
+use sfgslam::cli::motion_args::MotionArgs;
+use sfgslam::eval::align::{align_trajectory, Alignment};
+use sfgslam::eval::ape::ape_errors;
+use sfgslam::eval::assoc::associate;
+use sfgslam::eval::PoseRelation;
+use sfgslam::motion::Variant;
+use sfgslam::slam::run::{run_rgbd_tum, RunOptions};
+use sfgslam::synth::{render_tum, TumPreset};
+use sfgslam::trajectory::Trajectory;
+
+fn options(out: &Path, loop_closing: bool) -> RunOptions {
+    RunOptions {
+        out: out.to_path_buf(),
+        deterministic: true,
+        realtime: false,
+        motion: MotionArgs {
+            variant: Variant::Off,
+            ..MotionArgs::default()
+        },
+        max_frames: None,
+        vocabulary: None,
+        loop_closing,
+    }
+}
+
+/// Per-frame translation errors (m) after one SE(3) alignment of the whole trajectory,
+/// with the stamps they belong to.
+fn aligned_errors(gt: &Path, est: &Path) -> (Vec<f64>, Vec<f64>) {
+    let gt = Trajectory::read_tum(gt).unwrap();
+    let est = Trajectory::read_tum(est).unwrap();
+    let (r, mut e) = associate(&gt, &est, 0.01, 0.0).unwrap();
+    align_trajectory(&mut e, &r, Alignment::Se3).unwrap();
+    let errs = ape_errors(&r, &e, PoseRelation::Trans).unwrap();
+    (e.stamps.clone(), errs)
+}
+
+fn rmse(errs: &[f64]) -> f64 {
+    (errs.iter().map(|x| x * x).sum::<f64>() / errs.len() as f64).sqrt()
+}
+
+fn stats(out: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(out.join("stats.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn relocalisation_recovers_after_fifteen_black_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = dir.path().join("seq");
+    let synth = render_tum(TumPreset::Static, 120, 5, &seq).unwrap();
+    // 15 black frames while the camera keeps moving: tracking is lost and the pose it
+    // comes back to is 0.5 s away from the last one it knew.
+    const BLACK: std::ops::Range<usize> = 55..70;
+    const RECOVERY_FRAMES: usize = 5;
+    let black = image::RgbImage::new(640, 480);
+    for i in BLACK {
+        black
+            .save(seq.join("rgb").join(format!("{}.png", synth.stems[i])))
+            .unwrap();
+    }
+    let out = dir.path().join("out");
+    let summary = run_rgbd_tum(
+        &synth.settings,
+        &seq,
+        &seq.join("associations.txt"),
+        &options(&out, true),
+    )
+    .unwrap();
+    assert_eq!(summary.frames, 120);
+    let st = stats(&out);
+    let state = |i: usize| st["frames"][i]["state"].as_str().unwrap().to_string();
+    for i in BLACK {
+        assert_ne!(state(i), "ok", "frame {i} is black");
+    }
+    let back = (BLACK.end..120)
+        .find(|&i| state(i) == "ok")
+        .expect("tracking never came back");
+    assert!(
+        back < BLACK.end + RECOVERY_FRAMES,
+        "relocalised at frame {back}, {} frames after the scene came back",
+        back - BLACK.end
+    );
+    for i in back..120 {
+        assert_eq!(state(i), "ok", "frame {i} after relocalisation");
+    }
+    // One alignment for the whole run: the poses after the gap must agree with the
+    // ground truth in the same frame as those before it (the map was not reset).
+    let (stamps, errs) = aligned_errors(
+        &seq.join("groundtruth.txt"),
+        &out.join("CameraTrajectory.txt"),
+    );
+    assert!(
+        stamps[0] <= synth.groundtruth.stamps[1],
+        "the map was reset"
+    );
+    let after: Vec<f64> = stamps
+        .iter()
+        .zip(&errs)
+        .filter(|(s, _)| **s >= synth.groundtruth.stamps[back])
+        .map(|(_, e)| *e)
+        .collect();
+    assert!(after.len() >= 120 - back - 1);
+    eprintln!(
+        "relocalised at frame {back}; ATE {:.2} cm overall, {:.2} cm after",
+        rmse(&errs) * 100.0,
+        rmse(&after) * 100.0
+    );
+    assert!(
+        rmse(&after) < 0.015,
+        "ATE after relocalisation {} m",
+        rmse(&after)
+    );
+    assert!(rmse(&errs) < 0.015, "ATE {} m", rmse(&errs));
+}
+
+#[test]
+fn loop_closing_detects_the_loop_and_removes_drift() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = dir.path().join("loop");
+    const FRAMES: usize = 600;
+    let synth = render_tum(TumPreset::Loop, FRAMES, 0, &seq).unwrap();
+    let mut ate = [0.0; 2];
+    for (k, loop_closing) in [true, false].into_iter().enumerate() {
+        let out = dir.path().join(format!("out-{loop_closing}"));
+        run_rgbd_tum(
+            &synth.settings,
+            &seq,
+            &seq.join("associations.txt"),
+            &options(&out, loop_closing),
+        )
+        .unwrap();
+        let loops = stats(&out)["loops"].as_array().unwrap().clone();
+        if loop_closing {
+            assert!(!loops.is_empty(), "no loop detected");
+            // The loop joins the end of the circuit to its start.
+            let first = &loops[0];
+            let t0 = synth.groundtruth.stamps[0];
+            let span = synth.groundtruth.stamps[FRAMES - 1] - t0;
+            assert!(
+                first["loop_stamp"].as_f64().unwrap() - t0 < 0.25 * span,
+                "{first}"
+            );
+            assert!(
+                first["stamp"].as_f64().unwrap() - t0 > 0.75 * span,
+                "{first}"
+            );
+        } else {
+            assert!(loops.is_empty(), "loop closing was off: {loops:?}");
+        }
+        let (_, errs) = aligned_errors(
+            &seq.join("groundtruth.txt"),
+            &out.join("KeyFrameTrajectory.txt"),
+        );
+        ate[k] = rmse(&errs);
+    }
+    eprintln!(
+        "keyframe ATE with loop closing {:.2} cm, without {:.2} cm",
+        ate[0] * 100.0,
+        ate[1] * 100.0
+    );
+    assert!(
+        ate[0] < 0.75 * ate[1],
+        "with {} m, without {} m",
+        ate[0],
+        ate[1]
+    );
+}
