@@ -6,7 +6,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sfgslam::bridge::vocab::ffi::{
     orb_descriptors_from_file, save_vocabulary, score, train_vocabulary, transform,
-    vocabularies_equal, vocabulary_info, Bow, BowVector, ORBVocabulary,
+    transform_masked, vocabularies_equal, vocabulary_info, Bow, BowVector, ORBVocabulary,
 };
 use std::sync::OnceLock;
 
@@ -138,6 +138,31 @@ fn bow_is_l1_normalised_and_the_feature_vector_partitions_the_descriptors() {
     let mid = transform(voc, &d, 2).unwrap().features;
     assert!(root.nodes.len() < features.nodes.len() && features.nodes.len() < mid.nodes.len());
     assert!(mid.nodes.len() < leaves.nodes.len());
+}
+
+#[test]
+fn masked_descriptors_take_no_part_in_the_bow_vector() {
+    let voc = trained();
+    let d = descriptors("graf1.png");
+    let n = d.len() / 32;
+    // Mask the first half: the result is that of the second half alone, with the
+    // feature vector still indexing the original rows.
+    let masked: Vec<bool> = (0..n).map(|i| i < n / 2).collect();
+    let half = transform_masked(voc, &d, &masked, 2).unwrap();
+    let second = transform(voc, &d[32 * (n / 2)..], 2).unwrap();
+    assert_eq!(half.bow, second.bow);
+    assert!(half.features.indices.iter().all(|&i| i as usize >= n / 2));
+    let shifted: Vec<u32> = second
+        .features
+        .indices
+        .iter()
+        .map(|&i| i + (n / 2) as u32)
+        .collect();
+    assert_eq!(half.features.indices, shifted);
+    // Everything masked: nothing to recognise; a mask of the wrong length is an error.
+    let all = transform_masked(voc, &d, &vec![true; n], 2).unwrap();
+    assert!(all.bow.words.is_empty() && all.features.indices.is_empty());
+    assert!(transform_masked(voc, &d, &[true], 2).is_err());
 }
 
 /// Parses a saved text vocabulary: (parent, is_leaf, descriptor, weight) per node.

@@ -103,10 +103,12 @@ rust::Vec<uint8_t> orb_descriptors_from_file(rust::Str path, int32_t n_features)
   return out;
 }
 
-Bow transform(const ORBVocabulary& voc, rust::Slice<const uint8_t> descriptors, int32_t levels_up) {
+Bow transform_masked(const ORBVocabulary& voc, rust::Slice<const uint8_t> descriptors,
+                     rust::Slice<const bool> masked, int32_t levels_up) {
   sfgslam::BowVector bow;
   sfgslam::FeatureVector features;
-  voc.Transform(Rows(descriptors), bow, features, levels_up);
+  voc.Transform(Rows(descriptors), std::vector<bool>(masked.begin(), masked.end()), bow, features,
+                levels_up);
   Bow out;
   out.bow = ToRust(bow);
   out.features.offsets.push_back(0);
@@ -116,6 +118,10 @@ Bow transform(const ORBVocabulary& voc, rust::Slice<const uint8_t> descriptors, 
     out.features.offsets.push_back(static_cast<uint32_t>(out.features.indices.size()));
   }
   return out;
+}
+
+Bow transform(const ORBVocabulary& voc, rust::Slice<const uint8_t> descriptors, int32_t levels_up) {
+  return transform_masked(voc, descriptors, {}, levels_up);
 }
 
 double score(const BowVector& a, const BowVector& b) {

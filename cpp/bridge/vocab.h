@@ -24,6 +24,8 @@ std::unique_ptr<ORBVocabulary> train_vocabulary(rust::Slice<const uint8_t> descr
                                                 int32_t levels, uint32_t seed);
 rust::Vec<uint8_t> orb_descriptors_from_file(rust::Str path, int32_t n_features);
 Bow transform(const ORBVocabulary& voc, rust::Slice<const uint8_t> descriptors, int32_t levels_up);
+Bow transform_masked(const ORBVocabulary& voc, rust::Slice<const uint8_t> descriptors,
+                     rust::Slice<const bool> masked, int32_t levels_up);
 double score(const BowVector& a, const BowVector& b);
 
 }  // namespace sfgslam::bridge::vocab

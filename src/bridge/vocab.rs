@@ -66,6 +66,14 @@ pub mod ffi {
 
         /// BoW and feature vector (nodes `levels_up` above the leaves; ORB-SLAM2: 4).
         fn transform(voc: &ORBVocabulary, descriptors: &[u8], levels_up: i32) -> Result<Bow>;
+        /// The same with the descriptors flagged in `masked` (one per row) left out, as
+        /// the core does for keypoints under the motion mask.
+        fn transform_masked(
+            voc: &ORBVocabulary,
+            descriptors: &[u8],
+            masked: &[bool],
+            levels_up: i32,
+        ) -> Result<Bow>;
         /// DBoW2 L1 score, in [0, 1].
         fn score(a: &BowVector, b: &BowVector) -> Result<f64>;
     }
