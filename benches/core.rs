@@ -91,6 +91,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             ..MotionArgs::default()
         },
         max_frames: None,
+        vocabulary: None,
+        loop_closing: true,
     };
     let t = render_tum(TumPreset::Static, 100, 1, &dir.path().join("tum"))?;
     let s = run_rgbd_tum(

@@ -195,17 +195,8 @@ int ORBmatcher::SearchByProjection(Frame& current, const Frame& last, float th, 
     if (mbCheckOrientation)
       rotHist[RotationBin(last.mvKeysUn[i].angle, current.mvKeysUn[bestIdx].angle)].push_back(bestIdx);
   }
-  if (mbCheckOrientation) {
-    int i1, i2, i3;
-    ComputeThreeMaxima(rotHist, i1, i2, i3);
-    for (int b = 0; b < HISTO_LENGTH; b++) {
-      if (b == i1 || b == i2 || b == i3) continue;
-      for (int idx : rotHist[b]) {
-        current.mvpMapPoints[idx] = nullptr;
-        nmatches--;
-      }
-    }
-  }
+  if (mbCheckOrientation)
+    nmatches -= DropRotationOutliers(rotHist, [&](int idx) { current.mvpMapPoints[idx] = nullptr; });
   return nmatches;
 }
 
@@ -352,14 +343,7 @@ int ORBmatcher::SearchForTriangulation(KeyFrame* kf1, KeyFrame* kf2, const Eigen
     if (mbCheckOrientation)
       rotHist[RotationBin(kp1.angle, kf2->mvKeysUn[bestIdx2].angle)].push_back(i1);
   }
-  if (mbCheckOrientation) {
-    int i1, i2, i3;
-    ComputeThreeMaxima(rotHist, i1, i2, i3);
-    for (int b = 0; b < HISTO_LENGTH; b++) {
-      if (b == i1 || b == i2 || b == i3) continue;
-      for (int idx : rotHist[b]) match12[idx] = -1;
-    }
-  }
+  if (mbCheckOrientation) DropRotationOutliers(rotHist, [&](int idx) { match12[idx] = -1; });
   matches.clear();
   for (int i = 0; i < kf1->N; i++)
     if (match12[i] >= 0) matches.emplace_back(i, match12[i]);
@@ -436,6 +420,63 @@ bool PassesRatio(int best, int second, float ratio) {
 Eigen::Vector3d Apply(const Sim3Solver::Sim3& S, const Eigen::Vector3d& x) {
   return S.s * (S.R * x) + S.t;
 }
+
+// The loop searches' common step: project mp, seen at p3Dc in kf's camera frame and at
+// distance `dist` from it, into kf; if it lands in the image and within the point's scale
+// range, return the keypoint at the predicted level (or one finer) within th x scale
+// with the least descriptor distance (in bestDist), skipping where skip(index) says; -1
+// when there is none.
+template <class Skip>
+int BestKeyPointFor(KeyFrame* kf, MapPoint* mp, const Eigen::Vector3d& p3Dc, float dist, float th,
+                    Skip skip, int& bestDist) {
+  bestDist = 256;
+  if (p3Dc.z() <= 0) return -1;
+  const double invz = 1.0 / p3Dc.z();
+  const float u = static_cast<float>(kf->mCam.fx * p3Dc.x() * invz + kf->mCam.cx);
+  const float v = static_cast<float>(kf->mCam.fy * p3Dc.y() * invz + kf->mCam.cy);
+  if (!kf->IsInImage(u, v)) return -1;
+  if (dist < mp->GetMinDistanceInvariance() || dist > mp->GetMaxDistanceInvariance()) return -1;
+  const int level = mp->PredictScale(dist, kf->mfLogScaleFactor, kf->mnScaleLevels);
+  const auto indices = kf->GetFeaturesInArea(u, v, th * kf->mvScaleFactors[level]);
+  const cv::Mat desc = mp->GetDescriptor();
+  int bestIdx = -1;
+  for (size_t idx : indices) {
+    if (skip(idx)) continue;
+    const int octave = kf->mvKeysUn[idx].octave;
+    if (octave < level - 1 || octave > level) continue;
+    const int d = ORBmatcher::DescriptorDistance(desc.ptr<uint8_t>(),
+                                                 kf->mDescriptors.ptr<uint8_t>(static_cast<int>(idx)));
+    if (d < bestDist) {
+      bestDist = d;
+      bestIdx = static_cast<int>(idx);
+    }
+  }
+  return bestIdx;
+}
+
+// Calls fn(indicesA, indicesB) for every vocabulary node both feature vectors have: BoW
+// matching compares descriptors only within a node.
+template <class Fn>
+void ForEachSharedNode(const FeatureVector& a, const FeatureVector& b, Fn fn) {
+  auto ia = a.begin();
+  auto ib = b.begin();
+  while (ia != a.end() && ib != b.end()) {
+    if (ia->first < ib->first) {
+      ia = a.lower_bound(ib->first);
+    } else if (ib->first < ia->first) {
+      ib = b.lower_bound(ia->first);
+    } else {
+      fn(ia->second, ib->second);
+      ++ia;
+      ++ib;
+    }
+  }
+}
+
+// Seen from Ow, within 60 degrees of the point's mean viewing direction (ORB-SLAM2).
+bool ViewedFrontally(MapPoint* mp, const Eigen::Vector3d& PO) {
+  return PO.dot(mp->GetNormal()) >= 0.5 * PO.norm();
+}
 }  // namespace
 
 int ORBmatcher::SearchByBoW(KeyFrame* kf, Frame& F, std::vector<MapPoint*>& matches) {
@@ -443,23 +484,13 @@ int ORBmatcher::SearchByBoW(KeyFrame* kf, Frame& F, std::vector<MapPoint*>& matc
   matches.assign(F.N, nullptr);
   std::vector<int> rotHist[HISTO_LENGTH];
   int nmatches = 0;
-  auto kit = kf->mFeatVec.begin();
-  auto fit = F.mFeatVec.begin();
-  while (kit != kf->mFeatVec.end() && fit != F.mFeatVec.end()) {
-    if (kit->first < fit->first) {
-      kit = kf->mFeatVec.lower_bound(fit->first);
-      continue;
-    }
-    if (fit->first < kit->first) {
-      fit = F.mFeatVec.lower_bound(kit->first);
-      continue;
-    }
-    for (unsigned ik : kit->second) {
+  ForEachSharedNode(kf->mFeatVec, F.mFeatVec, [&](const auto& inKF, const auto& inF) {
+    for (unsigned ik : inKF) {
       MapPoint* mp = mps[ik];
       if (!mp || mp->isBad()) continue;
       const uint8_t* dk = kf->mDescriptors.ptr<uint8_t>(static_cast<int>(ik));
       int best = 256, second = 256, bestIdx = -1;
-      for (unsigned jf : fit->second) {
+      for (unsigned jf : inF) {
         if (matches[jf]) continue;
         const int d = DescriptorDistance(dk, F.mDescriptors.ptr<uint8_t>(static_cast<int>(jf)));
         if (d < best) {
@@ -476,9 +507,7 @@ int ORBmatcher::SearchByBoW(KeyFrame* kf, Frame& F, std::vector<MapPoint*>& matc
       if (mbCheckOrientation)
         rotHist[RotationBin(kf->mvKeysUn[ik].angle, F.mvKeysUn[bestIdx].angle)].push_back(bestIdx);
     }
-    ++kit;
-    ++fit;
-  }
+  });
   if (mbCheckOrientation)
     nmatches -= DropRotationOutliers(rotHist, [&](int idx) { matches[idx] = nullptr; });
   return nmatches;
@@ -491,23 +520,13 @@ int ORBmatcher::SearchByBoW(KeyFrame* kf1, KeyFrame* kf2, std::vector<MapPoint*>
   std::vector<bool> matched2(kf2->N, false);
   std::vector<int> rotHist[HISTO_LENGTH];
   int nmatches = 0;
-  auto it1 = kf1->mFeatVec.begin();
-  auto it2 = kf2->mFeatVec.begin();
-  while (it1 != kf1->mFeatVec.end() && it2 != kf2->mFeatVec.end()) {
-    if (it1->first < it2->first) {
-      it1 = kf1->mFeatVec.lower_bound(it2->first);
-      continue;
-    }
-    if (it2->first < it1->first) {
-      it2 = kf2->mFeatVec.lower_bound(it1->first);
-      continue;
-    }
-    for (unsigned i1 : it1->second) {
+  ForEachSharedNode(kf1->mFeatVec, kf2->mFeatVec, [&](const auto& in1, const auto& in2) {
+    for (unsigned i1 : in1) {
       MapPoint* mp1 = mps1[i1];
       if (!mp1 || mp1->isBad()) continue;
       const uint8_t* d1 = kf1->mDescriptors.ptr<uint8_t>(static_cast<int>(i1));
       int best = 256, second = 256, bestIdx = -1;
-      for (unsigned i2 : it2->second) {
+      for (unsigned i2 : in2) {
         MapPoint* mp2 = mps2[i2];
         if (matched2[i2] || !mp2 || mp2->isBad()) continue;
         const int d = DescriptorDistance(d1, kf2->mDescriptors.ptr<uint8_t>(static_cast<int>(i2)));
@@ -527,9 +546,7 @@ int ORBmatcher::SearchByBoW(KeyFrame* kf1, KeyFrame* kf2, std::vector<MapPoint*>
         rotHist[RotationBin(kf1->mvKeysUn[i1].angle, kf2->mvKeysUn[bestIdx].angle)].push_back(
             static_cast<int>(i1));
     }
-    ++it1;
-    ++it2;
-  }
+  });
   if (mbCheckOrientation)
     nmatches -= DropRotationOutliers(rotHist, [&](int idx) { matches12[idx] = nullptr; });
   return nmatches;
@@ -543,39 +560,17 @@ int ORBmatcher::SearchByProjection(KeyFrame* kf, const Sim3Solver::Sim3& Scw,
   MapPointSet already;
   for (MapPoint* mp : matched)
     if (mp) already.insert(mp);
-  const Camera& cam = kf->mCam;
   int nmatches = 0;
   for (MapPoint* mp : points) {
     if (!mp || mp->isBad() || already.count(mp)) continue;
     const Eigen::Vector3d p3Dw = mp->GetWorldPos();
-    // Only the direction matters for the projection: the scale divides out.
-    const Eigen::Vector3d p3Dc = Apply(Scw, p3Dw);
-    if (p3Dc.z() <= 0) continue;
-    const double invz = 1.0 / p3Dc.z();
-    const float u = static_cast<float>(cam.fx * p3Dc.x() * invz + cam.cx);
-    const float v = static_cast<float>(cam.fy * p3Dc.y() * invz + cam.cy);
-    if (!kf->IsInImage(u, v)) continue;
     const Eigen::Vector3d PO = p3Dw - Ow;
-    const float dist = static_cast<float>(PO.norm());
-    if (dist < mp->GetMinDistanceInvariance() || dist > mp->GetMaxDistanceInvariance()) continue;
-    if (PO.dot(mp->GetNormal()) < 0.5 * dist) continue;  // viewed within 60 degrees
-    const int level = mp->PredictScale(dist, kf->mfLogScaleFactor, kf->mnScaleLevels);
-    const float radius = th * kf->mvScaleFactors[level];
-    const auto indices = kf->GetFeaturesInArea(u, v, radius);
-    if (indices.empty()) continue;
-    const cv::Mat desc = mp->GetDescriptor();
-    int bestDist = 256, bestIdx = -1;
-    for (size_t idx : indices) {
-      if (matched[idx]) continue;
-      const int octave = kf->mvKeysUn[idx].octave;
-      if (octave < level - 1 || octave > level) continue;
-      const int d = DescriptorDistance(desc.ptr<uint8_t>(), kf->mDescriptors.ptr<uint8_t>(static_cast<int>(idx)));
-      if (d < bestDist) {
-        bestDist = d;
-        bestIdx = static_cast<int>(idx);
-      }
-    }
-    if (bestDist > TH_LOW) continue;
+    if (!ViewedFrontally(mp, PO)) continue;
+    int bestDist;
+    // Only the direction matters for the projection: the scale of Scw divides out.
+    const int bestIdx = BestKeyPointFor(kf, mp, Apply(Scw, p3Dw), static_cast<float>(PO.norm()), th,
+                                        [&](size_t idx) { return matched[idx] != nullptr; }, bestDist);
+    if (bestIdx < 0 || bestDist > TH_LOW) continue;
     matched[bestIdx] = mp;
     nmatches++;
   }
@@ -603,30 +598,11 @@ int ORBmatcher::SearchBySim3(KeyFrame* kf1, KeyFrame* kf2, std::vector<MapPoint*
     if (i2 >= 0 && i2 < kf2->N) already2[i2] = true;
   }
 
-  // Best keypoint of `kf` for a point seen in camera coordinates p3Dc (world position
-  // p3Dw for the distance checks, through the camera centre Ow); -1 when none.
   auto searchIn = [&](KeyFrame* kf, MapPoint* mp, const Eigen::Vector3d& p3Dc) {
-    if (p3Dc.z() <= 0) return -1;
-    const double invz = 1.0 / p3Dc.z();
-    const float u = static_cast<float>(kf->mCam.fx * p3Dc.x() * invz + kf->mCam.cx);
-    const float v = static_cast<float>(kf->mCam.fy * p3Dc.y() * invz + kf->mCam.cy);
-    if (!kf->IsInImage(u, v)) return -1;
-    const float dist = static_cast<float>(p3Dc.norm());
-    if (dist < mp->GetMinDistanceInvariance() || dist > mp->GetMaxDistanceInvariance()) return -1;
-    const int level = mp->PredictScale(dist, kf->mfLogScaleFactor, kf->mnScaleLevels);
-    const auto indices = kf->GetFeaturesInArea(u, v, th * kf->mvScaleFactors[level]);
-    const cv::Mat desc = mp->GetDescriptor();
-    int bestDist = 256, bestIdx = -1;
-    for (size_t idx : indices) {
-      const int octave = kf->mvKeysUn[idx].octave;
-      if (octave < level - 1 || octave > level) continue;
-      const int d = DescriptorDistance(desc.ptr<uint8_t>(), kf->mDescriptors.ptr<uint8_t>(static_cast<int>(idx)));
-      if (d < bestDist) {
-        bestDist = d;
-        bestIdx = static_cast<int>(idx);
-      }
-    }
-    return bestDist <= TH_HIGH ? bestIdx : -1;
+    int bestDist;
+    const int idx = BestKeyPointFor(kf, mp, p3Dc, static_cast<float>(p3Dc.norm()), th,
+                                    [](size_t) { return false; }, bestDist);
+    return bestDist <= TH_HIGH ? idx : -1;
   };
 
   std::vector<int> match1(kf1->N, -1), match2(kf2->N, -1);
@@ -655,37 +631,18 @@ int ORBmatcher::SearchBySim3(KeyFrame* kf1, KeyFrame* kf2, std::vector<MapPoint*
 int ORBmatcher::Fuse(KeyFrame* kf, const Sim3Solver::Sim3& Scw, const std::vector<MapPoint*>& mapPoints,
                      float th, std::vector<MapPoint*>& replacePoint) {
   const Eigen::Vector3d Ow = -(Scw.R.transpose() * Scw.t) / Scw.s;
-  const Camera& cam = kf->mCam;
   replacePoint.assign(mapPoints.size(), nullptr);
   int nFused = 0;
   for (size_t j = 0; j < mapPoints.size(); j++) {
     MapPoint* mp = mapPoints[j];
     if (!mp || mp->isBad() || mp->IsInKeyFrame(kf)) continue;
     const Eigen::Vector3d p3Dw = mp->GetWorldPos();
-    const Eigen::Vector3d p3Dc = Apply(Scw, p3Dw);
-    if (p3Dc.z() <= 0) continue;
-    const double invz = 1.0 / p3Dc.z();
-    const float u = static_cast<float>(cam.fx * p3Dc.x() * invz + cam.cx);
-    const float v = static_cast<float>(cam.fy * p3Dc.y() * invz + cam.cy);
-    if (!kf->IsInImage(u, v)) continue;
     const Eigen::Vector3d PO = p3Dw - Ow;
-    const float dist = static_cast<float>(PO.norm());
-    if (dist < mp->GetMinDistanceInvariance() || dist > mp->GetMaxDistanceInvariance()) continue;
-    if (PO.dot(mp->GetNormal()) < 0.5 * dist) continue;
-    const int level = mp->PredictScale(dist, kf->mfLogScaleFactor, kf->mnScaleLevels);
-    const auto indices = kf->GetFeaturesInArea(u, v, th * kf->mvScaleFactors[level]);
-    const cv::Mat desc = mp->GetDescriptor();
-    int bestDist = 256, bestIdx = -1;
-    for (size_t idx : indices) {
-      const int octave = kf->mvKeysUn[idx].octave;
-      if (octave < level - 1 || octave > level) continue;
-      const int d = DescriptorDistance(desc.ptr<uint8_t>(), kf->mDescriptors.ptr<uint8_t>(static_cast<int>(idx)));
-      if (d < bestDist) {
-        bestDist = d;
-        bestIdx = static_cast<int>(idx);
-      }
-    }
-    if (bestDist > TH_LOW) continue;
+    if (!ViewedFrontally(mp, PO)) continue;
+    int bestDist;
+    const int bestIdx = BestKeyPointFor(kf, mp, Apply(Scw, p3Dw), static_cast<float>(PO.norm()), th,
+                                        [](size_t) { return false; }, bestDist);
+    if (bestIdx < 0 || bestDist > TH_LOW) continue;
     MapPoint* inKF = kf->GetMapPoint(bestIdx);
     if (inKF) {
       if (!inKF->isBad()) replacePoint[j] = inKF;
