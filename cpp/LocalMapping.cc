@@ -1,7 +1,9 @@
 #include "LocalMapping.h"
 
 #include <cmath>
+#include <chrono>
 #include <exception>
+#include <thread>
 
 #include <Eigen/LU>
 #include <Eigen/SVD>
@@ -36,6 +38,8 @@ constexpr int kFuseSecondNeighbours = 5;
 // at the same or a finer scale.
 constexpr int kRedundantObservers = 3;
 constexpr float kRedundantShare = 0.9f;
+// How often a pause checks whether local mapping has drained its queue.
+constexpr int kPausePollMs = 1;
 // Local BA only once the map has more than two keyframes.
 constexpr long kMinKeyFramesForBA = 2;
 
@@ -82,9 +86,35 @@ void LocalMapping::InterruptBA() {
   mbAbortBA = true;
 }
 
-std::unique_lock<std::mutex> LocalMapping::Pause() {
-  InterruptBA();
-  return std::unique_lock<std::mutex>(mMutexProcessing);
+LocalMapping::Pause::Pause(LocalMapping* localMapper) : mpLocalMapper(localMapper) {
+  {
+    std::lock_guard<std::mutex> lock(localMapper->mMutexNewKFs);
+    localMapper->mbStopRequested = true;
+  }
+  // A frame being tracked may still insert a keyframe: it holds the map for the whole
+  // frame, so once the map is free no new keyframe can come.
+  { std::lock_guard<std::mutex> wait(localMapper->mpMap->mMutexMapUpdate); }
+  // Local mapping drains its queue, then stops between keyframes.
+  while (localMapper->KeyframesInQueue() > 0 && !localMapper->FinishRequested())
+    std::this_thread::sleep_for(std::chrono::milliseconds(kPausePollMs));
+  localMapper->InterruptBA();
+  mLock = std::unique_lock<std::mutex>(localMapper->mMutexProcessing);
+}
+
+LocalMapping::Pause::~Pause() {
+  mLock.unlock();
+  std::lock_guard<std::mutex> lock(mpLocalMapper->mMutexNewKFs);
+  mpLocalMapper->mbStopRequested = false;
+}
+
+bool LocalMapping::StopRequested() {
+  std::lock_guard<std::mutex> lock(mMutexNewKFs);
+  return mbStopRequested;
+}
+
+bool LocalMapping::FinishRequested() {
+  std::lock_guard<std::mutex> lock(mMutexNewKFs);
+  return mbFinishRequested;
 }
 
 void LocalMapping::RequestFinish() {

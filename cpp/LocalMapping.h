@@ -22,9 +22,23 @@ class LocalMapping {
   explicit LocalMapping(Map* map);
   // Processed keyframes go on to loop closing.
   void SetLoopCloser(LoopClosing* loopCloser) { mpLoopCloser = loopCloser; }
-  // Stops local mapping between keyframes (ORB-SLAM2's RequestStop / Release): aborts a
-  // running local BA and holds the lock it takes per keyframe until the returned lock dies.
-  std::unique_lock<std::mutex> Pause();
+  // ORB-SLAM2's RequestStop / isStopped / Release, for loop closing: while a Pause lives,
+  // tracking makes no keyframes and local mapping is idle with an empty queue, so every
+  // keyframe is in the map (and in the spanning tree) when loop closing corrects it.
+  class Pause {
+   public:
+    explicit Pause(LocalMapping* localMapper);
+    ~Pause();
+    Pause(const Pause&) = delete;
+    Pause& operator=(const Pause&) = delete;
+
+   private:
+    LocalMapping* mpLocalMapper;
+    std::unique_lock<std::mutex> mLock;
+  };
+  // Tracking asks before making a keyframe.
+  bool StopRequested();
+  bool FinishRequested();
 
   // Thread body: processes keyframes until RequestFinish.
   void Run();
@@ -55,6 +69,7 @@ class LocalMapping {
   Map* mpMap;
   LoopClosing* mpLoopCloser = nullptr;
   std::mutex mMutexProcessing;  // held while one keyframe is processed
+  bool mbStopRequested = false;  // under mMutexNewKFs
   KeyFrame* mpCurrentKeyFrame = nullptr;
   std::list<MapPoint*> mlpRecentAddedMapPoints;
 

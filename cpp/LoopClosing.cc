@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <exception>
 #include <limits>
+#include <optional>
 
 #include "KeyFrame.h"
 #include "KeyFrameDatabase.h"
@@ -422,8 +423,8 @@ void LoopClosing::CorrectLoop() {
   // Local mapping stops between keyframes; a running global BA is abandoned (its map is
   // about to change under it) and a new one starts after the correction.
   StopGlobalBA();  // before pausing: its merge pauses local mapping too
-  std::unique_lock<std::mutex> paused;
-  if (mpLocalMapper && mbThreaded) paused = mpLocalMapper->Pause();
+  std::optional<LocalMapping::Pause> paused;
+  if (mpLocalMapper && mbThreaded) paused.emplace(mpLocalMapper);
   {
     std::lock_guard<std::mutex> lock(mpMap->mMutexMapUpdate);
     cur->UpdateConnections();
@@ -495,7 +496,7 @@ void LoopClosing::CorrectLoop() {
     mLoops.push_back(e);
   }
   mLastLoopKFid = cur->mnId;
-  if (paused.owns_lock()) paused.unlock();
+  paused.reset();
   StartGlobalBA(cur->mnId);
 }
 
@@ -549,8 +550,8 @@ void LoopClosing::RunGlobalBundleAdjustment(long loopKF) {
   if (mbStopGBA) return;
   // Merge: keyframes made while the BA ran follow their parent's correction through the
   // spanning tree; points not in the BA follow their reference keyframe.
-  std::unique_lock<std::mutex> paused;
-  if (mpLocalMapper && mbThreaded) paused = mpLocalMapper->Pause();
+  std::optional<LocalMapping::Pause> paused;
+  if (mpLocalMapper && mbThreaded) paused.emplace(mpLocalMapper);
   std::lock_guard<std::mutex> lock(mpMap->mMutexMapUpdate);
   std::vector<KeyFrame*> all = mpMap->GetAllKeyFrames();
   std::deque<KeyFrame*> toCheck;

@@ -473,6 +473,8 @@ void Tracking::SearchLocalPoints() {
 }
 
 bool Tracking::NeedNewKeyFrame() {
+  // Loop closing is about to correct the map (or merge a global BA): no keyframe now.
+  if (mpLocalMapper->StopRequested()) return false;
   const long nKFs = mpMap->KeyFramesInMap();
   // Not right after a relocalisation (unless the map is still small).
   if (mnLastRelocFrameId >= 0 && mCurrentFrame.mnId < mnLastRelocFrameId + mMaxFrames && nKFs > mMaxFrames)

@@ -124,14 +124,22 @@ fn loop_closing_detects_the_loop_and_removes_drift() {
     let seq = dir.path().join("loop");
     const FRAMES: usize = 600;
     let synth = render_tum(TumPreset::Loop, FRAMES, 0, &seq).unwrap();
-    let mut ate = [0.0; 2];
-    for (k, loop_closing) in [true, false].into_iter().enumerate() {
-        let out = dir.path().join(format!("out-{loop_closing}"));
+    // Lockstep with and without loop closing, then threaded as users run it (loop
+    // closing and global BA in their own threads).
+    let mut ate = [0.0; 3];
+    for (k, (loop_closing, deterministic)) in [(true, true), (false, true), (true, false)]
+        .into_iter()
+        .enumerate()
+    {
+        let out = dir.path().join(format!("out-{k}"));
         run_rgbd_tum(
             &synth.settings,
             &seq,
             &seq.join("associations.txt"),
-            &options(&out, loop_closing),
+            &RunOptions {
+                deterministic,
+                ..options(&out, loop_closing)
+            },
         )
         .unwrap();
         let loops = stats(&out)["loops"].as_array().unwrap().clone();
@@ -159,14 +167,21 @@ fn loop_closing_detects_the_loop_and_removes_drift() {
         ate[k] = rmse(&errs);
     }
     eprintln!(
-        "keyframe ATE with loop closing {:.2} cm, without {:.2} cm",
+        "keyframe ATE with loop closing {:.2} cm, without {:.2} cm, threaded {:.2} cm",
         ate[0] * 100.0,
-        ate[1] * 100.0
+        ate[1] * 100.0,
+        ate[2] * 100.0
     );
     assert!(
         ate[0] < 0.75 * ate[1],
         "with {} m, without {} m",
         ate[0],
+        ate[1]
+    );
+    assert!(
+        ate[2] < ate[1],
+        "threaded {} m, without {} m",
+        ate[2],
         ate[1]
     );
 }
