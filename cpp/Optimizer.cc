@@ -1,6 +1,8 @@
 #include "Optimizer.h"
 
+#include <algorithm>
 #include <exception>
+#include <mutex>
 #include <vector>
 
 #include "Frame.h"
@@ -153,6 +155,76 @@ void Optimizer::LocalBundleAdjustment(KeyFrame* kf, bool* stop, Map* map) {
     pointMP[i]->SetWorldPos(bapoints[i].Xw);
     pointMP[i]->UpdateNormalAndDepth();
   }
+}
+
+bool Optimizer::GlobalBundleAdjustment(Map* map, int iterations, bool* stop, bool lockMap) {
+  std::vector<KeyFrame*> keyframes;
+  for (KeyFrame* k : map->GetAllKeyFrames())
+    if (!k->isBad()) keyframes.push_back(k);
+  if (keyframes.empty()) return true;
+  long originId = keyframes.front()->mnId;
+  for (KeyFrame* k : keyframes) originId = std::min(originId, k->mnId);
+
+  std::vector<optimize::BAPose> poses;
+  KeyFrameMap<size_t> poseIndex;
+  for (KeyFrame* k : keyframes) {
+    poseIndex[k] = poses.size();
+    optimize::BAPose p;
+    p.Tcw = k->GetPose();
+    p.fixed = k->mnId == originId;
+    poses.push_back(p);
+  }
+
+  std::vector<optimize::BAPoint> bapoints;
+  std::vector<MapPoint*> pointMP;
+  std::vector<optimize::BAObservation> obs;
+  for (MapPoint* mp : map->GetAllMapPoints()) {
+    if (mp->isBad()) continue;
+    const size_t before = obs.size();
+    const size_t pointIdx = bapoints.size();
+    for (auto& [k, idx] : mp->GetObservations()) {
+      auto it = poseIndex.find(k);
+      if (it == poseIndex.end()) continue;
+      if (k->mvbMasked[idx]) continue;  // the mask rule: no residual from a masked keypoint
+      optimize::BAObservation o;
+      o.pose = it->second;
+      o.point = pointIdx;
+      o.uv = Eigen::Vector2d(k->mvKeysUn[idx].pt.x, k->mvKeysUn[idx].pt.y);
+      o.uR = k->mvuRight[idx];
+      o.invSigma2 = k->mvInvLevelSigma2[k->mvKeysUn[idx].octave];
+      obs.push_back(o);
+    }
+    if (obs.size() == before) continue;
+    optimize::BAPoint p;
+    p.Xw = mp->GetWorldPos();
+    bapoints.push_back(p);
+    pointMP.push_back(mp);
+  }
+  if (obs.empty()) return !(stop && *stop);
+
+  optimize::BAOptions options;
+  options.firstIterations = iterations;
+  options.secondIterations = 0;  // one robust pass, no outlier round (ORB-SLAM2's global BA)
+  options.stop = stop;
+  bool finished = false;
+  try {
+    finished = optimize::BundleAdjust(ToPinhole(keyframes.front()->mCam), poses, bapoints, obs,
+                                      options);
+  } catch (const std::exception&) {
+    return false;  // degenerate input: keep the map as it is rather than write garbage back
+  }
+  if (!finished) return false;
+
+  std::unique_lock<std::mutex> lock(map->mMutexMapUpdate, std::defer_lock);
+  if (lockMap) lock.lock();
+  for (size_t i = 0; i < keyframes.size(); i++)
+    if (!poses[i].fixed) keyframes[i]->SetPose(poses[i].Tcw);
+  for (size_t i = 0; i < pointMP.size(); i++) {
+    if (pointMP[i]->isBad()) continue;
+    pointMP[i]->SetWorldPos(bapoints[i].Xw);
+    pointMP[i]->UpdateNormalAndDepth();
+  }
+  return true;
 }
 
 }  // namespace sfgslam

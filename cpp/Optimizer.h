@@ -19,6 +19,15 @@ class Optimizer {
   // the other keyframes that see those points are held fixed. Outlier observations
   // are removed from the map afterwards. `stop` is polled (may be null).
   static void LocalBundleAdjustment(KeyFrame* kf, bool* stop, Map* map);
+  // Global BA (ORB-SLAM2's GlobalBundleAdjustemnt): every good keyframe and map point of
+  // the map, `iterations` Levenberg-Marquardt iterations under the Huber kernel, the
+  // first keyframe (lowest id: the map's origin) held fixed. Masked keypoints add no
+  // residual; a point seen only through masked keypoints is left out. No outlier is
+  // erased (as ORB-SLAM2). Returns true when the result was written back; false, with the
+  // map untouched, when `stop` (polled, may be null) was raised or the input was
+  // degenerate. With lockMap the write-back holds
+  // Map::mMutexMapUpdate (the loop-closing thread); without, the caller holds it.
+  static bool GlobalBundleAdjustment(Map* map, int iterations, bool* stop, bool lockMap = false);
 };
 
 }  // namespace sfgslam
