@@ -108,6 +108,16 @@ Frame::Frame(const cv::Mat& gray, const cv::Mat& depth, const cv::Mat& mask, dou
   AssignFeaturesToGrid();
 }
 
+Frame::Frame(const cv::Mat& gray, const cv::Mat& mask, double timeStamp, ORBextractor* extractor,
+             const Camera& cam, long id)
+    : mTimeStamp(timeStamp), mnId(id), mCam(cam) {
+  CheckImage(gray, "image");
+  CheckMask(mask, gray);
+  (*extractor)(gray, mvKeys, mDescriptors);
+  ExtractCommon(mask, extractor);  // leaves mvuRight / mvDepth at -1: monocular
+  AssignFeaturesToGrid();
+}
+
 void Frame::ExtractCommon(const cv::Mat& mask, ORBextractor* extractor) {
   N = static_cast<int>(mvKeys.size());
   mnScaleLevels = extractor->GetLevels();

@@ -46,6 +46,9 @@ class Frame {
   // RGB-D: grey image and registered depth in metres (CV_32F, 0 = no depth).
   Frame(const cv::Mat& gray, const cv::Mat& depth, const cv::Mat& mask, double timeStamp,
         ORBextractor* extractor, const Camera& cam, long id);
+  // Monocular: grey image only; no keypoint has depth (mvuRight = mvDepth = -1).
+  Frame(const cv::Mat& gray, const cv::Mat& mask, double timeStamp, ORBextractor* extractor,
+        const Camera& cam, long id);
 
   void SetPose(const Eigen::Matrix4d& Tcw);
   const Eigen::Matrix4d& GetPose() const { return mTcw; }

@@ -233,6 +233,30 @@ int KeyFrame::TrackedMapPoints(int minObs) {
   return n;
 }
 
+float KeyFrame::ComputeSceneMedianDepth(int q) {
+  std::vector<MapPoint*> mps;
+  Eigen::Matrix4d Tcw;
+  {
+    std::lock_guard<std::mutex> lock(mMutexFeatures);
+    mps = mvpMapPoints;
+  }
+  {
+    std::lock_guard<std::mutex> lock(mMutexPose);
+    Tcw = mTcw;
+  }
+  std::vector<float> depths;
+  depths.reserve(mps.size());
+  for (MapPoint* mp : mps) {
+    if (!mp || mp->isBad()) continue;
+    const Eigen::Vector3d X = mp->GetWorldPos();
+    depths.push_back(static_cast<float>(Tcw.block<1, 3>(2, 0).dot(X) + Tcw(2, 3)));
+  }
+  if (depths.empty() || q < 1) return -1.0f;
+  const size_t k = (depths.size() - 1) / static_cast<size_t>(q);
+  std::nth_element(depths.begin(), depths.begin() + static_cast<long>(k), depths.end());
+  return depths[k];
+}
+
 std::vector<size_t> KeyFrame::GetFeaturesInArea(float x, float y, float r) const {
   std::vector<size_t> indices;
   const int minCellX = std::max(0, static_cast<int>(std::floor((x - mCam.minX - r) * mCam.gridWidthInv)));

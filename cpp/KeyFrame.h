@@ -52,6 +52,10 @@ class KeyFrame {
   MapPoint* GetMapPoint(size_t idx);
   // Map points seen by at least minObs keyframes.
   int TrackedMapPoints(int minObs);
+  // The depth (camera z) of its map points at quantile 1/q (q = 2: the median);
+  // -1 without map points. Monocular scale: initial map normalisation, triangulation
+  // baseline test.
+  float ComputeSceneMedianDepth(int q);
 
   std::vector<size_t> GetFeaturesInArea(float x, float y, float r) const;
   bool UnprojectStereo(int i, Eigen::Vector3d& x3D);

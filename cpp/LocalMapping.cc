@@ -16,20 +16,28 @@ namespace sfgslam {
 
 namespace {
 // Map point culling (ORB-SLAM2): found/visible under 0.25, or, two keyframes after
-// creation, seen by at most 3 keyframes (stereo/RGB-D); checked for three keyframes.
+// creation, seen by at most 3 keyframes (stereo/RGB-D; 2 monocular); checked for three
+// keyframes.
 constexpr float kMinFoundRatio = 0.25f;
 constexpr int kMinObservationsStereo = 3;
+constexpr int kMinObservationsMono = 2;
 constexpr long kCullingProbation = 2;
 constexpr long kCullingWindow = 3;
-// Triangulation with the 10 best covisible keyframes, ratio 0.6.
+// Triangulation with the 10 best covisible keyframes (20 monocular), ratio 0.6.
 constexpr int kTriangulationNeighbours = 10;
+constexpr int kTriangulationNeighboursMono = 20;
+// Monocular: a neighbour whose baseline is under 1% of its median scene depth gives
+// no parallax worth triangulating.
+constexpr double kMinBaselineDepthRatio = 0.01;
+constexpr int kMedianQuantile = 2;
 constexpr float kTriangulationRatio = 0.6f;
 constexpr double kMaxParallaxCos = 0.9998;
 constexpr double kChi2Mono = 5.991;
 constexpr double kChi2Stereo = 7.8;
 constexpr float kScaleConsistency = 1.5f;
-// Fusion: 10 first-order and 5 second-order neighbours.
+// Fusion: 10 first-order (20 monocular) and 5 second-order neighbours.
 constexpr int kFuseNeighbours = 10;
+constexpr int kFuseNeighboursMono = 20;
 constexpr int kFuseSecondNeighbours = 5;
 // Keyframe culling: redundant when > 90% of its close points are seen by >= 3 others
 // at the same or a finer scale.
@@ -45,7 +53,7 @@ Eigen::Matrix3d Skew(const Eigen::Vector3d& v) {
 }
 }  // namespace
 
-LocalMapping::LocalMapping(Map* map) : mpMap(map) {}
+LocalMapping::LocalMapping(Map* map, bool monocular) : mpMap(map), mbMonocular(monocular) {}
 
 void LocalMapping::InsertKeyFrame(KeyFrame* kf) {
   {
@@ -187,6 +195,7 @@ void LocalMapping::ProcessNewKeyFrame() {
 void LocalMapping::MapPointCulling() {
   std::lock_guard<std::mutex> lock(mpMap->mMutexMapUpdate);
   const long current = mpCurrentKeyFrame->mnId;
+  const int minObservations = mbMonocular ? kMinObservationsMono : kMinObservationsStereo;
   for (auto it = mlpRecentAddedMapPoints.begin(); it != mlpRecentAddedMapPoints.end();) {
     MapPoint* mp = *it;
     if (mp->isBad()) {
@@ -195,7 +204,7 @@ void LocalMapping::MapPointCulling() {
       mp->SetBadFlag();
       it = mlpRecentAddedMapPoints.erase(it);
     } else if (current - mp->mnFirstKFid >= kCullingProbation &&
-               mp->Observations() <= kMinObservationsStereo) {
+               mp->Observations() <= minObservations) {
       mp->SetBadFlag();
       it = mlpRecentAddedMapPoints.erase(it);
     } else if (current - mp->mnFirstKFid >= kCullingWindow) {
@@ -220,7 +229,8 @@ Eigen::Matrix3d LocalMapping::ComputeF12(KeyFrame* kf1, KeyFrame* kf2) {
 
 void LocalMapping::CreateNewMapPoints() {
   KeyFrame* kf1 = mpCurrentKeyFrame;
-  const std::vector<KeyFrame*> neighbours = kf1->GetBestCovisibilityKeyFrames(kTriangulationNeighbours);
+  const std::vector<KeyFrame*> neighbours = kf1->GetBestCovisibilityKeyFrames(
+      mbMonocular ? kTriangulationNeighboursMono : kTriangulationNeighbours);
   ORBmatcher matcher(kTriangulationRatio, false);
   const Eigen::Matrix4d T1 = kf1->GetPose();
   const Eigen::Matrix3d Rcw1 = T1.block<3, 3>(0, 0), Rwc1 = Rcw1.transpose();
@@ -232,7 +242,13 @@ void LocalMapping::CreateNewMapPoints() {
     if (n > 0 && CheckNewKeyFrames()) return;
     KeyFrame* kf2 = neighbours[n];
     const Eigen::Vector3d Ow2 = kf2->GetCameraCenter();
-    if ((Ow2 - Ow1).norm() < kf2->mCam.b) continue;  // baseline under the stereo one
+    const double baseline = (Ow2 - Ow1).norm();
+    if (mbMonocular) {
+      const float medianDepth2 = kf2->ComputeSceneMedianDepth(kMedianQuantile);
+      if (medianDepth2 <= 0 || baseline / medianDepth2 < kMinBaselineDepthRatio) continue;
+    } else if (baseline < kf2->mCam.b) {
+      continue;  // baseline under the stereo one
+    }
     const Eigen::Matrix3d F12 = ComputeF12(kf1, kf2);
     std::vector<std::pair<size_t, size_t>> matches;
     matcher.SearchForTriangulation(kf1, kf2, F12, matches, false);
@@ -317,7 +333,8 @@ void LocalMapping::CreateNewMapPoints() {
 void LocalMapping::SearchInNeighbors() {
   KeyFrame* cur = mpCurrentKeyFrame;
   std::vector<KeyFrame*> targets;
-  for (KeyFrame* kf : cur->GetBestCovisibilityKeyFrames(kFuseNeighbours)) {
+  for (KeyFrame* kf :
+       cur->GetBestCovisibilityKeyFrames(mbMonocular ? kFuseNeighboursMono : kFuseNeighbours)) {
     if (kf->isBad() || kf->mnFuseTargetForKF == cur->mnId) continue;
     targets.push_back(kf);
     kf->mnFuseTargetForKF = cur->mnId;
@@ -361,8 +378,8 @@ void LocalMapping::KeyFrameCulling() {
     for (size_t i = 0; i < mps.size(); i++) {
       MapPoint* mp = mps[i];
       if (!mp || mp->isBad()) continue;
-      // Only close points count for stereo / RGB-D keyframes.
-      if (kf->mvDepth[i] > kf->mCam.thDepth || kf->mvDepth[i] < 0) continue;
+      // Only close points count for stereo / RGB-D keyframes; every point for monocular.
+      if (!mbMonocular && (kf->mvDepth[i] > kf->mCam.thDepth || kf->mvDepth[i] < 0)) continue;
       nPoints++;
       if (mp->Observations() <= kRedundantObservers) continue;
       const int level = kf->mvKeysUn[i].octave;

@@ -18,7 +18,8 @@ class MapPoint;
 
 class LocalMapping {
  public:
-  explicit LocalMapping(Map* map);
+  // `monocular`: keyframes without depth (ORB-SLAM2's mbMonocular rules).
+  explicit LocalMapping(Map* map, bool monocular = false);
 
   // Thread body: processes keyframes until RequestFinish.
   void Run();
@@ -47,6 +48,7 @@ class LocalMapping {
   void ResetIfRequested();
 
   Map* mpMap;
+  const bool mbMonocular;
   KeyFrame* mpCurrentKeyFrame = nullptr;
   std::list<MapPoint*> mlpRecentAddedMapPoints;
 

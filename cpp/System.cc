@@ -19,7 +19,7 @@ Eigen::Matrix4d Inverse(const Eigen::Matrix4d& T) {
 
 System::System(const SystemSettings& settings) : mSettings(settings) {
   mpMap = std::make_unique<Map>();
-  mpLocalMapper = std::make_unique<LocalMapping>(mpMap.get());
+  mpLocalMapper = std::make_unique<LocalMapping>(mpMap.get(), settings.sensor == Sensor::MONOCULAR);
   mpTracker = std::make_unique<Tracking>(settings, mpMap.get(), mpLocalMapper.get());
   if (!settings.deterministic) mLocalMappingThread = std::thread([this] { mpLocalMapper->Run(); });
 }
@@ -56,7 +56,7 @@ TrackOutput System::Output(const Eigen::Matrix4d& Tcw) {
 TrackOutput System::TrackRGBD(const cv::Mat& gray, const cv::Mat& depthMetres, const cv::Mat& mask,
                               double stamp) {
   if (mbShutdown) throw std::logic_error("System: TrackRGBD after Shutdown");
-  if (mSettings.sensor != Sensor::RGBD) throw std::logic_error("System: TrackRGBD on a stereo system");
+  if (mSettings.sensor != Sensor::RGBD) throw std::logic_error("System: TrackRGBD on a non-RGB-D system");
   const Eigen::Matrix4d Tcw = mpTracker->GrabImageRGBD(gray, depthMetres, mask, stamp);
   AfterTrack();
   return Output(Tcw);
@@ -65,8 +65,17 @@ TrackOutput System::TrackRGBD(const cv::Mat& gray, const cv::Mat& depthMetres, c
 TrackOutput System::TrackStereo(const cv::Mat& left, const cv::Mat& right, const cv::Mat& mask,
                                 double stamp) {
   if (mbShutdown) throw std::logic_error("System: TrackStereo after Shutdown");
-  if (mSettings.sensor != Sensor::STEREO) throw std::logic_error("System: TrackStereo on an RGB-D system");
+  if (mSettings.sensor != Sensor::STEREO) throw std::logic_error("System: TrackStereo on a non-stereo system");
   const Eigen::Matrix4d Tcw = mpTracker->GrabImageStereo(left, right, mask, stamp);
+  AfterTrack();
+  return Output(Tcw);
+}
+
+TrackOutput System::TrackMonocular(const cv::Mat& gray, const cv::Mat& mask, double stamp) {
+  if (mbShutdown) throw std::logic_error("System: TrackMonocular after Shutdown");
+  if (mSettings.sensor != Sensor::MONOCULAR)
+    throw std::logic_error("System: TrackMonocular on a stereo or RGB-D system");
+  const Eigen::Matrix4d Tcw = mpTracker->GrabImageMonocular(gray, mask, stamp);
   AfterTrack();
   return Output(Tcw);
 }

@@ -44,6 +44,9 @@ class System {
                         double stamp);
   TrackOutput TrackStereo(const cv::Mat& left, const cv::Mat& right, const cv::Mat& mask,
                           double stamp);
+  // Monocular: grey image and mask (empty = none); scale is the initial map's (median
+  // depth 1), so evaluate with a Sim(3) alignment.
+  TrackOutput TrackMonocular(const cv::Mat& gray, const cv::Mat& mask, double stamp);
   // Stops local mapping (idempotent); call before reading trajectories for final results.
   void Shutdown();
 

@@ -1,7 +1,12 @@
 #include "Tracking.h"
 
 #include <algorithm>
+#include <cstdio>
+#include <cstdlib>
 
+#include <Eigen/Geometry>
+
+#include "Initializer.h"
 #include "KeyFrame.h"
 #include "LocalMapping.h"
 #include "Map.h"
@@ -15,9 +20,27 @@ namespace sfgslam {
 namespace {
 // Initialisation needs more than 500 usable keypoints (ORB-SLAM2).
 constexpr int kMinInitKeyPoints = 500;
-// Motion model: radius 7 px for stereo, 15 otherwise, doubled under 20 matches.
+// Motion model: radius 7 px for stereo, 15 otherwise (RGB-D and monocular), doubled
+// under 20 matches.
 constexpr float kMotionRadiusStereo = 7.0f;
 constexpr float kMotionRadiusRGBD = 15.0f;
+// Monocular initialisation (ORB-SLAM2): a reference frame needs more than 100 unmasked
+// keypoints; its keypoints are searched in a 100 px window with ratio 0.9, and at least
+// 100 matches keep it, else the next frame becomes the reference. The initialiser runs
+// 200 RANSAC iterations with sigma 1 px; the initial map gets 20 global BA iterations
+// and is rejected when the second keyframe tracks fewer than 100 points.
+constexpr int kMinMonoInitKeyPoints = 100;
+constexpr float kMonoInitWindow = 100.0f;
+constexpr float kMonoInitRatio = 0.9f;
+constexpr int kMinMonoInitMatches = 100;
+constexpr double kMonoInitSigma = 1.0;
+constexpr int kMonoInitIterations = 200;
+constexpr int kInitialMapBAIterations = 20;
+constexpr int kMinInitialMapPoints = 100;
+// Median depth of the initial map: the median (quantile 1/2).
+constexpr int kMedianQuantile = 2;
+// The initialisation extractor takes this many times the features (ORB-SLAM2: 2).
+constexpr int kIniFeaturesFactor = 2;
 constexpr int kMinMotionMatches = 20;
 constexpr float kMotionRatio = 0.9f;
 // Reference keyframe: ratio 0.7, >= 15 matches; the projection search stands in for
@@ -42,6 +65,7 @@ constexpr int kMinTrackedClose = 100;
 constexpr int kMinUntrackedClose = 70;
 constexpr float kRefRatio = 0.75f;
 constexpr float kRefRatioFirst = 0.4f;
+constexpr float kRefRatioMono = 0.9f;
 constexpr float kWeakTracking = 0.25f;
 constexpr int kMinKeyFrameInliers = 15;
 constexpr int kMaxQueuedKeyFrames = 3;
@@ -58,6 +82,10 @@ Tracking::Tracking(const SystemSettings& settings, Map* map, LocalMapping* local
     mpORBextractorRight = std::make_unique<ORBextractor>(settings.nFeatures, settings.scaleFactor,
                                                          settings.nLevels, settings.iniThFAST,
                                                          settings.minThFAST);
+  if (settings.sensor == Sensor::MONOCULAR)
+    mpIniORBextractor = std::make_unique<ORBextractor>(kIniFeaturesFactor * settings.nFeatures,
+                                                       settings.scaleFactor, settings.nLevels,
+                                                       settings.iniThFAST, settings.minThFAST);
   mMaxFrames = std::max(1, static_cast<int>(settings.fps));
 }
 
@@ -78,6 +106,15 @@ Eigen::Matrix4d Tracking::GrabImageStereo(const cv::Mat& left, const cv::Mat& ri
   return mCurrentFrame.GetPose();
 }
 
+Eigen::Matrix4d Tracking::GrabImageMonocular(const cv::Mat& gray, const cv::Mat& mask,
+                                             double stamp) {
+  const bool initialising = mState == NO_IMAGES_YET || mState == NOT_INITIALIZED;
+  ORBextractor* extractor = initialising ? mpIniORBextractor.get() : mpORBextractorLeft.get();
+  mCurrentFrame = Frame(gray, mask, stamp, extractor, mSettings.cam, mnNextFrameId++);
+  Track();
+  return mCurrentFrame.GetPose();
+}
+
 void Tracking::Track() {
   mbNewKeyFrame = false;
   mnMatchesInliers = 0;
@@ -85,7 +122,11 @@ void Tracking::Track() {
   if (mState == NO_IMAGES_YET) mState = NOT_INITIALIZED;
   std::unique_lock<std::mutex> lock(mpMap->mMutexMapUpdate);
   if (mState == NOT_INITIALIZED) {
-    StereoInitialization();
+    if (mSettings.sensor == Sensor::MONOCULAR) {
+      MonocularInitialization();
+    } else {
+      StereoInitialization();
+    }
     if (mState != OK) {
       Record();
       return;
@@ -243,10 +284,11 @@ bool Tracking::TrackWithMotionModel() {
   mCurrentFrame.SetPose(mVelocity * mLastFrame.GetPose());
   std::fill(mCurrentFrame.mvpMapPoints.begin(), mCurrentFrame.mvpMapPoints.end(), nullptr);
   const float th = mSettings.sensor == Sensor::STEREO ? kMotionRadiusStereo : kMotionRadiusRGBD;
-  int n = matcher.SearchByProjection(mCurrentFrame, mLastFrame, th, false);
+  const bool mono = mSettings.sensor == Sensor::MONOCULAR;
+  int n = matcher.SearchByProjection(mCurrentFrame, mLastFrame, th, mono);
   if (n < kMinMotionMatches) {
     std::fill(mCurrentFrame.mvpMapPoints.begin(), mCurrentFrame.mvpMapPoints.end(), nullptr);
-    n = matcher.SearchByProjection(mCurrentFrame, mLastFrame, 2 * th, false);
+    n = matcher.SearchByProjection(mCurrentFrame, mLastFrame, 2 * th, mono);
   }
   if (n < kMinMotionMatches) return false;
   Optimizer::PoseOptimization(&mCurrentFrame);
@@ -374,17 +416,21 @@ bool Tracking::NeedNewKeyFrame() {
       else untrackedClose++;
     }
   }
-  const bool needClose = trackedClose < kMinTrackedClose && untrackedClose > kMinUntrackedClose;
-  const float refRatio = nKFs < 2 ? kRefRatioFirst : kRefRatio;
+  // Monocular: no close points, and no weak-tracking shortcut (ORB-SLAM2).
+  const bool mono = mSettings.sensor == Sensor::MONOCULAR;
+  const bool needClose =
+      !mono && trackedClose < kMinTrackedClose && untrackedClose > kMinUntrackedClose;
+  const float refRatio = mono ? kRefRatioMono : nKFs < 2 ? kRefRatioFirst : kRefRatio;
   const bool c1a = mCurrentFrame.mnId >= mnLastKeyFrameId + mMaxFrames;
   const bool c1b = idle;
-  const bool c1c = mnMatchesInliers < nRefMatches * kWeakTracking || needClose;
+  const bool c1c = !mono && (mnMatchesInliers < nRefMatches * kWeakTracking || needClose);
   const bool c2 = (mnMatchesInliers < nRefMatches * refRatio || needClose) &&
                   mnMatchesInliers > kMinKeyFrameInliers;
   if (!((c1a || c1b || c1c) && c2)) return false;
   if (idle) return true;
   mpLocalMapper->InterruptBA();
-  return mpLocalMapper->KeyframesInQueue() < kMaxQueuedKeyFrames;
+  // A busy mapper takes no monocular keyframe: it has no depth to stand in meanwhile.
+  return !mono && mpLocalMapper->KeyframesInQueue() < kMaxQueuedKeyFrames;
 }
 
 void Tracking::CreateNewKeyFrame() {
@@ -446,6 +492,146 @@ void Tracking::Reset() {
   mvpLocalKeyFrames.clear();
   mvpLocalMapPoints.clear();
   mbVelocity = false;
+  ResetMonocularInitializer();
+}
+
+void Tracking::ResetMonocularInitializer() {
+  mpInitializer.reset();
+  mvIniMatches.clear();
+}
+
+void Tracking::MonocularInitialization() {
+  const int usable = mCurrentFrame.N - mCurrentFrame.nMasked;
+  if (!mpInitializer) {
+    // This frame becomes the reference when it has enough unmasked keypoints.
+    if (usable <= kMinMonoInitKeyPoints) return;
+    mInitialFrame = mCurrentFrame;
+    mLastFrame = mCurrentFrame;
+    std::vector<cv::Point2f> keys(mCurrentFrame.N);
+    for (int i = 0; i < mCurrentFrame.N; i++) keys[i] = mCurrentFrame.mvKeysUn[i].pt;
+    const Camera& c = mSettings.cam;
+    Eigen::Matrix3d K;
+    K << c.fx, 0, c.cx, 0, c.fy, c.cy, 0, 0, 1;
+    // Seeded by the frame id: reproducible, and a new reference draws new sets.
+    mpInitializer = std::make_unique<Initializer>(K, std::move(keys), mCurrentFrame.mvbMasked,
+                                                  kMonoInitSigma, kMonoInitIterations,
+                                                  static_cast<uint64_t>(mCurrentFrame.mnId));
+    mvIniMatches.assign(mCurrentFrame.N, -1);
+    return;
+  }
+  if (usable <= kMinMonoInitKeyPoints) {
+    ResetMonocularInitializer();
+    return;
+  }
+  ORBmatcher matcher(kMonoInitRatio, true);
+  const int nmatches =
+      matcher.SearchForInitialization(mInitialFrame, mCurrentFrame, kMonoInitWindow, mvIniMatches);
+  if (nmatches < kMinMonoInitMatches) {
+    ResetMonocularInitializer();
+    return;
+  }
+  std::vector<std::pair<int, int>> matches;
+  matches.reserve(nmatches);
+  for (int i = 0; i < static_cast<int>(mvIniMatches.size()); i++)
+    if (mvIniMatches[i] >= 0) matches.emplace_back(i, mvIniMatches[i]);
+  std::vector<cv::Point2f> keys(mCurrentFrame.N);
+  for (int i = 0; i < mCurrentFrame.N; i++) keys[i] = mCurrentFrame.mvKeysUn[i].pt;
+  const Initializer::Result r = mpInitializer->Initialize(keys, matches, mCurrentFrame.mvbMasked);
+  if (std::getenv("SFG_DEBUG")) fprintf(stderr, "init frame %ld ref %ld matches %d ok %d model %d ratioH %.2f inl %d good %d/%d par %.2f t %.3f %.3f %.3f fail %s\n", mCurrentFrame.mnId, mInitialFrame.mnId, nmatches, r.initialized, (int)r.model, r.ratioH, r.inliers, r.bestGood, r.secondGood, r.parallaxDeg, r.t21.x(), r.t21.y(), r.t21.z(), r.failure.c_str());
+  if (!r.initialized) return;  // the reference stays; the next frame tries again
+  // Matches that did not triangulate are no map points.
+  for (size_t m = 0; m < matches.size(); m++)
+    if (!r.triangulated[m]) mvIniMatches[matches[m].first] = -1;
+  std::vector<Eigen::Vector3d> points(mInitialFrame.N, Eigen::Vector3d::Zero());
+  std::vector<bool> triangulated(mInitialFrame.N, false);
+  for (size_t m = 0; m < matches.size(); m++)
+    if (r.triangulated[m]) {
+      points[matches[m].first] = r.points[m];
+      triangulated[matches[m].first] = true;
+    }
+  CreateInitialMapMonocular(r.R21, r.t21, points, triangulated);
+}
+
+void Tracking::CreateInitialMapMonocular(const Eigen::Matrix3d& R21, const Eigen::Vector3d& t21,
+                                         const std::vector<Eigen::Vector3d>& points,
+                                         const std::vector<bool>& triangulated) {
+  // The reference frame is the world origin.
+  mInitialFrame.SetPose(Eigen::Matrix4d::Identity());
+  Eigen::Matrix4d Tcw = Eigen::Matrix4d::Identity();
+  Tcw.block<3, 3>(0, 0) = R21;
+  Tcw.block<3, 1>(0, 3) = t21;
+  mCurrentFrame.SetPose(Tcw);
+
+  KeyFrame* kfIni = new KeyFrame(mInitialFrame, mpMap, mpMap->NextKeyFrameId());
+  KeyFrame* kfCur = new KeyFrame(mCurrentFrame, mpMap, mpMap->NextKeyFrameId());
+  mpMap->AddKeyFrame(kfIni);
+  mpMap->AddKeyFrame(kfCur);
+  for (int i = 0; i < mInitialFrame.N; i++) {
+    const int j = mvIniMatches[i];
+    if (j < 0 || !triangulated[i]) continue;
+    MapPoint* mp = new MapPoint(points[i], kfCur, mpMap, mpMap->NextMapPointId());
+    kfIni->AddMapPoint(mp, i);
+    kfCur->AddMapPoint(mp, j);
+    mp->AddObservation(kfIni, i);
+    mp->AddObservation(kfCur, j);
+    mp->ComputeDistinctiveDescriptors();
+    mp->UpdateNormalAndDepth();
+    mCurrentFrame.mvpMapPoints[j] = mp;
+    mCurrentFrame.mvbOutlier[j] = false;
+    mpMap->AddMapPoint(mp);
+  }
+  kfIni->UpdateConnections();
+  kfCur->UpdateConnections();
+
+  // Tracking holds the map mutex for the frame: the write-back needs no lock of its own.
+  Optimizer::GlobalBundleAdjustment(mpMap, kInitialMapBAIterations, nullptr);
+
+  const float medianDepth = kfIni->ComputeSceneMedianDepth(kMedianQuantile);
+  if (std::getenv("SFG_DEBUG")) { Eigen::Matrix4d T = kfCur->GetPose(); fprintf(stderr, "after GBA t %.3f %.3f %.3f median %.3f tracked %d\n", T(0,3), T(1,3), T(2,3), medianDepth, kfCur->TrackedMapPoints(1)); }
+  if (medianDepth <= 0 || kfCur->TrackedMapPoints(1) < kMinInitialMapPoints) {
+    // A wrong initial map is worse than none: start over. Nothing was handed to local
+    // mapping and no frame refers to these keyframes, so the map is simply cleared.
+    mpMap->clear();
+    std::fill(mCurrentFrame.mvpMapPoints.begin(), mCurrentFrame.mvpMapPoints.end(), nullptr);
+    ResetMonocularInitializer();
+    return;
+  }
+  // Scale: median scene depth 1 (the monocular map's unit).
+  const double invMedianDepth = 1.0 / medianDepth;
+  Eigen::Matrix4d Tc2w = kfCur->GetPose();
+  Tc2w.block<3, 1>(0, 3) *= invMedianDepth;
+  kfCur->SetPose(Tc2w);
+  for (MapPoint* mp : kfIni->GetMapPointMatches()) {
+    if (!mp) continue;
+    mp->SetWorldPos(mp->GetWorldPos() * invMedianDepth);
+    mp->UpdateNormalAndDepth();  // the scale-invariance distances scale with the map
+  }
+
+  // A first velocity: the initial motion spread evenly over its frames. Without it the
+  // next frame starts from zero motion, and over a small baseline a sideways translation
+  // and a rotation explain the flow almost equally: pose optimisation settles on the
+  // rotation, the velocity learns it, and the map's scale collapses within a few frames.
+  const long nFrames = std::max(1L, mCurrentFrame.mnId - mInitialFrame.mnId);
+  const Eigen::AngleAxisd rotation(Eigen::Matrix3d(Tc2w.block<3, 3>(0, 0)));
+  mVelocity = Eigen::Matrix4d::Identity();
+  mVelocity.block<3, 3>(0, 0) =
+      Eigen::AngleAxisd(rotation.angle() / static_cast<double>(nFrames), rotation.axis())
+          .toRotationMatrix();
+  mVelocity.block<3, 1>(0, 3) = Tc2w.block<3, 1>(0, 3) / static_cast<double>(nFrames);
+  mbVelocity = true;
+
+  mpLocalMapper->InsertKeyFrame(kfIni);
+  mpLocalMapper->InsertKeyFrame(kfCur);
+  mbNewKeyFrame = true;
+  mCurrentFrame.SetPose(Tc2w);
+  mnLastKeyFrameId = mCurrentFrame.mnId;
+  mvpLocalKeyFrames = {kfCur, kfIni};
+  mvpLocalMapPoints = mpMap->GetAllMapPoints();
+  mpReferenceKF = kfCur;
+  mCurrentFrame.mpReferenceKF = kfCur;
+  mLastFrame = mCurrentFrame;
+  ResetMonocularInitializer();
+  mState = OK;
 }
 
 }  // namespace sfgslam

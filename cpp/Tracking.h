@@ -13,13 +13,15 @@
 
 namespace sfgslam {
 
+class Initializer;
 class KeyFrame;
 class LocalMapping;
 class Map;
 class MapPoint;
 class ORBextractor;
 
-enum class Sensor { STEREO = 1, RGBD = 2 };
+// ORB-SLAM2's numbering.
+enum class Sensor { MONOCULAR = 0, STEREO = 1, RGBD = 2 };
 
 // Settings of the whole system (ORB-SLAM2's YAML, parsed on the Rust side).
 struct SystemSettings {
@@ -54,6 +56,7 @@ class Tracking {
                                 double stamp);
   Eigen::Matrix4d GrabImageStereo(const cv::Mat& left, const cv::Mat& right, const cv::Mat& mask,
                                   double stamp);
+  Eigen::Matrix4d GrabImageMonocular(const cv::Mat& gray, const cv::Mat& mask, double stamp);
 
   State mState = NO_IMAGES_YET;
   Frame mCurrentFrame;
@@ -64,6 +67,13 @@ class Tracking {
  private:
   void Track();
   void StereoInitialization();
+  // Monocular: two-view initialisation against a reference frame (Initializer), then
+  // the initial map of two keyframes, globally adjusted and scaled to median depth 1.
+  void MonocularInitialization();
+  void CreateInitialMapMonocular(const Eigen::Matrix3d& R21, const Eigen::Vector3d& t21,
+                                 const std::vector<Eigen::Vector3d>& points,
+                                 const std::vector<bool>& triangulated);
+  void ResetMonocularInitializer();
   void CheckReplacedInLastFrame();
   void UpdateLastFrame();
   bool TrackReferenceKeyFrame();
@@ -83,6 +93,12 @@ class Tracking {
   Map* mpMap;
   LocalMapping* mpLocalMapper;
   std::unique_ptr<ORBextractor> mpORBextractorLeft, mpORBextractorRight;
+  // Monocular initialisation extracts twice the features (ORB-SLAM2's mpIniORBextractor).
+  std::unique_ptr<ORBextractor> mpIniORBextractor;
+  // Monocular initialisation state: the reference frame, its initialiser and matches.
+  Frame mInitialFrame;
+  std::unique_ptr<Initializer> mpInitializer;
+  std::vector<int> mvIniMatches;
   long mnNextFrameId = 0;
 
   Frame mLastFrame;

@@ -1,4 +1,5 @@
-//! The safe Rust face of the C++ core: a [`System`] that tracks RGB-D or stereo frames
+//! The safe Rust face of the C++ core: a [`System`] that tracks RGB-D, stereo or
+//! monocular frames
 //! (with an optional motion mask per frame), keeps per-frame statistics, and writes
 //! ORB-SLAM2's trajectory files and `stats.json`.
 //!
@@ -53,6 +54,19 @@ impl From<cxx::Exception> for SlamError {
 pub enum Sensor {
     Rgbd,
     Stereo,
+    /// No depth: the map's scale is the initial map's (median depth 1), so a
+    /// trajectory is only comparable after a Sim(3) alignment.
+    Monocular,
+}
+
+impl Sensor {
+    fn to_core(self) -> sys::SystemSensor {
+        match self {
+            Sensor::Rgbd => sys::SystemSensor::Rgbd,
+            Sensor::Stereo => sys::SystemSensor::Stereo,
+            Sensor::Monocular => sys::SystemSensor::Monocular,
+        }
+    }
 }
 
 /// ORB-SLAM2's tracking states.
@@ -180,7 +194,7 @@ impl System {
         let inner = sys::new_system(&sys::SystemConfig {
             camera: config.camera,
             orb: config.orb,
-            stereo: config.sensor == Sensor::Stereo,
+            sensor: config.sensor.to_core(),
             deterministic: config.deterministic,
         })?;
         Ok(System {
@@ -271,6 +285,20 @@ impl System {
         Ok(self.record(out, stamp, start))
     }
 
+    /// Tracks a monocular grey image with its mask (empty slice = none).
+    pub fn track_mono(
+        &mut self,
+        gray: &[u8],
+        mask: &[u8],
+        stamp: f64,
+    ) -> Result<TrackResult, SlamError> {
+        self.check("image", gray.len(), false)?;
+        self.check("mask", mask.len(), true)?;
+        let start = Instant::now();
+        let out = self.inner.pin_mut().track_mono(gray, mask, stamp)?;
+        Ok(self.record(out, stamp, start))
+    }
+
     pub fn stats(&self) -> &[FrameStats] {
         &self.stats
     }
@@ -331,7 +359,8 @@ impl System {
     }
 
     /// Shuts down and writes ORB-SLAM2's files into `dir`: `CameraTrajectory.txt` (TUM
-    /// for RGB-D, KITTI for stereo), `KeyFrameTrajectory.txt` (TUM) and `stats.json`.
+    /// for RGB-D and monocular, KITTI for stereo), `KeyFrameTrajectory.txt` (TUM, what
+    /// ORB-SLAM2's monocular examples write) and `stats.json`.
     pub fn save_all(&mut self, dir: &Path) -> Result<(), SlamError> {
         self.shutdown();
         std::fs::create_dir_all(dir).map_err(|source| SlamError::Io {
@@ -340,7 +369,7 @@ impl System {
         })?;
         let camera = dir.join(CAMERA_TRAJECTORY);
         match self.config.sensor {
-            Sensor::Rgbd => self.save_trajectory_tum(&camera)?,
+            Sensor::Rgbd | Sensor::Monocular => self.save_trajectory_tum(&camera)?,
             Sensor::Stereo => self.save_trajectory_kitti(&camera)?,
         }
         self.save_keyframe_trajectory_tum(&dir.join(KEYFRAME_TRAJECTORY))?;

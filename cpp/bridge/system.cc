@@ -37,14 +37,20 @@ rust::Vec<StampedPose> Convert(const std::vector<sfgslam::StampedPose>& poses) {
 std::unique_ptr<SlamSystem> new_system(const SystemConfig& config) {
   SystemSettings s;
   s.cam = MakeCamera(config.camera);
-  if (config.camera.bf <= 0) throw std::invalid_argument("camera: bf must be positive for stereo / RGB-D");
+  switch (config.sensor) {
+    case SystemSensor::Monocular: s.sensor = Sensor::MONOCULAR; break;
+    case SystemSensor::Stereo: s.sensor = Sensor::STEREO; break;
+    case SystemSensor::Rgbd: s.sensor = Sensor::RGBD; break;
+    default: throw std::invalid_argument("system: unknown sensor");
+  }
+  if (s.sensor != Sensor::MONOCULAR && config.camera.bf <= 0)
+    throw std::invalid_argument("camera: bf must be positive for stereo / RGB-D");
   s.nFeatures = static_cast<int>(config.orb.n_features);
   s.scaleFactor = config.orb.scale_factor;
   s.nLevels = static_cast<int>(config.orb.n_levels);
   s.iniThFAST = static_cast<int>(config.orb.ini_th_fast);
   s.minThFAST = static_cast<int>(config.orb.min_th_fast);
   s.fps = config.camera.fps > 0 ? config.camera.fps : 30.0;
-  s.sensor = config.stereo ? Sensor::STEREO : Sensor::RGBD;
   s.deterministic = config.deterministic;
   return std::make_unique<SlamSystem>(s, config.camera.width, config.camera.height);
 }
@@ -61,6 +67,12 @@ TrackOutput SlamSystem::track_stereo(rust::Slice<const uint8_t> left, rust::Slic
   return Convert(system.TrackStereo(GrayView(left, width, height, "left image"),
                                     GrayView(right, width, height, "right image"),
                                     MaskView(mask, width, height), stamp));
+}
+
+TrackOutput SlamSystem::track_mono(rust::Slice<const uint8_t> gray, rust::Slice<const uint8_t> mask,
+                                   double stamp) {
+  return Convert(system.TrackMonocular(GrayView(gray, width, height, "image"),
+                                       MaskView(mask, width, height), stamp));
 }
 
 void SlamSystem::shutdown() { system.Shutdown(); }

@@ -22,6 +22,8 @@ class SlamSystem {
                          rust::Slice<const uint8_t> mask, double stamp);
   TrackOutput track_stereo(rust::Slice<const uint8_t> left, rust::Slice<const uint8_t> right,
                            rust::Slice<const uint8_t> mask, double stamp);
+  TrackOutput track_mono(rust::Slice<const uint8_t> gray, rust::Slice<const uint8_t> mask,
+                         double stamp);
   void shutdown();
   rust::Vec<StampedPose> camera_trajectory();
   rust::Vec<StampedPose> keyframe_trajectory();

@@ -64,7 +64,7 @@ pub struct SequenceSpec {
     #[serde(default)]
     pub associations: Option<PathBuf>,
     pub groundtruth: PathBuf,
-    /// rgbd | stereo (default by format).
+    /// rgbd | stereo | mono (default by format; mono: TUM layout only).
     #[serde(default)]
     pub sensor: Option<String>,
     #[serde(default)]
@@ -139,11 +139,19 @@ impl Manifest {
                     *a = s.path.join(&*a);
                 }
             }
-            // Monocular runs arrive with the monocular initialiser.
-            if !matches!(s.sensor(), "rgbd" | "stereo") {
+            if !matches!(s.sensor(), "rgbd" | "stereo" | "mono") {
                 return Err(err(format!(
-                    "sequence {:?}: sensor must be rgbd or stereo",
+                    "sequence {:?}: sensor must be rgbd, stereo or mono",
                     s.name
+                )));
+            }
+            // Monocular runs are scored on the keyframe trajectory (TUM, Sim(3)): the
+            // KITTI devkit needs one pose per frame, EuRoC would need raw-camera settings.
+            if s.sensor() == "mono" && s.format != SequenceFormat::Tum {
+                return Err(err(format!(
+                    "sequence {:?}: sensor mono needs format tum, not {}",
+                    s.name,
+                    s.format.name()
                 )));
             }
         }
@@ -253,7 +261,8 @@ pub fn plan(manifest: &Manifest, repeats: usize, out: &Path, build: &str) -> Vec
                     "--sequence".into(),
                     s.path.display().to_string(),
                 ];
-                if let Some(a) = &s.associations {
+                // Monocular TUM reads rgb.txt alone.
+                if let Some(a) = s.associations.as_ref().filter(|_| s.sensor() != "mono") {
                     args.extend(["--associations".into(), a.display().to_string()]);
                 }
                 if manifest.deterministic {
@@ -377,6 +386,18 @@ args = ["--motion-removal", "semantic-flow", "--m-th", "0.3"]
         let p = write(
             dir.path(),
             "[[sequence]]\nname = \"w\"\nformat = \"tum\"\nsensor = \"mono\"\npath = \"k\"\nsettings = \"s\"\ngroundtruth = \"g\"\n",
+        );
+        let m = Manifest::load(&p).unwrap();
+        assert_eq!(m.sequences[0].sensor(), "mono");
+        let p = write(
+            dir.path(),
+            "[[sequence]]\nname = \"w\"\nformat = \"kitti\"\nsensor = \"mono\"\npath = \"k\"\nsettings = \"s\"\ngroundtruth = \"g\"\n",
+        );
+        let e = Manifest::load(&p).unwrap_err().to_string();
+        assert!(e.contains("bench.toml") && e.contains("mono needs format tum"), "{e}");
+        let p = write(
+            dir.path(),
+            "[[sequence]]\nname = \"w\"\nformat = \"tum\"\nsensor = \"lidar\"\npath = \"k\"\nsettings = \"s\"\ngroundtruth = \"g\"\n",
         );
         let e = Manifest::load(&p).unwrap_err().to_string();
         assert!(e.contains("bench.toml") && e.contains("sensor"), "{e}");

@@ -1,6 +1,7 @@
 //! One run's figures, in the paper's units.
 //!
-//! TUM and EuRoC: APE (translation RMSE after SE(3) alignment; Sim(3) for monocular) in
+//! TUM and EuRoC: APE (translation RMSE after SE(3) alignment; Sim(3) for monocular,
+//! on the keyframe trajectory as ORB-SLAM2's monocular evaluation) in
 //! cm, RPE over consecutive frames in cm/frame and deg/frame (RMSE). KITTI: the devkit's
 //! t_rel (%) and r_rel (deg/100 m) and the SE(3)-aligned translation RMSE (m).
 
@@ -18,6 +19,17 @@ use crate::trajectory::{Format, Trajectory};
 /// What every run writes (ORB-SLAM2's file name).
 pub const CAMERA_TRAJECTORY: &str = "CameraTrajectory.txt";
 pub const STATS_FILE: &str = "stats.json";
+/// What monocular runs are evaluated on (ORB-SLAM2's monocular examples write only it).
+pub const KEYFRAME_TRAJECTORY: &str = "KeyFrameTrajectory.txt";
+
+/// The trajectory file a run is evaluated on.
+pub fn trajectory_file(monocular: bool) -> &'static str {
+    if monocular {
+        KEYFRAME_TRAJECTORY
+    } else {
+        CAMERA_TRAJECTORY
+    }
+}
 const M_TO_CM: f64 = 100.0;
 
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -40,7 +52,7 @@ pub fn evaluate(
     groundtruth: &Path,
     run_dir: &Path,
 ) -> Result<Metrics, BenchError> {
-    let est_path = run_dir.join(CAMERA_TRAJECTORY);
+    let est_path = run_dir.join(trajectory_file(monocular));
     let mut m = Metrics::default();
     read_stats(&run_dir.join(STATS_FILE), &mut m);
     match format {

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use super::manifest::{sanitize, Manifest, RunSpec, SequenceFormat};
-use super::metrics::{aligned, evaluate, Metrics, CAMERA_TRAJECTORY};
+use super::metrics::{aligned, evaluate, trajectory_file, Metrics, CAMERA_TRAJECTORY};
 use super::runner::recorded;
 use super::{io_err, BenchError};
 use crate::eval::plot::{plot_comparison, ComparisonSpec};
@@ -246,7 +246,7 @@ pub fn write_plots(
                     && r.dir.join(CAMERA_TRAJECTORY).is_file()
             });
             let Some(run) = run else { continue };
-            let est_path = run.dir.join(CAMERA_TRAJECTORY);
+            let est_path = run.dir.join(trajectory_file(s.sensor() == "mono"));
             let est = match s.format {
                 SequenceFormat::Kitti => {
                     Trajectory::read_kitti(&est_path).ok().and_then(|mut e| {

@@ -3,13 +3,20 @@
 
 #[cxx::bridge(namespace = "sfgslam::bridge")]
 pub mod ffi {
+    /// The input a system tracks (ORB-SLAM2's numbering).
+    #[derive(Debug)]
+    enum SystemSensor {
+        Monocular = 0,
+        Stereo = 1,
+        Rgbd = 2,
+    }
+
     /// Everything the core needs to start: camera, ORB extractor, sensor, threading.
     #[derive(Debug, Clone, Copy, PartialEq)]
     struct SystemConfig {
         camera: CameraConfig,
         orb: OrbConfig,
-        /// true: stereo pair input; false: RGB-D.
-        stereo: bool,
+        sensor: SystemSensor,
         /// Fixed seeds and local mapping in lockstep with tracking.
         deterministic: bool,
     }
@@ -59,6 +66,13 @@ pub mod ffi {
             self: Pin<&mut SlamSystem>,
             left: &[u8],
             right: &[u8],
+            mask: &[u8],
+            stamp: f64,
+        ) -> Result<TrackOutput>;
+        /// Monocular grey image; mask as for the others (empty = none).
+        fn track_mono(
+            self: Pin<&mut SlamSystem>,
+            gray: &[u8],
             mask: &[u8],
             stamp: f64,
         ) -> Result<TrackOutput>;

@@ -53,9 +53,10 @@ pub struct MotionArgs {
     /// Classes that can move (comma-separated COCO names).
     #[arg(long, value_delimiter = ',', default_values_t = DEFAULT_MOVABLE.iter().map(|s| s.to_string()))]
     pub movable: Vec<String>,
-    /// Depth-free residual for monocular input.
-    #[arg(long, value_enum, default_value_t = MonoResidual::Homography)]
-    pub mono_residual: MonoResidual,
+    /// Depth-free residual for monocular input. Default: the caller's (`masks` on a
+    /// video: homography; monocular SLAM runs: epipolar).
+    #[arg(long, value_enum)]
+    pub mono_residual: Option<MonoResidual>,
     /// ONNX Runtime threads of the embedded detector (2 meets the 40 ms budget at
     /// 640x480 on 2 cores; the pool sleeps while tracking runs).
     #[arg(long, default_value_t = 2)]
@@ -75,7 +76,7 @@ impl Default for MotionArgs {
             min_residual_px: DEFAULT_MIN_RESIDUAL_PX,
             dilation: DEFAULT_DILATION_PX,
             movable: DEFAULT_MOVABLE.iter().map(|s| s.to_string()).collect(),
-            mono_residual: MonoResidual::Homography,
+            mono_residual: None,
             infer_threads: 2,
         }
     }
@@ -125,7 +126,9 @@ impl MotionArgs {
             None
         };
         let depth = match depth {
-            DepthSource::Monocular(_) => DepthSource::Monocular(self.mono_residual),
+            DepthSource::Monocular(default) => {
+                DepthSource::Monocular(self.mono_residual.unwrap_or(default))
+            }
             d => d,
         };
         MotionRemoval::new(config, k, depth, self.flow_direction, gap, segmenter, flow)

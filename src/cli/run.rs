@@ -1,5 +1,6 @@
-//! `sfgslam run rgbd|stereo ...` and the argument sets of the drop-in binaries
-//! `rgbd_tum`, `stereo_kitti` and `stereo_euroc`: ORB-SLAM2's positional arguments plus
+//! `sfgslam run rgbd|stereo|mono ...` and the argument sets of the drop-in binaries
+//! `rgbd_tum`, `stereo_kitti`, `stereo_euroc`, `mono_tum` and `mono_kitti`: ORB-SLAM2's
+//! positional arguments plus
 //! the motion removal and output options. The loop itself is [`crate::slam::run`].
 
 use std::path::PathBuf;
@@ -8,8 +9,8 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 
 use super::motion_args::MotionArgs;
 use crate::slam::run::{
-    run_rgbd_tum, run_rgbd_tum_lists, run_stereo_euroc, run_stereo_euroc_asl, run_stereo_kitti,
-    RunOptions, RunSummary,
+    run_mono_kitti, run_mono_tum, run_rgbd_tum, run_rgbd_tum_lists, run_stereo_euroc,
+    run_stereo_euroc_asl, run_stereo_kitti, RunOptions, RunSummary,
 };
 
 /// Options shared by every run.
@@ -124,6 +125,41 @@ pub struct StereoEurocArgs {
     pub common: CommonArgs,
 }
 
+/// The on-disk layout of a monocular sequence.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ValueEnum)]
+pub enum MonoFormat {
+    /// TUM (rgb.txt and the colour images).
+    #[default]
+    Tum,
+    /// KITTI odometry (times.txt, image_0/).
+    Kitti,
+}
+
+/// `mono_tum` / `mono_kitti VOCABULARY SETTINGS SEQUENCE`.
+#[derive(Debug, Clone, Parser)]
+#[command(about = "ORB-SLAM2 monocular on a TUM or KITTI sequence, with motion removal")]
+pub struct MonoArgs {
+    /// ORB vocabulary, DBoW2 text (`ORBvoc.txt`) or our binary format; `-`: none.
+    /// Loaded and checked; used once relocalisation and loop closing land.
+    pub vocabulary: PathBuf,
+    /// ORB-SLAM2 settings YAML.
+    pub settings: PathBuf,
+    /// Sequence folder (mono_tum: rgb.txt, rgb/; mono_kitti: times.txt, image_0/).
+    pub sequence: PathBuf,
+    #[command(flatten)]
+    pub common: CommonArgs,
+}
+
+impl MonoArgs {
+    /// Parses the command line under the drop-in binary's own name (one argument set
+    /// serves mono_tum and mono_kitti; the binary fixes the layout).
+    pub fn parse_as(name: &'static str) -> Self {
+        use clap::{CommandFactory, FromArgMatches};
+        let matches = Self::command().name(name).get_matches();
+        Self::from_arg_matches(&matches).unwrap_or_else(|e| e.exit())
+    }
+}
+
 #[derive(Debug, Args)]
 pub struct RunArgs {
     #[command(subcommand)]
@@ -137,6 +173,26 @@ pub enum RunMode {
     Rgbd(NamedRgbdArgs),
     /// Stereo (KITTI layout), as stereo_kitti.
     Stereo(NamedStereoArgs),
+    /// Monocular (TUM or KITTI layout), as mono_tum / mono_kitti.
+    Mono(NamedMonoArgs),
+}
+
+#[derive(Debug, Clone, Args)]
+pub struct NamedMonoArgs {
+    /// ORB vocabulary (DBoW2 text or our binary format; `-`: none). Loaded and checked;
+    /// used once relocalisation and loop closing land.
+    #[arg(long, default_value = "-")]
+    pub vocabulary: PathBuf,
+    #[arg(long)]
+    pub settings: PathBuf,
+    /// Sequence folder (TUM: rgb.txt, rgb/; KITTI: times.txt, image_0/).
+    #[arg(long)]
+    pub sequence: PathBuf,
+    /// Dataset layout.
+    #[arg(long, value_enum, default_value_t = MonoFormat::Tum)]
+    pub format: MonoFormat,
+    #[command(flatten)]
+    pub common: CommonArgs,
 }
 
 #[derive(Debug, Clone, Args)]
@@ -237,6 +293,17 @@ pub fn run_euroc(args: &StereoEurocArgs) -> anyhow::Result<RunSummary> {
     Ok(summary)
 }
 
+pub fn run_mono(args: &MonoArgs, format: MonoFormat) -> anyhow::Result<RunSummary> {
+    check_vocabulary(&args.vocabulary)?;
+    let opts = args.common.options();
+    let summary = match format {
+        MonoFormat::Tum => run_mono_tum(&args.settings, &args.sequence, &opts)?,
+        MonoFormat::Kitti => run_mono_kitti(&args.settings, &args.sequence, &opts)?,
+    };
+    println!("{}", summary.report());
+    Ok(summary)
+}
+
 pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     match &args.mode {
         RunMode::Rgbd(a) => match &a.associations {
@@ -263,6 +330,17 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
                 format: a.format,
                 common: a.common.clone(),
             })?;
+        }
+        RunMode::Mono(a) => {
+            run_mono(
+                &MonoArgs {
+                    vocabulary: a.vocabulary.clone(),
+                    settings: a.settings.clone(),
+                    sequence: a.sequence.clone(),
+                    common: a.common.clone(),
+                },
+                a.format,
+            )?;
         }
     }
     Ok(())

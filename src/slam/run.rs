@@ -1,4 +1,5 @@
-//! The dataset loop behind `rgbd_tum`, `stereo_kitti`, `stereo_euroc` and `sfgslam run`:
+//! The dataset loop behind `rgbd_tum`, `stereo_kitti`, `stereo_euroc`, `mono_tum`,
+//! `mono_kitti` and `sfgslam run`:
 //! read the settings and the sequence, compute each frame's motion mask (unless off),
 //! track it, and write the trajectory files and `stats.json`, also when a frame fails:
 //! the trajectory so far is saved before the error is returned.
@@ -7,6 +8,10 @@
 //! rectified online right after loading, as ORB-SLAM2's `stereo_euroc` does, so the
 //! motion pipeline and the tracker both see the rectified cameras; `Camera.*` must then
 //! be the rectified camera (`LEFT.P`).
+//!
+//! Monocular runs have no depth for the rigid flow: their masks come from the epipolar
+//! residual of the flow against a fundamental matrix fitted to it by RANSAC (unless
+//! `--mono-residual` asks for the homography).
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -17,7 +22,9 @@ use image::{DynamicImage, GrayImage};
 use crate::bridge::vision::ffi::{new_rectifier, Rectifier, RectifyCalib};
 use crate::cli::motion_args::MotionArgs;
 use crate::dataset::{self, DatasetError, Frame, FrameRecord, SensorKind, Sequence};
-use crate::motion::pipeline::{process_stream, DepthSource, MaskOutput, MotionRemoval};
+use crate::motion::pipeline::{
+    process_stream, DepthSource, MaskOutput, MonoResidual, MotionRemoval,
+};
 use crate::motion::{Intrinsics, MotionError, Variant};
 use crate::settings::{RectifyCamera, Settings, SettingsError};
 
@@ -274,6 +281,7 @@ impl Runner {
                 self.system
                     .track_stereo(input.gray.as_raw(), right, mask, input.stamp)?
             }
+            Sensor::Monocular => self.system.track_mono(input.gray.as_raw(), mask, input.stamp)?,
         };
         match r.state {
             TrackingState::Ok => self.tracked += 1,
@@ -314,11 +322,12 @@ fn run_sequence(
     let kind = match sensor {
         Sensor::Rgbd => SensorKind::Rgbd,
         Sensor::Stereo => SensorKind::Stereo,
+        Sensor::Monocular => SensorKind::Mono,
     };
     settings.validate_for(kind, settings_path)?;
     let rectification = match sensor {
         Sensor::Stereo => OnlineRectification::from_settings(&settings, settings_path)?,
-        Sensor::Rgbd => None,
+        Sensor::Rgbd | Sensor::Monocular => None,
     };
     let variant = opts.motion.variant;
     let mut removal: Option<MotionRemoval> = if variant == Variant::Off {
@@ -329,6 +338,9 @@ fn run_sequence(
             Sensor::Stereo => DepthSource::Stereo {
                 bf: settings.camera.bf,
             },
+            // The monocular default: the epipolar residual (exact for any rigid scene,
+            // where the homography holds only for rotation or a plane).
+            Sensor::Monocular => DepthSource::Monocular(MonoResidual::Epipolar),
         };
         Some(opts.motion.build(
             Intrinsics::from_settings(&settings),
@@ -466,4 +478,24 @@ pub fn run_stereo_euroc_asl(
 ) -> Result<RunSummary, RunError> {
     let seq = dataset::euroc::open_stereo(sequence)?;
     run_sequence(settings, seq, Sensor::Stereo, CameraFormat::Tum, opts)
+}
+
+/// `mono_tum SETTINGS SEQUENCE`: the colour images of `SEQUENCE/rgb.txt`.
+pub fn run_mono_tum(
+    settings: &Path,
+    sequence: &Path,
+    opts: &RunOptions,
+) -> Result<RunSummary, RunError> {
+    let seq = dataset::tum::open_mono(sequence)?;
+    run_sequence(settings, seq, Sensor::Monocular, CameraFormat::Sensor, opts)
+}
+
+/// `mono_kitti SETTINGS SEQUENCE`: the left images (`image_0/`) and `times.txt`.
+pub fn run_mono_kitti(
+    settings: &Path,
+    sequence: &Path,
+    opts: &RunOptions,
+) -> Result<RunSummary, RunError> {
+    let seq = dataset::kitti::open_mono(sequence)?;
+    run_sequence(settings, seq, Sensor::Monocular, CameraFormat::Sensor, opts)
 }
