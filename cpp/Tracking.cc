@@ -1,10 +1,6 @@
 #include "Tracking.h"
 
 #include <algorithm>
-#include <cstdio>
-#include <cstdlib>
-
-#include <Eigen/Geometry>
 
 #include "Initializer.h"
 #include "KeyFrame.h"
@@ -41,6 +37,13 @@ constexpr int kMinInitialMapPoints = 100;
 constexpr int kMedianQuantile = 2;
 // The initialisation extractor takes this many times the features (ORB-SLAM2: 2).
 constexpr int kIniFeaturesFactor = 2;
+// The initial map waits for 3 degrees of parallax, where ORB-SLAM2's Initializer takes
+// 1: over a small baseline the points' depths are ~10% off, and the frames after it trade
+// their sideways translation for rotation, which the next keyframes lock in (the scale
+// collapses). On the synthetic static room (slow hand-held motion, 30 Hz) a map built at
+// 1.75 degrees gave a Sim(3) keyframe ATE of 2.5-5 cm, at 3 degrees 0.4-1.5 cm, after
+// 18-20 frames instead of 8.
+constexpr double kMinInitParallaxDeg = 3.0;
 constexpr int kMinMotionMatches = 20;
 constexpr float kMotionRatio = 0.9f;
 // Reference keyframe: ratio 0.7, >= 15 matches; the projection search stands in for
@@ -144,8 +147,8 @@ void Tracking::Track() {
       ok = TrackReferenceKeyFrame();
     }
     mCurrentFrame.mpReferenceKF = mpReferenceKF;
-    if (ok) ok = TrackLocalMap();
-    mState = ok ? OK : LOST;
+      if (ok) ok = TrackLocalMap();
+      mState = ok ? OK : LOST;
 
     if (ok) {
       // A velocity only across consecutive tracked frames.
@@ -537,8 +540,9 @@ void Tracking::MonocularInitialization() {
   std::vector<cv::Point2f> keys(mCurrentFrame.N);
   for (int i = 0; i < mCurrentFrame.N; i++) keys[i] = mCurrentFrame.mvKeysUn[i].pt;
   const Initializer::Result r = mpInitializer->Initialize(keys, matches, mCurrentFrame.mvbMasked);
-  if (std::getenv("SFG_DEBUG")) fprintf(stderr, "init frame %ld ref %ld matches %d ok %d model %d ratioH %.2f inl %d good %d/%d par %.2f t %.3f %.3f %.3f fail %s\n", mCurrentFrame.mnId, mInitialFrame.mnId, nmatches, r.initialized, (int)r.model, r.ratioH, r.inliers, r.bestGood, r.secondGood, r.parallaxDeg, r.t21.x(), r.t21.y(), r.t21.z(), r.failure.c_str());
   if (!r.initialized) return;  // the reference stays; the next frame tries again
+  // Too little parallax yet: keep the reference and wait for more.
+  if (r.parallaxDeg < kMinInitParallaxDeg) return;
   // Matches that did not triangulate are no map points.
   for (size_t m = 0; m < matches.size(); m++)
     if (!r.triangulated[m]) mvIniMatches[matches[m].first] = -1;
@@ -587,7 +591,6 @@ void Tracking::CreateInitialMapMonocular(const Eigen::Matrix3d& R21, const Eigen
   Optimizer::GlobalBundleAdjustment(mpMap, kInitialMapBAIterations, nullptr);
 
   const float medianDepth = kfIni->ComputeSceneMedianDepth(kMedianQuantile);
-  if (std::getenv("SFG_DEBUG")) { Eigen::Matrix4d T = kfCur->GetPose(); fprintf(stderr, "after GBA t %.3f %.3f %.3f median %.3f tracked %d\n", T(0,3), T(1,3), T(2,3), medianDepth, kfCur->TrackedMapPoints(1)); }
   if (medianDepth <= 0 || kfCur->TrackedMapPoints(1) < kMinInitialMapPoints) {
     // A wrong initial map is worse than none: start over. Nothing was handed to local
     // mapping and no frame refers to these keyframes, so the map is simply cleared.
@@ -606,19 +609,6 @@ void Tracking::CreateInitialMapMonocular(const Eigen::Matrix3d& R21, const Eigen
     mp->SetWorldPos(mp->GetWorldPos() * invMedianDepth);
     mp->UpdateNormalAndDepth();  // the scale-invariance distances scale with the map
   }
-
-  // A first velocity: the initial motion spread evenly over its frames. Without it the
-  // next frame starts from zero motion, and over a small baseline a sideways translation
-  // and a rotation explain the flow almost equally: pose optimisation settles on the
-  // rotation, the velocity learns it, and the map's scale collapses within a few frames.
-  const long nFrames = std::max(1L, mCurrentFrame.mnId - mInitialFrame.mnId);
-  const Eigen::AngleAxisd rotation(Eigen::Matrix3d(Tc2w.block<3, 3>(0, 0)));
-  mVelocity = Eigen::Matrix4d::Identity();
-  mVelocity.block<3, 3>(0, 0) =
-      Eigen::AngleAxisd(rotation.angle() / static_cast<double>(nFrames), rotation.axis())
-          .toRotationMatrix();
-  mVelocity.block<3, 1>(0, 3) = Tc2w.block<3, 1>(0, 3) / static_cast<double>(nFrames);
-  mbVelocity = true;
 
   mpLocalMapper->InsertKeyFrame(kfIni);
   mpLocalMapper->InsertKeyFrame(kfCur);
