@@ -1,0 +1,174 @@
+//! End-to-end monocular tracking on `sfgslam synth tum` sequences (the colour images of
+//! `rgb.txt` only): initialisation time, the Sim(3)-aligned keyframe ATE (monocular scale
+//! is arbitrary), masks from the epipolar residual on walking people, determinism, and
+//! the errors of a system used with the wrong input.
+
+use std::path::{Path, PathBuf};
+
+use sfgslam::cli::motion_args::MotionArgs;
+use sfgslam::eval::align::{align_trajectory, Alignment};
+use sfgslam::eval::ape::ape_errors;
+use sfgslam::eval::assoc::associate;
+use sfgslam::eval::PoseRelation;
+use sfgslam::motion::Variant;
+use sfgslam::settings::Settings;
+use sfgslam::slam::run::{run_mono_tum, RunOptions, RunSummary};
+use sfgslam::slam::{Sensor, SlamConfig, SlamError, System, TrackingState};
+use sfgslam::synth::{render_tum, TumPreset};
+use sfgslam::trajectory::Trajectory;
+
+/// The acceptance's bounds: initialised within the first 30 frames, Sim(3)-aligned
+/// keyframe ATE at most 2 cm on the static room.
+const MAX_INIT_FRAMES: usize = 30;
+const MAX_STATIC_ATE_M: f64 = 0.02;
+
+/// Sim(3)-aligned ATE RMSE (metres) of a TUM trajectory file against the ground truth.
+fn ate_sim3(gt: &Path, est: &Path) -> f64 {
+    let gt = Trajectory::read_tum(gt).unwrap();
+    let est = Trajectory::read_tum(est).unwrap();
+    let (r, mut e) = associate(&gt, &est, 0.01, 0.0).unwrap();
+    align_trajectory(&mut e, &r, Alignment::Sim3).unwrap();
+    let errs = ape_errors(&r, &e, PoseRelation::Trans).unwrap();
+    (errs.iter().map(|x| x * x).sum::<f64>() / errs.len() as f64).sqrt()
+}
+
+struct Run {
+    summary: RunSummary,
+    /// Keyframe trajectory ATE after Sim(3) alignment (m).
+    ate: f64,
+    /// Index of the first tracked frame (the one that built the initial map).
+    first_ok: Option<usize>,
+    keyframes: String,
+}
+
+fn sequence(dir: &Path, preset: TumPreset, frames: usize, seed: u64) -> PathBuf {
+    let seq = dir.join(format!("{}-{frames}-{seed}", preset.name()));
+    if !seq.join("rgb.txt").exists() {
+        render_tum(preset, frames, seed, &seq).unwrap();
+    }
+    seq
+}
+
+fn run(seq: &Path, variant: Variant, deterministic: bool, out: &Path) -> Run {
+    let motion = MotionArgs {
+        variant,
+        instances: Some(seq.join("gt/instances")),
+        ..MotionArgs::default()
+    };
+    let summary = run_mono_tum(
+        &seq.join("settings.yaml"),
+        seq,
+        &RunOptions {
+            out: out.to_path_buf(),
+            deterministic,
+            realtime: false,
+            motion,
+            max_frames: None,
+        },
+    )
+    .unwrap();
+    let kf = out.join("KeyFrameTrajectory.txt");
+    let ate = ate_sim3(&seq.join("groundtruth.txt"), &kf);
+    let stats = std::fs::read_to_string(out.join("stats.json")).unwrap();
+    let stats: serde_json::Value = serde_json::from_str(&stats).unwrap();
+    let first_ok = stats
+        .as_array()
+        .unwrap()
+        .iter()
+        .position(|s| s["state"] == "ok");
+    eprintln!(
+        "{}: keyframe ATE (Sim3) {:.2} cm, initialised at frame {first_ok:?}, {} of {} \
+         frames tracked, median {:.1} ms, masked {:.1}%",
+        out.display(),
+        ate * 100.0,
+        summary.tracked,
+        summary.frames,
+        summary.median_ms,
+        summary.masked_share * 100.0
+    );
+    Run {
+        summary,
+        ate,
+        first_ok,
+        keyframes: std::fs::read_to_string(kf).unwrap(),
+    }
+}
+
+#[test]
+fn static_room_initialises_early_and_keyframes_align_within_two_centimetres() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = sequence(dir.path(), TumPreset::Static, 120, 1);
+    let r = run(&seq, Variant::Off, true, &dir.path().join("out"));
+    assert_eq!(r.summary.frames, 120);
+    let first = r.first_ok.expect("never initialised");
+    assert!(first < MAX_INIT_FRAMES, "initialised at frame {first}");
+    // Once initialised, the static room is never lost.
+    assert_eq!(r.summary.tracked, 120 - first, "{:?}", r.summary);
+    let kf = Trajectory::read_tum(&dir.path().join("out/KeyFrameTrajectory.txt")).unwrap();
+    assert!(kf.len() >= 5, "{} keyframes", kf.len());
+    assert!(r.ate <= MAX_STATIC_ATE_M, "keyframe ATE {} m", r.ate);
+    // The camera trajectory (TUM, tracked frames only) is written too.
+    let cam = Trajectory::read_tum(&dir.path().join("out/CameraTrajectory.txt")).unwrap();
+    assert_eq!(cam.len(), r.summary.tracked);
+}
+
+#[test]
+fn deterministic_monocular_runs_are_identical() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = sequence(dir.path(), TumPreset::Static, 45, 2);
+    let a = run(&seq, Variant::Off, true, &dir.path().join("a"));
+    let b = run(&seq, Variant::Off, true, &dir.path().join("b"));
+    assert!(a.first_ok.is_some());
+    assert_eq!(a.keyframes, b.keyframes);
+    assert_eq!(a.summary.tracked, b.summary.tracked);
+}
+
+#[test]
+fn epipolar_masks_on_walking_people_lower_the_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = sequence(dir.path(), TumPreset::WalkingXyz, 150, 1);
+    let off = run(&seq, Variant::Off, true, &dir.path().join("off"));
+    let sf = run(&seq, Variant::SemanticFlow, true, &dir.path().join("sf"));
+    assert_eq!(off.summary.masked_share, 0.0);
+    assert!(sf.summary.masked_share > 0.02, "{:?}", sf.summary);
+    assert!(
+        sf.ate < off.ate,
+        "semantic-flow {} m vs off {} m",
+        sf.ate,
+        off.ate
+    );
+}
+
+#[test]
+fn a_monocular_system_rejects_other_input_and_wrong_sizes() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = sequence(dir.path(), TumPreset::Static, 2, 3);
+    let settings = Settings::load(&seq.join("settings.yaml")).unwrap();
+    let mut config = SlamConfig::from_settings(&settings, Sensor::Monocular, true);
+    // Monocular needs no stereo baseline.
+    config.camera.bf = 0.0;
+    let mut system = System::new(config).unwrap();
+    let n = (config.camera.width * config.camera.height) as usize;
+    let gray = vec![128u8; n];
+    let err = system.track_mono(&gray[1..], &[], 0.0).unwrap_err();
+    assert!(matches!(err, SlamError::Size { what: "image", .. }), "{err}");
+    let err = system.track_mono(&gray, &gray[..10], 0.0).unwrap_err();
+    assert!(matches!(err, SlamError::Size { what: "mask", .. }), "{err}");
+    let err = system
+        .track_rgbd(&gray, &vec![1.0f32; n], &[], 0.0)
+        .unwrap_err();
+    assert!(err.to_string().contains("TrackRGBD"), "{err}");
+    // A blank image has no keypoints: not initialised, no error.
+    let r = system.track_mono(&gray, &[], 0.0).unwrap();
+    assert_eq!(r.state, TrackingState::NotInitialized);
+    system.shutdown();
+    assert!(system.keyframe_trajectory().is_empty());
+    // Stereo and RGB-D still need the baseline.
+    let err = System::new(SlamConfig {
+        sensor: Sensor::Rgbd,
+        ..config
+    })
+    .err()
+    .expect("RGB-D without bf");
+    assert!(err.to_string().contains("bf"), "{err}");
+}
