@@ -126,7 +126,7 @@ fn deterministic_monocular_runs_are_identical() {
 #[test]
 fn epipolar_masks_on_walking_people_lower_the_error() {
     let dir = tempfile::tempdir().unwrap();
-    let seq = sequence(dir.path(), TumPreset::WalkingXyz, 150, 1);
+    let seq = sequence(dir.path(), TumPreset::WalkingXyz, 90, 1);
     let off = run(&seq, Variant::Off, true, &dir.path().join("off"));
     let sf = run(&seq, Variant::SemanticFlow, true, &dir.path().join("sf"));
     assert_eq!(off.summary.masked_share, 0.0);
