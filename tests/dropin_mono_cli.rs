@@ -99,7 +99,11 @@ fn mono_kitti_and_sfgslam_run_mono_read_the_left_images() {
     let settings = s.settings.to_string_lossy().to_string();
     let cwd = dir.path().join("run");
     std::fs::create_dir_all(&cwd).unwrap();
-    let (ok, text) = call(env!("CARGO_BIN_EXE_mono_kitti"), &cwd, &["-", &settings, &seq]);
+    let (ok, text) = call(
+        env!("CARGO_BIN_EXE_mono_kitti"),
+        &cwd,
+        &["-", &settings, &seq],
+    );
     assert!(ok, "{text}");
     assert!(text.contains("frames: 8"), "{text}");
     assert!(cwd.join("KeyFrameTrajectory.txt").is_file());

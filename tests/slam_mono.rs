@@ -151,7 +151,10 @@ fn a_monocular_system_rejects_other_input_and_wrong_sizes() {
     let n = (config.camera.width * config.camera.height) as usize;
     let gray = vec![128u8; n];
     let err = system.track_mono(&gray[1..], &[], 0.0).unwrap_err();
-    assert!(matches!(err, SlamError::Size { what: "image", .. }), "{err}");
+    assert!(
+        matches!(err, SlamError::Size { what: "image", .. }),
+        "{err}"
+    );
     let err = system.track_mono(&gray, &gray[..10], 0.0).unwrap_err();
     assert!(matches!(err, SlamError::Size { what: "mask", .. }), "{err}");
     let err = system

@@ -394,7 +394,10 @@ args = ["--motion-removal", "semantic-flow", "--m-th", "0.3"]
             "[[sequence]]\nname = \"w\"\nformat = \"kitti\"\nsensor = \"mono\"\npath = \"k\"\nsettings = \"s\"\ngroundtruth = \"g\"\n",
         );
         let e = Manifest::load(&p).unwrap_err().to_string();
-        assert!(e.contains("bench.toml") && e.contains("mono needs format tum"), "{e}");
+        assert!(
+            e.contains("bench.toml") && e.contains("mono needs format tum"),
+            "{e}"
+        );
         let p = write(
             dir.path(),
             "[[sequence]]\nname = \"w\"\nformat = \"tum\"\nsensor = \"lidar\"\npath = \"k\"\nsettings = \"s\"\ngroundtruth = \"g\"\n",

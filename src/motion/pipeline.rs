@@ -585,6 +585,76 @@ mod tests {
         assert_eq!(seen, (0..7).collect::<Vec<_>>());
     }
 
+    /// The flow of a sideways camera motion over a corrugated wall, with a square that
+    /// moves across the epipolar lines (in y) on its own.
+    struct SceneFlow;
+
+    const SCENE_W: u32 = 160;
+    const SCENE_H: u32 = 120;
+    const OBJECT: std::ops::Range<u32> = 50..80;
+
+    impl FlowEstimator for SceneFlow {
+        fn flow(&mut self, from: &GrayImage, _to: &GrayImage) -> Result<FlowField, MotionError> {
+            let k = Intrinsics::guess(from.width(), from.height());
+            let t = nalgebra::Isometry3::translation(0.06, 0.0, 0.01);
+            let mut flow = FlowField::zeros(from.width(), from.height());
+            for y in 0..from.height() {
+                for x in 0..from.width() {
+                    // Not a plane: a plane's flow fits many fundamental matrices.
+                    let z =
+                        2.5 + 0.8 * (0.15 * f64::from(x)).sin() + 0.6 * (0.2 * f64::from(y)).cos();
+                    let (u, v) =
+                        super::super::rigid::rigid_target(&k, &t, f64::from(x), f64::from(y), z)
+                            .ok_or_else(|| MotionError::Pipeline("behind the camera".into()))?;
+                    let i = 2 * (y * from.width() + x) as usize;
+                    flow.data[i] = (u - f64::from(x)) as f32;
+                    flow.data[i + 1] = (v - f64::from(y)) as f32;
+                    if OBJECT.contains(&x) && OBJECT.contains(&y) {
+                        flow.data[i + 1] += 4.0;
+                    }
+                }
+            }
+            Ok(flow)
+        }
+    }
+
+    #[test]
+    fn monocular_epipolar_mask_covers_the_moving_object_only() {
+        let config = MaskConfig {
+            variant: Variant::Flow,
+            dilation_px: 0,
+            ..MaskConfig::default()
+        };
+        let mut m = MotionRemoval::new(
+            config,
+            Intrinsics::guess(SCENE_W, SCENE_H),
+            DepthSource::Monocular(MonoResidual::Epipolar),
+            FlowDirection::Backward,
+            1,
+            None,
+            Some(Box::new(SceneFlow)),
+        )
+        .unwrap();
+        let image = |i: usize| {
+            let rgb = image::RgbImage::from_pixel(SCENE_W, SCENE_H, image::Rgb([i as u8; 3]));
+            Frame::from_rgb(i, format!("{i:06}"), i as f64, rgb)
+        };
+        let mut outs: Vec<MaskOutput> = (0..2).filter_map(|i| m.push(image(i)).unwrap()).collect();
+        outs.extend(m.finish().unwrap());
+        let mask = &outs.last().unwrap().mask;
+        let at = |x: u32, y: u32| mask[(y * SCENE_W + x) as usize];
+        assert_eq!(at(65, 65), 255, "the moving square is masked");
+        let static_masked = (0..SCENE_H)
+            .flat_map(|y| (0..SCENE_W).map(move |x| (x, y)))
+            .filter(|&(x, y)| !(OBJECT.contains(&x) && OBJECT.contains(&y)))
+            .filter(|&(x, y)| at(x, y) != 0)
+            .count();
+        assert!(
+            static_masked < (SCENE_W * SCENE_H / 50) as usize,
+            "{static_masked} static pixels masked"
+        );
+    }
+
     #[test]
     fn flow_gap_is_about_a_tenth_of_a_second() {
         assert_eq!(default_flow_gap(30.0), 3);

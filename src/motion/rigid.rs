@@ -203,6 +203,31 @@ mod tests {
     }
 
     #[test]
+    fn an_object_moving_off_its_epipolar_lines_stands_out_of_the_epipolar_residual() {
+        // Sideways camera motion: epipolar lines run along x, so the object moves across
+        // them (in y) by 3 px while the static pixels lie on theirs.
+        let t = Isometry3::from_parts(
+            Translation3::new(0.05, 0.0, 0.01),
+            UnitQuaternion::from_euler_angles(0.0, 0.01, 0.0),
+        );
+        let (_, mut flow) = scene(&t, 0.0);
+        for y in 40..60u32 {
+            for x in 40..60u32 {
+                flow.data[2 * (y * 160 + x) as usize + 1] += 3.0;
+            }
+        }
+        let kmat = Matrix3::new(K.fx, 0.0, K.cx, 0.0, K.fy, K.cy, 0.0, 0.0, 1.0);
+        let kinv = kmat.try_inverse().unwrap();
+        let tv = t.translation.vector;
+        let tx = Matrix3::new(0.0, -tv.z, tv.y, tv.z, 0.0, -tv.x, -tv.y, tv.x, 0.0);
+        let fmat = kinv.transpose() * tx * t.rotation.to_rotation_matrix().matrix() * kinv;
+        let r = epipolar_residual(&flow, &fmat);
+        let at = |x: u32, y: u32| r.data[(y * 160 + x) as usize];
+        assert!(at(10, 10) < 1e-3 && at(120, 100) < 1e-3);
+        assert!(at(50, 50) > 2.5, "object residual {}", at(50, 50));
+    }
+
+    #[test]
     fn homography_and_epipolar_residuals_vanish_on_consistent_flow() {
         // Pure rotation: the flow is a homography K R K^-1 for any depth.
         let t = Isometry3::from_parts(

@@ -281,7 +281,9 @@ impl Runner {
                 self.system
                     .track_stereo(input.gray.as_raw(), right, mask, input.stamp)?
             }
-            Sensor::Monocular => self.system.track_mono(input.gray.as_raw(), mask, input.stamp)?,
+            Sensor::Monocular => self
+                .system
+                .track_mono(input.gray.as_raw(), mask, input.stamp)?,
         };
         match r.state {
             TrackingState::Ok => self.tracked += 1,
