@@ -38,11 +38,12 @@ constexpr int kMedianQuantile = 2;
 // The initialisation extractor takes this many times the features (ORB-SLAM2: 2).
 constexpr int kIniFeaturesFactor = 2;
 // The initial map waits for 3 degrees of parallax, where ORB-SLAM2's Initializer takes
-// 1: over a small baseline the points' depths are ~10% off, and the frames after it trade
-// their sideways translation for rotation, which the next keyframes lock in (the scale
-// collapses). On the synthetic static room (slow hand-held motion, 30 Hz) a map built at
-// 1.75 degrees gave a Sim(3) keyframe ATE of 2.5-5 cm, at 3 degrees 0.4-1.5 cm, after
-// 18-20 frames instead of 8.
+// 1: over a small baseline the two-view solution trades rotation against depth (the
+// bas-relief ambiguity: measured, 0.5 degrees of rotation error against depths 10-28%
+// off), the next frames then see their sideways motion as rotation, and the keyframes
+// made from them collapse the scale. On the synthetic static room (slow hand-held motion,
+// 30 Hz) a map built at 1.75 degrees gave a Sim(3) keyframe ATE of 2.5-5 cm, at 3 degrees
+// 0.4-1.5 cm, after 18-20 frames instead of 8.
 constexpr double kMinInitParallaxDeg = 3.0;
 constexpr int kMinMotionMatches = 20;
 constexpr float kMotionRatio = 0.9f;
@@ -147,8 +148,8 @@ void Tracking::Track() {
       ok = TrackReferenceKeyFrame();
     }
     mCurrentFrame.mpReferenceKF = mpReferenceKF;
-      if (ok) ok = TrackLocalMap();
-      mState = ok ? OK : LOST;
+    if (ok) ok = TrackLocalMap();
+    mState = ok ? OK : LOST;
 
     if (ok) {
       // A velocity only across consecutive tracked frames.
