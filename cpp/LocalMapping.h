@@ -19,7 +19,8 @@ class MapPoint;
 
 class LocalMapping {
  public:
-  explicit LocalMapping(Map* map);
+  // `monocular`: keyframes without depth (ORB-SLAM2's mbMonocular rules).
+  explicit LocalMapping(Map* map, bool monocular = false);
   // Processed keyframes go on to loop closing.
   void SetLoopCloser(LoopClosing* loopCloser) { mpLoopCloser = loopCloser; }
   // ORB-SLAM2's RequestStop / isStopped / Release, for loop closing: while a Pause lives,
@@ -70,6 +71,7 @@ class LocalMapping {
   LoopClosing* mpLoopCloser = nullptr;
   std::mutex mMutexProcessing;  // held while one keyframe is processed
   bool mbStopRequested = false;  // under mMutexNewKFs
+  const bool mbMonocular;
   KeyFrame* mpCurrentKeyFrame = nullptr;
   std::list<MapPoint*> mlpRecentAddedMapPoints;
 

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <exception>
 #include <limits>
+#include <mutex>
 #include <set>
 #include <unordered_map>
 #include <vector>
@@ -160,7 +161,8 @@ void Optimizer::LocalBundleAdjustment(KeyFrame* kf, bool* stop, Map* map) {
   }
 }
 
-void Optimizer::GlobalBundleAdjustment(Map* map, int iterations, const bool* stop, long loopKF) {
+bool Optimizer::GlobalBundleAdjustment(Map* map, int iterations, const bool* stop, long loopKF,
+                                       bool lockMap) {
   std::vector<KeyFrame*> keyframes;
   std::vector<MapPoint*> pointMP;
   std::vector<optimize::BAPose> poses;
@@ -168,18 +170,21 @@ void Optimizer::GlobalBundleAdjustment(Map* map, int iterations, const bool* sto
   std::vector<optimize::BAObservation> obs;
   optimize::Pinhole cam;
   {
-    std::lock_guard<std::mutex> lock(map->mMutexMapUpdate);
+    std::unique_lock<std::mutex> lock(map->mMutexMapUpdate, std::defer_lock);
+    if (lockMap) lock.lock();
+    for (KeyFrame* kf : map->GetAllKeyFrames())
+      if (!kf->isBad()) keyframes.push_back(kf);
+    if (keyframes.empty()) return true;
+    long originId = keyframes.front()->mnId;
+    for (KeyFrame* kf : keyframes) originId = std::min(originId, kf->mnId);
     KeyFrameMap<size_t> poseIndex;
-    for (KeyFrame* kf : map->GetAllKeyFrames()) {
-      if (kf->isBad()) continue;
+    for (KeyFrame* kf : keyframes) {
       poseIndex[kf] = poses.size();
       optimize::BAPose p;
       p.Tcw = kf->GetPose();
-      p.fixed = kf->mnId == 0;
+      p.fixed = kf->mnId == originId;
       poses.push_back(p);
-      keyframes.push_back(kf);
     }
-    if (keyframes.empty()) return;
     cam = ToPinhole(keyframes.front()->mCam);
     for (MapPoint* mp : map->GetAllMapPoints()) {
       if (mp->isBad()) continue;
@@ -195,26 +200,28 @@ void Optimizer::GlobalBundleAdjustment(Map* map, int iterations, const bool* sto
         o.invSigma2 = kf->mvInvLevelSigma2[kf->mvKeysUn[idx].octave];
         obs.push_back(o);
       }
-      if (obs.size() == before) continue;
+      if (obs.size() == before) continue;  // seen only through masked keypoints
       optimize::BAPoint p;
       p.Xw = mp->GetWorldPos();
       points.push_back(p);
       pointMP.push_back(mp);
     }
   }
-  if (obs.empty()) return;
+  if (obs.empty()) return !(stop && *stop);
   // ORB-SLAM2's global BA: robust kernel, `iterations` LM steps, no outlier pass.
   optimize::BAOptions options;
   options.firstIterations = iterations;
   options.secondIterations = 0;
   options.stop = stop;
   try {
-    if (!optimize::BundleAdjust(cam, poses, points, obs, options)) return;
+    if (!optimize::BundleAdjust(cam, poses, points, obs, options)) return false;
   } catch (const std::exception&) {
-    return;
+    return false;  // degenerate input: keep the map as it is
   }
+  if (stop && *stop) return false;
+  // Loop closing merges its result itself (under its own locks).
   std::unique_lock<std::mutex> lock(map->mMutexMapUpdate, std::defer_lock);
-  if (loopKF == 0) lock.lock();
+  if (lockMap && loopKF == 0) lock.lock();
   for (size_t i = 0; i < keyframes.size(); i++) {
     if (loopKF == 0) {
       keyframes[i]->SetPose(poses[i].Tcw);
@@ -232,6 +239,7 @@ void Optimizer::GlobalBundleAdjustment(Map* map, int iterations, const bool* sto
       pointMP[i]->mnBAGlobalForKF = loopKF;
     }
   }
+  return true;
 }
 
 void Optimizer::OptimizeEssentialGraph(Map* map, KeyFrame* loopKF, KeyFrame* curKF,

@@ -24,10 +24,16 @@ class Optimizer {
   // the other keyframes that see those points are held fixed. Outlier observations
   // are removed from the map afterwards. `stop` is polled (may be null).
   static void LocalBundleAdjustment(KeyFrame* kf, bool* stop, Map* map);
-  // BA over every keyframe (the map's origin held) and map point. loopKF = 0 writes the
-  // result into the map; otherwise it goes to mTcwGBA / mPosGBA, tagged mnBAGlobalForKF =
-  // loopKF, for loop closing to merge. `stop` is polled (may be null).
-  static void GlobalBundleAdjustment(Map* map, int iterations, const bool* stop, long loopKF = 0);
+  // Global BA (ORB-SLAM2's GlobalBundleAdjustemnt): every good keyframe and map point,
+  // `iterations` LM iterations under the Huber kernel, the lowest-id keyframe (the map's
+  // origin) held. Masked keypoints add no residual; no outlier is erased. loopKF = 0
+  // writes the result into the map; otherwise it goes to mTcwGBA / mPosGBA, tagged
+  // mnBAGlobalForKF = loopKF, for loop closing to merge. Returns false, with nothing
+  // written, when `stop` (polled, may be null) was raised or the input was degenerate.
+  // lockMap: take Map::mMutexMapUpdate (the loop-closing thread); without, the caller
+  // holds it (tracking's monocular initialisation).
+  static bool GlobalBundleAdjustment(Map* map, int iterations, const bool* stop, long loopKF = 0,
+                                     bool lockMap = true);
   // Loop closing's pose-graph optimisation over the spanning tree, the loop edges (old and
   // new) and the strong covisibility edges, with loopKF held; then every map point moves
   // with the keyframe it was corrected by (or its reference keyframe).

@@ -25,10 +25,10 @@ System::System(const SystemSettings& settings, std::shared_ptr<const ORBVocabula
   mpKeyFrameDB = std::make_unique<KeyFrameDatabase>(*mpVocabulary);
   mpMap = std::make_unique<Map>();
   mpMap->SetKeyFrameDatabase(mpKeyFrameDB.get());
-  mpLocalMapper = std::make_unique<LocalMapping>(mpMap.get());
+  mpLocalMapper = std::make_unique<LocalMapping>(mpMap.get(), settings.sensor == Sensor::MONOCULAR);
   const bool threaded = !settings.deterministic;
-  // Stereo and RGB-D know the scale: the loop's similarity is rigid.
-  const bool fixScale = true;
+  // Stereo and RGB-D know the scale: their loop's similarity is rigid.
+  const bool fixScale = settings.sensor != Sensor::MONOCULAR;
   mpLoopCloser = std::make_unique<LoopClosing>(mpMap.get(), mpKeyFrameDB.get(), mpVocabulary.get(),
                                                fixScale, settings.loopClosing, threaded);
   mpLocalMapper->SetLoopCloser(mpLoopCloser.get());
@@ -83,7 +83,7 @@ TrackOutput System::Output(const Eigen::Matrix4d& Tcw) {
 TrackOutput System::TrackRGBD(const cv::Mat& gray, const cv::Mat& depthMetres, const cv::Mat& mask,
                               double stamp) {
   if (mbShutdown) throw std::logic_error("System: TrackRGBD after Shutdown");
-  if (mSettings.sensor != Sensor::RGBD) throw std::logic_error("System: TrackRGBD on a stereo system");
+  if (mSettings.sensor != Sensor::RGBD) throw std::logic_error("System: TrackRGBD on a non-RGB-D system");
   const Eigen::Matrix4d Tcw = mpTracker->GrabImageRGBD(gray, depthMetres, mask, stamp);
   AfterTrack();
   return Output(Tcw);
@@ -92,8 +92,17 @@ TrackOutput System::TrackRGBD(const cv::Mat& gray, const cv::Mat& depthMetres, c
 TrackOutput System::TrackStereo(const cv::Mat& left, const cv::Mat& right, const cv::Mat& mask,
                                 double stamp) {
   if (mbShutdown) throw std::logic_error("System: TrackStereo after Shutdown");
-  if (mSettings.sensor != Sensor::STEREO) throw std::logic_error("System: TrackStereo on an RGB-D system");
+  if (mSettings.sensor != Sensor::STEREO) throw std::logic_error("System: TrackStereo on a non-stereo system");
   const Eigen::Matrix4d Tcw = mpTracker->GrabImageStereo(left, right, mask, stamp);
+  AfterTrack();
+  return Output(Tcw);
+}
+
+TrackOutput System::TrackMonocular(const cv::Mat& gray, const cv::Mat& mask, double stamp) {
+  if (mbShutdown) throw std::logic_error("System: TrackMonocular after Shutdown");
+  if (mSettings.sensor != Sensor::MONOCULAR)
+    throw std::logic_error("System: TrackMonocular on a stereo or RGB-D system");
+  const Eigen::Matrix4d Tcw = mpTracker->GrabImageMonocular(gray, mask, stamp);
   AfterTrack();
   return Output(Tcw);
 }
