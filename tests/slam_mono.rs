@@ -3,13 +3,13 @@
 //! is arbitrary), masks from the epipolar residual on walking people, determinism, and
 //! the errors of a system used with the wrong input.
 
+#[path = "support/ate.rs"]
+mod ate;
+
 use std::path::{Path, PathBuf};
 
 use sfgslam::cli::motion_args::MotionArgs;
-use sfgslam::eval::align::{align_trajectory, Alignment};
-use sfgslam::eval::ape::ape_errors;
-use sfgslam::eval::assoc::associate;
-use sfgslam::eval::PoseRelation;
+use sfgslam::eval::align::Alignment;
 use sfgslam::motion::Variant;
 use sfgslam::settings::Settings;
 use sfgslam::slam::run::{run_mono_tum, RunOptions, RunSummary};
@@ -24,12 +24,7 @@ const MAX_STATIC_ATE_M: f64 = 0.02;
 
 /// Sim(3)-aligned ATE RMSE (metres) of a TUM trajectory file against the ground truth.
 fn ate_sim3(gt: &Path, est: &Path) -> f64 {
-    let gt = Trajectory::read_tum(gt).unwrap();
-    let est = Trajectory::read_tum(est).unwrap();
-    let (r, mut e) = associate(&gt, &est, 0.01, 0.0).unwrap();
-    align_trajectory(&mut e, &r, Alignment::Sim3).unwrap();
-    let errs = ape_errors(&r, &e, PoseRelation::Trans).unwrap();
-    (errs.iter().map(|x| x * x).sum::<f64>() / errs.len() as f64).sqrt()
+    ate::ate_rmse(gt, est, Alignment::Sim3)
 }
 
 struct Run {

@@ -2,17 +2,16 @@
 //! the camera goes blind, and loop closing on the `loop` preset (detected, reported in
 //! `stats.json`, and lowering the drift a run without it keeps).
 
+#[path = "support/ate.rs"]
+mod ate;
+
 use std::path::Path;
 
 use sfgslam::cli::motion_args::MotionArgs;
-use sfgslam::eval::align::{align_trajectory, Alignment};
-use sfgslam::eval::ape::ape_errors;
-use sfgslam::eval::assoc::associate;
-use sfgslam::eval::PoseRelation;
+use sfgslam::eval::align::Alignment;
 use sfgslam::motion::Variant;
 use sfgslam::slam::run::{run_rgbd_tum, RunOptions};
 use sfgslam::synth::{render_tum, TumPreset};
-use sfgslam::trajectory::Trajectory;
 
 fn options(out: &Path, loop_closing: bool) -> RunOptions {
     RunOptions {
@@ -27,21 +26,6 @@ fn options(out: &Path, loop_closing: bool) -> RunOptions {
         vocabulary: None,
         loop_closing,
     }
-}
-
-/// Per-frame translation errors (m) after one SE(3) alignment of the whole trajectory,
-/// with the stamps they belong to.
-fn aligned_errors(gt: &Path, est: &Path) -> (Vec<f64>, Vec<f64>) {
-    let gt = Trajectory::read_tum(gt).unwrap();
-    let est = Trajectory::read_tum(est).unwrap();
-    let (r, mut e) = associate(&gt, &est, 0.01, 0.0).unwrap();
-    align_trajectory(&mut e, &r, Alignment::Se3).unwrap();
-    let errs = ape_errors(&r, &e, PoseRelation::Trans).unwrap();
-    (e.stamps.clone(), errs)
-}
-
-fn rmse(errs: &[f64]) -> f64 {
-    (errs.iter().map(|x| x * x).sum::<f64>() / errs.len() as f64).sqrt()
 }
 
 fn stats(out: &Path) -> serde_json::Value {
@@ -90,9 +74,10 @@ fn relocalisation_recovers_after_fifteen_black_frames() {
     }
     // One alignment for the whole run: the poses after the gap must agree with the
     // ground truth in the same frame as those before it (the map was not reset).
-    let (stamps, errs) = aligned_errors(
+    let (stamps, errs) = ate::aligned_errors(
         &seq.join("groundtruth.txt"),
         &out.join("CameraTrajectory.txt"),
+        Alignment::Se3,
     );
     assert!(
         stamps[0] <= synth.groundtruth.stamps[1],
@@ -107,15 +92,15 @@ fn relocalisation_recovers_after_fifteen_black_frames() {
     assert!(after.len() >= 120 - back - 1);
     eprintln!(
         "relocalised at frame {back}; ATE {:.2} cm overall, {:.2} cm after",
-        rmse(&errs) * 100.0,
-        rmse(&after) * 100.0
+        ate::rmse(&errs) * 100.0,
+        ate::rmse(&after) * 100.0
     );
     assert!(
-        rmse(&after) < 0.015,
+        ate::rmse(&after) < 0.015,
         "ATE after relocalisation {} m",
-        rmse(&after)
+        ate::rmse(&after)
     );
-    assert!(rmse(&errs) < 0.015, "ATE {} m", rmse(&errs));
+    assert!(ate::rmse(&errs) < 0.015, "ATE {} m", ate::rmse(&errs));
 }
 
 #[test]
@@ -160,11 +145,12 @@ fn loop_closing_detects_the_loop_and_removes_drift() {
         } else {
             assert!(loops.is_empty(), "loop closing was off: {loops:?}");
         }
-        let (_, errs) = aligned_errors(
+        let (_, errs) = ate::aligned_errors(
             &seq.join("groundtruth.txt"),
             &out.join("KeyFrameTrajectory.txt"),
+            Alignment::Se3,
         );
-        ate[k] = rmse(&errs);
+        ate[k] = ate::rmse(&errs);
     }
     eprintln!(
         "keyframe ATE with loop closing {:.2} cm, without {:.2} cm, threaded {:.2} cm",

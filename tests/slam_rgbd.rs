@@ -1,13 +1,13 @@
 //! End-to-end RGB-D tracking on `sfgslam synth tum` sequences: accuracy against the
 //! ground truth (SE(3)-aligned ATE), the mask hook on walking people, determinism.
 
+#[path = "support/ate.rs"]
+mod ate;
+
 use std::path::Path;
 
 use sfgslam::cli::motion_args::MotionArgs;
-use sfgslam::eval::align::{align_trajectory, Alignment};
-use sfgslam::eval::ape::ape_errors;
-use sfgslam::eval::assoc::associate;
-use sfgslam::eval::PoseRelation;
+use sfgslam::eval::align::Alignment;
 use sfgslam::motion::Variant;
 use sfgslam::slam::run::{run_rgbd_tum, RunOptions, RunSummary};
 use sfgslam::synth::{render_tum, TumPreset};
@@ -15,12 +15,7 @@ use sfgslam::trajectory::Trajectory;
 
 /// SE(3)-aligned ATE RMSE (metres) of a TUM trajectory file against the ground truth.
 fn ate_rmse(gt: &Path, est: &Path) -> f64 {
-    let gt = Trajectory::read_tum(gt).unwrap();
-    let est = Trajectory::read_tum(est).unwrap();
-    let (r, mut e) = associate(&gt, &est, 0.01, 0.0).unwrap();
-    align_trajectory(&mut e, &r, Alignment::Se3).unwrap();
-    let errs = ape_errors(&r, &e, PoseRelation::Trans).unwrap();
-    (errs.iter().map(|x| x * x).sum::<f64>() / errs.len() as f64).sqrt()
+    ate::ate_rmse(gt, est, Alignment::Se3)
 }
 
 struct Run {
