@@ -83,16 +83,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     let dir = tempfile::tempdir()?;
     let opts = |out: &str| RunOptions {
-        out: dir.path().join(out),
-        deterministic: false,
-        realtime: false,
         motion: MotionArgs {
             variant: Variant::Off,
             ..MotionArgs::default()
         },
-        max_frames: None,
-        vocabulary: None,
-        loop_closing: true,
+        ..RunOptions::new(dir.path().join(out))
     };
     let t = render_tum(TumPreset::Static, 100, 1, &dir.path().join("tum"))?;
     let s = run_rgbd_tum(

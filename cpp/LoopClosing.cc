@@ -44,39 +44,6 @@ constexpr float kLoopFuseRadius = 4.0f;
 // Global BA after a loop: 10 iterations.
 constexpr int kGlobalBAIterations = 10;
 
-Sim3Solver::Sim3 FromPose(const Eigen::Matrix4d& T) {
-  Sim3Solver::Sim3 S;
-  S.R = T.block<3, 3>(0, 0);
-  S.t = T.block<3, 1>(0, 3);
-  return S;
-}
-
-Sim3Solver::Sim3 Compose(const Sim3Solver::Sim3& a, const Sim3Solver::Sim3& b) {
-  Sim3Solver::Sim3 c;
-  c.s = a.s * b.s;
-  c.R = a.R * b.R;
-  c.t = a.s * (a.R * b.t) + a.t;
-  return c;
-}
-
-Sim3Solver::Sim3 Inverse(const Sim3Solver::Sim3& a) {
-  Sim3Solver::Sim3 inv;
-  inv.s = 1.0 / a.s;
-  inv.R = a.R.transpose();
-  inv.t = -inv.s * (inv.R * a.t);
-  return inv;
-}
-
-Eigen::Vector3d Apply(const Sim3Solver::Sim3& S, const Eigen::Vector3d& x) { return S.s * (S.R * x) + S.t; }
-
-// The rigid pose of a corrected similarity, as ORB-SLAM2 writes it: [R | t / s].
-Eigen::Matrix4d ToPose(const Sim3Solver::Sim3& S) {
-  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
-  T.block<3, 3>(0, 0) = S.R;
-  T.block<3, 1>(0, 3) = S.t / S.s;
-  return T;
-}
-
 Eigen::Matrix3d CameraMatrix(const KeyFrame* kf) {
   Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
   K(0, 0) = kf->mCam.fx;
@@ -96,11 +63,10 @@ double ReprojectionError2(const KeyFrame* kf, const Eigen::Vector3d& Xc, const c
 }
 }  // namespace
 
-LoopClosing::LoopClosing(Map* map, KeyFrameDatabase* db, const ORBVocabulary* vocabulary,
-                         bool fixScale, bool enabled, bool threaded)
+LoopClosing::LoopClosing(Map* map, KeyFrameDatabase* db, bool fixScale, bool enabled,
+                         bool threaded)
     : mpMap(map),
       mpKeyFrameDB(db),
-      mpVocabulary(vocabulary),
       mbFixScale(fixScale),
       mbEnabled(enabled),
       mbThreaded(threaded) {}
@@ -327,7 +293,7 @@ bool LoopClosing::ComputeSim3() {
       if (RefineSim3(cur, kf, refined, S12) < kMinRefinedInliers) continue;
       found = true;
       mpMatchedKF = kf;
-      mScw = Compose(S12, FromPose(kf->GetPose()));
+      mScw = S12 * Sim3Solver::Sim3::FromPose(kf->GetPose());
       mvpCurrentMatchedPoints = std::move(refined);
     }
   }
@@ -393,14 +359,14 @@ int LoopClosing::RefineSim3(KeyFrame* kf1, KeyFrame* kf2, std::vector<MapPoint*>
   std::vector<bool> inlier(pairs.size(), true);
   int nInliers = 0;
   for (int round = 0; round <= kSim3RefineRounds; round++) {
-    const Sim3Solver::Sim3 S21 = Inverse(S12);
+    const Sim3Solver::Sim3 S21 = S12.Inverse();
     nInliers = 0;
     for (size_t k = 0; k < pairs.size(); k++) {
       const Pair& p = pairs[k];
       const cv::KeyPoint& kp1 = kf1->mvKeysUn[p.i1];
       const cv::KeyPoint& kp2 = kf2->mvKeysUn[p.i2];
-      const double e1 = ReprojectionError2(kf1, Apply(S12, p.X2), kp1) * kf1->mvInvLevelSigma2[kp1.octave];
-      const double e2 = ReprojectionError2(kf2, Apply(S21, p.X1), kp2) * kf2->mvInvLevelSigma2[kp2.octave];
+      const double e1 = ReprojectionError2(kf1, S12.Map(p.X2), kp1) * kf1->mvInvLevelSigma2[kp1.octave];
+      const double e2 = ReprojectionError2(kf2, S21.Map(p.X1), kp2) * kf2->mvInvLevelSigma2[kp2.octave];
       inlier[k] = e1 < kSim3RefineChi2 && e2 < kSim3RefineChi2;
       nInliers += inlier[k];
     }
@@ -428,29 +394,29 @@ void LoopClosing::CorrectLoop() {
   {
     std::lock_guard<std::mutex> lock(mpMap->mMutexMapUpdate);
     cur->UpdateConnections();
-    mvpCurrentConnectedKFs = cur->GetVectorCovisibleKeyFrames();
-    mvpCurrentConnectedKFs.push_back(cur);
+    std::vector<KeyFrame*> connected = cur->GetVectorCovisibleKeyFrames();
+    connected.push_back(cur);
 
     KeyFrameAndPose corrected, nonCorrected;
     corrected[cur] = mScw;
     const Eigen::Matrix4d Twc = cur->GetPoseInverse();
-    for (KeyFrame* kf : mvpCurrentConnectedKFs) {
+    for (KeyFrame* kf : connected) {
       const Eigen::Matrix4d Tiw = kf->GetPose();
-      if (kf != cur) corrected[kf] = Compose(FromPose(Tiw * Twc), mScw);
-      nonCorrected[kf] = FromPose(Tiw);
+      if (kf != cur) corrected[kf] = Sim3Solver::Sim3::FromPose(Tiw * Twc) * mScw;
+      nonCorrected[kf] = Sim3Solver::Sim3::FromPose(Tiw);
     }
     // Points first (through their keyframe's old and new pose), then the poses.
     for (auto& [kf, Siw] : corrected) {
-      const Sim3Solver::Sim3 Swi = Inverse(Siw);
+      const Sim3Solver::Sim3 Swi = Siw.Inverse();
       const Sim3Solver::Sim3& Siw0 = nonCorrected[kf];
       for (MapPoint* mp : kf->GetMapPointMatches()) {
         if (!mp || mp->isBad() || mp->mnCorrectedByKF == cur->mnId) continue;
-        mp->SetWorldPos(Apply(Swi, Apply(Siw0, mp->GetWorldPos())));
+        mp->SetWorldPos(Swi.Map(Siw0.Map(mp->GetWorldPos())));
         mp->mnCorrectedByKF = cur->mnId;
         mp->mnCorrectedReference = kf->mnId;
         mp->UpdateNormalAndDepth();
       }
-      kf->SetPose(ToPose(Siw));
+      kf->SetPose(Siw.ToPose());
       kf->UpdateConnections();
     }
     // The matched loop points replace the current keyframe's duplicates.
@@ -470,8 +436,8 @@ void LoopClosing::CorrectLoop() {
 
     // The new links the fusion made across the loop (not the old neighbourhood).
     std::map<KeyFrame*, KeyFrameSet, ById> loopConnections;
-    const KeyFrameSet connectedBefore(mvpCurrentConnectedKFs.begin(), mvpCurrentConnectedKFs.end());
-    for (KeyFrame* kf : mvpCurrentConnectedKFs) {
+    const KeyFrameSet connectedBefore(connected.begin(), connected.end());
+    for (KeyFrame* kf : connected) {
       const std::vector<KeyFrame*> previous = kf->GetVectorCovisibleKeyFrames();
       kf->UpdateConnections();
       KeyFrameSet links = kf->GetConnectedKeyFrames();
@@ -513,7 +479,6 @@ void LoopClosing::SearchAndFuse(const KeyFrameAndPose& correctedPoses) {
 void LoopClosing::StartGlobalBA(long loopKF) {
   std::lock_guard<std::mutex> lock(mMutexGBA);
   mbStopGBA = false;
-  mFullBAIdx++;
   if (!mbThreaded) {
     RunGlobalBundleAdjustment(loopKF);
     return;

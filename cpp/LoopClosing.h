@@ -25,7 +25,6 @@ class KeyFrameDatabase;
 class LocalMapping;
 class Map;
 class MapPoint;
-class ORBVocabulary;
 
 // A closed loop, for the run's statistics.
 struct LoopEvent {
@@ -39,8 +38,7 @@ class LoopClosing {
   using KeyFrameAndPose = KeyFrameMap<Sim3Solver::Sim3>;
 
   // `enabled` false: keyframes only enter the database (relocalisation still works).
-  LoopClosing(Map* map, KeyFrameDatabase* db, const ORBVocabulary* vocabulary, bool fixScale,
-              bool enabled, bool threaded);
+  LoopClosing(Map* map, KeyFrameDatabase* db, bool fixScale, bool enabled, bool threaded);
   ~LoopClosing();
   LoopClosing(const LoopClosing&) = delete;
   LoopClosing& operator=(const LoopClosing&) = delete;
@@ -79,7 +77,6 @@ class LoopClosing {
 
   Map* mpMap;
   KeyFrameDatabase* mpKeyFrameDB;
-  const ORBVocabulary* mpVocabulary;
   LocalMapping* mpLocalMapper = nullptr;
   const bool mbFixScale, mbEnabled, mbThreaded;
 
@@ -94,7 +91,6 @@ class LoopClosing {
   KeyFrame* mpMatchedKF = nullptr;
   std::vector<std::pair<KeyFrameSet, int>> mvConsistentGroups;
   std::vector<KeyFrame*> mvpEnoughConsistentCandidates;
-  std::vector<KeyFrame*> mvpCurrentConnectedKFs;
   std::vector<MapPoint*> mvpCurrentMatchedPoints;
   std::vector<MapPoint*> mvpLoopMapPoints;
   Sim3Solver::Sim3 mScw;
@@ -104,7 +100,6 @@ class LoopClosing {
   std::mutex mMutexGBA;
   std::thread mThreadGBA;
   bool mbStopGBA = false;
-  unsigned mFullBAIdx = 0;
 
   std::mutex mMutexLoops;
   std::vector<LoopEvent> mLoops;

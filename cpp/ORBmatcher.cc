@@ -416,11 +416,6 @@ bool PassesRatio(int best, int second, float ratio) {
   return static_cast<float>(best) < ratio * static_cast<float>(second);
 }
 
-// The similarity as a rotation and translation of points, plus the scale: x' = s R x + t.
-Eigen::Vector3d Apply(const Sim3Solver::Sim3& S, const Eigen::Vector3d& x) {
-  return S.s * (S.R * x) + S.t;
-}
-
 // The loop searches' common step: project mp, seen at p3Dc in kf's camera frame and at
 // distance `dist` from it, into kf; if it lands in the image and within the point's scale
 // range, return the keypoint at the predicted level (or one finer) within th x scale
@@ -556,7 +551,7 @@ int ORBmatcher::SearchByProjection(KeyFrame* kf, const Sim3Solver::Sim3& Scw,
                                    const std::vector<MapPoint*>& points,
                                    std::vector<MapPoint*>& matched, float th) {
   // The camera centre in world coordinates: Scw maps it to the origin.
-  const Eigen::Vector3d Ow = -(Scw.R.transpose() * Scw.t) / Scw.s;
+  const Eigen::Vector3d Ow = Scw.Inverse().t;  // the camera centre
   MapPointSet already;
   for (MapPoint* mp : matched)
     if (mp) already.insert(mp);
@@ -568,7 +563,7 @@ int ORBmatcher::SearchByProjection(KeyFrame* kf, const Sim3Solver::Sim3& Scw,
     if (!ViewedFrontally(mp, PO)) continue;
     int bestDist;
     // Only the direction matters for the projection: the scale of Scw divides out.
-    const int bestIdx = BestKeyPointFor(kf, mp, Apply(Scw, p3Dw), static_cast<float>(PO.norm()), th,
+    const int bestIdx = BestKeyPointFor(kf, mp, Scw.Map(p3Dw), static_cast<float>(PO.norm()), th,
                                         [&](size_t idx) { return matched[idx] != nullptr; }, bestDist);
     if (bestIdx < 0 || bestDist > TH_LOW) continue;
     matched[bestIdx] = mp;
@@ -582,10 +577,7 @@ int ORBmatcher::SearchBySim3(KeyFrame* kf1, KeyFrame* kf2, std::vector<MapPoint*
   const Eigen::Matrix4d T1w = kf1->GetPose(), T2w = kf2->GetPose();
   const Eigen::Matrix3d R1w = T1w.block<3, 3>(0, 0), R2w = T2w.block<3, 3>(0, 0);
   const Eigen::Vector3d t1w = T1w.block<3, 1>(0, 3), t2w = T2w.block<3, 1>(0, 3);
-  Sim3Solver::Sim3 S21;
-  S21.s = 1.0 / S12.s;
-  S21.R = S12.R.transpose();
-  S21.t = -S21.s * S21.R * S12.t;
+  const Sim3Solver::Sim3 S21 = S12.Inverse();
 
   const std::vector<MapPoint*> mps1 = kf1->GetMapPointMatches();
   const std::vector<MapPoint*> mps2 = kf2->GetMapPointMatches();
@@ -610,13 +602,13 @@ int ORBmatcher::SearchBySim3(KeyFrame* kf1, KeyFrame* kf2, std::vector<MapPoint*
     MapPoint* mp = mps1[i1];
     if (!mp || already1[i1] || mp->isBad()) continue;
     const Eigen::Vector3d p1 = R1w * mp->GetWorldPos() + t1w;
-    match1[i1] = searchIn(kf2, mp, Apply(S21, p1));
+    match1[i1] = searchIn(kf2, mp, S21.Map(p1));
   }
   for (int i2 = 0; i2 < kf2->N; i2++) {
     MapPoint* mp = mps2[i2];
     if (!mp || already2[i2] || mp->isBad()) continue;
     const Eigen::Vector3d p2 = R2w * mp->GetWorldPos() + t2w;
-    match2[i2] = searchIn(kf1, mp, Apply(S12, p2));
+    match2[i2] = searchIn(kf1, mp, S12.Map(p2));
   }
   int nFound = 0;
   for (int i1 = 0; i1 < kf1->N; i1++) {
@@ -630,7 +622,7 @@ int ORBmatcher::SearchBySim3(KeyFrame* kf1, KeyFrame* kf2, std::vector<MapPoint*
 
 int ORBmatcher::Fuse(KeyFrame* kf, const Sim3Solver::Sim3& Scw, const std::vector<MapPoint*>& mapPoints,
                      float th, std::vector<MapPoint*>& replacePoint) {
-  const Eigen::Vector3d Ow = -(Scw.R.transpose() * Scw.t) / Scw.s;
+  const Eigen::Vector3d Ow = Scw.Inverse().t;  // the camera centre
   replacePoint.assign(mapPoints.size(), nullptr);
   int nFused = 0;
   for (size_t j = 0; j < mapPoints.size(); j++) {
@@ -640,7 +632,7 @@ int ORBmatcher::Fuse(KeyFrame* kf, const Sim3Solver::Sim3& Scw, const std::vecto
     const Eigen::Vector3d PO = p3Dw - Ow;
     if (!ViewedFrontally(mp, PO)) continue;
     int bestDist;
-    const int bestIdx = BestKeyPointFor(kf, mp, Apply(Scw, p3Dw), static_cast<float>(PO.norm()), th,
+    const int bestIdx = BestKeyPointFor(kf, mp, Scw.Map(p3Dw), static_cast<float>(PO.norm()), th,
                                         [](size_t) { return false; }, bestDist);
     if (bestIdx < 0 || bestDist > TH_LOW) continue;
     MapPoint* inKF = kf->GetMapPoint(bestIdx);

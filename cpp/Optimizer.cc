@@ -1,7 +1,6 @@
 #include "Optimizer.h"
 
 #include <algorithm>
-#include <cmath>
 #include <exception>
 #include <limits>
 #include <mutex>
@@ -250,21 +249,6 @@ void Optimizer::OptimizeEssentialGraph(Map* map, KeyFrame* loopKF, KeyFrame* cur
   // ORB-SLAM2: covisibility edges need a weight of at least 100 shared points.
   constexpr int kMinEdgeWeight = 100;
   using Sim3 = Sim3Solver::Sim3;
-  auto toMatrix = [](const Sim3& S) {
-    Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
-    T.block<3, 3>(0, 0) = S.s * S.R;
-    T.block<3, 1>(0, 3) = S.t;
-    return T;
-  };
-  auto inverse = [](const Eigen::Matrix4d& T) {
-    // Inverse of [sR | t]: [R^T / s | -R^T t / s].
-    Eigen::Matrix4d inv = Eigen::Matrix4d::Identity();
-    const Eigen::Matrix3d A = T.block<3, 3>(0, 0);
-    const double s = std::cbrt(A.determinant());
-    inv.block<3, 3>(0, 0) = A.transpose() / (s * s);
-    inv.block<3, 1>(0, 3) = -inv.block<3, 3>(0, 0) * T.block<3, 1>(0, 3);
-    return inv;
-  };
 
   std::vector<KeyFrame*> keyframes;
   for (KeyFrame* kf : map->GetAllKeyFrames())
@@ -272,28 +256,26 @@ void Optimizer::OptimizeEssentialGraph(Map* map, KeyFrame* loopKF, KeyFrame* cur
   KeyFrameMap<size_t> index;
   std::vector<optimize::BAPose> poses;
   std::vector<double> scales;
-  std::vector<Eigen::Matrix4d> start;  // S_iw before the optimisation (corrected if known)
+  std::vector<Sim3> start;  // S_iw before the optimisation (corrected if known)
   for (KeyFrame* kf : keyframes) {
     index[kf] = poses.size();
     auto c = corrected.find(kf);
-    const Sim3 S = c != corrected.end() ? c->second : Sim3{1.0, kf->GetPose().block<3, 3>(0, 0), kf->GetPose().block<3, 1>(0, 3)};
+    const Sim3 S = c != corrected.end() ? c->second : Sim3::FromPose(kf->GetPose());
     optimize::BAPose p;
-    p.Tcw = Eigen::Matrix4d::Identity();
-    p.Tcw.block<3, 3>(0, 0) = S.R;
-    p.Tcw.block<3, 1>(0, 3) = S.t / S.s;
+    p.Tcw = S.ToPose();
     p.fixed = kf == loopKF;
     poses.push_back(p);
     scales.push_back(S.s);
-    start.push_back(toMatrix(S));
+    start.push_back(S);
   }
   // The relative measurement of an edge: from the poses before the loop correction where
   // both ends have one (the odometry the graph must keep), else from the start poses.
   auto measured = [&](KeyFrame* a, KeyFrame* b) {
     auto pose = [&](KeyFrame* k) {
       auto nc = nonCorrected.find(k);
-      return nc != nonCorrected.end() ? toMatrix(nc->second) : start[index[k]];
+      return nc != nonCorrected.end() ? nc->second : start[index[k]];
     };
-    return Eigen::Matrix4d(pose(a) * inverse(pose(b)));
+    return (pose(a) * pose(b).Inverse()).ToMatrix();
   };
   std::vector<optimize::GraphEdge> edges;
   std::set<std::pair<long, long>> inserted;
@@ -312,7 +294,7 @@ void Optimizer::OptimizeEssentialGraph(Map* map, KeyFrame* loopKF, KeyFrame* cur
     for (KeyFrame* other : links) {
       if ((kf != curKF || other != loopKF) && kf->GetWeight(other) < kMinEdgeWeight) continue;
       if (!index.count(kf) || !index.count(other)) continue;
-      addEdge(kf, other, start[index[kf]] * inverse(start[index[other]]));
+      addEdge(kf, other, (start[index[kf]] * start[index[other]].Inverse()).ToMatrix());
     }
   for (KeyFrame* kf : keyframes) {
     KeyFrame* parent = kf->GetParent();
@@ -331,13 +313,12 @@ void Optimizer::OptimizeEssentialGraph(Map* map, KeyFrame* loopKF, KeyFrame* cur
     return;  // a degenerate graph: keep the loop-corrected poses
   }
   // New poses, and each point moved rigidly with its correcting / reference keyframe.
-  std::vector<Eigen::Matrix4d> finalS(keyframes.size());
+  std::vector<Sim3> finalS(keyframes.size());
   for (size_t i = 0; i < keyframes.size(); i++) {
-    Eigen::Matrix4d S = poses[i].Tcw;
-    S.block<3, 3>(0, 0) *= scales[i];
-    S.block<3, 1>(0, 3) *= scales[i];
-    finalS[i] = S;
-    keyframes[i]->SetPose(poses[i].Tcw);
+    // Tcw = [R | t / s] back to the similarity [s R | t].
+    const Eigen::Matrix4d& T = poses[i].Tcw;
+    finalS[i] = {scales[i], T.block<3, 3>(0, 0), scales[i] * T.block<3, 1>(0, 3)};
+    keyframes[i]->SetPose(T);
   }
   std::unordered_map<long, KeyFrame*> byId;
   for (KeyFrame* kf : keyframes) byId[kf->mnId] = kf;
@@ -352,8 +333,7 @@ void Optimizer::OptimizeEssentialGraph(Map* map, KeyFrame* loopKF, KeyFrame* cur
     }
     if (!ref || !index.count(ref)) continue;
     const size_t r = index[ref];
-    const Eigen::Matrix4d M = inverse(finalS[r]) * start[r];
-    mp->SetWorldPos(M.block<3, 3>(0, 0) * mp->GetWorldPos() + M.block<3, 1>(0, 3));
+    mp->SetWorldPos((finalS[r].Inverse() * start[r]).Map(mp->GetWorldPos()));
     mp->UpdateNormalAndDepth();
   }
 }

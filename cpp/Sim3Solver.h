@@ -19,10 +19,37 @@ namespace sfgslam {
 
 class Sim3Solver {
  public:
+  // x' = s R x + t. The algebra loop closing and its searches need lives here, once.
   struct Sim3 {
     double s = 1.0;
     Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
     Eigen::Vector3d t = Eigen::Vector3d::Zero();
+
+    // A rigid pose (s = 1).
+    static Sim3 FromPose(const Eigen::Matrix4d& T) {
+      return {1.0, T.block<3, 3>(0, 0), T.block<3, 1>(0, 3)};
+    }
+    Eigen::Vector3d Map(const Eigen::Vector3d& x) const { return s * (R * x) + t; }
+    // (*this) after b: x -> this(b(x)).
+    Sim3 operator*(const Sim3& b) const { return {s * b.s, R * b.R, s * (R * b.t) + t}; }
+    Sim3 Inverse() const {
+      const Eigen::Matrix3d Rt = R.transpose();
+      return {1.0 / s, Rt, -(Rt * t) / s};
+    }
+    // The rigid pose ORB-SLAM2 writes back for a corrected similarity: [R | t / s].
+    Eigen::Matrix4d ToPose() const {
+      Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+      T.block<3, 3>(0, 0) = R;
+      T.block<3, 1>(0, 3) = t / s;
+      return T;
+    }
+    // [s R | t] as a 4x4 matrix (the essential graph's measurements).
+    Eigen::Matrix4d ToMatrix() const {
+      Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+      T.block<3, 3>(0, 0) = s * R;
+      T.block<3, 1>(0, 3) = t;
+      return T;
+    }
   };
 
   // `X1[i]`, `X2[i]` are match i's point in camera 1 and camera 2 coordinates;

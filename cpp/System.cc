@@ -29,8 +29,8 @@ System::System(const SystemSettings& settings, std::shared_ptr<const ORBVocabula
   const bool threaded = !settings.deterministic;
   // Stereo and RGB-D know the scale: their loop's similarity is rigid.
   const bool fixScale = settings.sensor != Sensor::MONOCULAR;
-  mpLoopCloser = std::make_unique<LoopClosing>(mpMap.get(), mpKeyFrameDB.get(), mpVocabulary.get(),
-                                               fixScale, settings.loopClosing, threaded);
+  mpLoopCloser = std::make_unique<LoopClosing>(mpMap.get(), mpKeyFrameDB.get(), fixScale,
+                                               settings.loopClosing, threaded);
   mpLocalMapper->SetLoopCloser(mpLoopCloser.get());
   mpLoopCloser->SetLocalMapper(mpLocalMapper.get());
   mpTracker = std::make_unique<Tracking>(settings, mpVocabulary.get(), mpKeyFrameDB.get(), mpMap.get(),

@@ -23,16 +23,12 @@ const FRAME_NS: u64 = 100_000_000;
 
 fn options(out: &Path) -> RunOptions {
     RunOptions {
-        out: out.to_path_buf(),
         deterministic: true,
-        realtime: false,
         motion: MotionArgs {
             variant: Variant::Off,
             ..MotionArgs::default()
         },
-        max_frames: None,
-        vocabulary: None,
-        loop_closing: true,
+        ..RunOptions::new(out.to_path_buf())
     }
 }
 

@@ -54,13 +54,9 @@ fn run(seq: &Path, variant: Variant, deterministic: bool, out: &Path) -> Run {
         &seq.join("settings.yaml"),
         seq,
         &RunOptions {
-            out: out.to_path_buf(),
             deterministic,
-            realtime: false,
             motion,
-            max_frames: None,
-            vocabulary: None,
-            loop_closing: true,
+            ..RunOptions::new(out.to_path_buf())
         },
     )
     .unwrap();

@@ -15,16 +15,13 @@ use sfgslam::synth::{render_tum, TumPreset};
 
 fn options(out: &Path, loop_closing: bool) -> RunOptions {
     RunOptions {
-        out: out.to_path_buf(),
         deterministic: true,
-        realtime: false,
         motion: MotionArgs {
             variant: Variant::Off,
             ..MotionArgs::default()
         },
-        max_frames: None,
-        vocabulary: None,
         loop_closing,
+        ..RunOptions::new(out.to_path_buf())
     }
 }
 

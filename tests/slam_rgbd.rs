@@ -48,13 +48,9 @@ fn run(
         &seq,
         &seq.join("associations.txt"),
         &RunOptions {
-            out: out.clone(),
             deterministic,
-            realtime: false,
             motion,
-            max_frames: None,
-            vocabulary: None,
-            loop_closing: true,
+            ..RunOptions::new(out.clone())
         },
     )
     .unwrap();
@@ -143,16 +139,12 @@ fn a_broken_frame_is_an_error_and_the_trajectory_so_far_is_saved() {
         &seq,
         &seq.join("associations.txt"),
         &RunOptions {
-            out: out.clone(),
             deterministic: true,
-            realtime: false,
             motion: MotionArgs {
                 variant: Variant::Off,
                 ..MotionArgs::default()
             },
-            max_frames: None,
-            vocabulary: None,
-            loop_closing: true,
+            ..RunOptions::new(out.clone())
         },
     )
     .unwrap_err();
@@ -165,13 +157,8 @@ fn a_broken_frame_is_an_error_and_the_trajectory_so_far_is_saved() {
         &seq,
         &seq.join("associations.txt"),
         &RunOptions {
-            out,
             deterministic: true,
-            realtime: false,
-            motion: MotionArgs::default(),
-            max_frames: None,
-            vocabulary: None,
-            loop_closing: true,
+            ..RunOptions::new(out)
         },
     )
     .unwrap_err();
@@ -281,16 +268,12 @@ fn lost_frames_are_reported_and_tracking_recovers() {
         &seq,
         &seq.join("associations.txt"),
         &RunOptions {
-            out: out.clone(),
             deterministic: true,
-            realtime: false,
             motion: MotionArgs {
                 variant: Variant::Off,
                 ..MotionArgs::default()
             },
-            max_frames: None,
-            vocabulary: None,
-            loop_closing: true,
+            ..RunOptions::new(out.clone())
         },
     )
     .unwrap();

@@ -21,16 +21,12 @@ fn run(dir: &Path, frames: usize, seed: u64) -> (RunSummary, Trajectory, Traject
         &synth.settings,
         &synth.sequence_dir,
         &RunOptions {
-            out: out.clone(),
             deterministic: true,
-            realtime: false,
             motion: MotionArgs {
                 variant: Variant::Off,
                 ..MotionArgs::default()
             },
-            max_frames: None,
-            vocabulary: None,
-            loop_closing: true,
+            ..RunOptions::new(out.clone())
         },
     )
     .unwrap();

@@ -77,13 +77,9 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         let out = args.out.join(crate::bench::manifest::sanitize(c.name));
         println!("running {} ...", c.name);
         let opts = RunOptions {
-            out: out.clone(),
             deterministic: true,
-            realtime: false,
             motion: c.motion.clone(),
-            max_frames: None,
-            vocabulary: None,
-            loop_closing: true,
+            ..RunOptions::new(out.clone())
         };
         run_rgbd_tum(&synth.settings, &synth.sequence_dir, &assoc, &opts)
             .with_context(|| format!("run {}", c.name))?;

@@ -68,6 +68,22 @@ pub struct RunOptions {
     pub loop_closing: bool,
 }
 
+impl RunOptions {
+    /// ORB-SLAM2's defaults into `out`: threaded, unpaced, the paper's motion removal, every
+    /// frame, the embedded vocabulary, loop closing on.
+    pub fn new(out: impl Into<PathBuf>) -> Self {
+        RunOptions {
+            out: out.into(),
+            deterministic: false,
+            realtime: false,
+            motion: MotionArgs::default(),
+            max_frames: None,
+            vocabulary: None,
+            loop_closing: true,
+        }
+    }
+}
+
 /// What a run did.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunSummary {
