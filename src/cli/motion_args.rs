@@ -17,6 +17,11 @@ use crate::motion::pipeline::{
 use crate::motion::semantic::{FolderSegmenter, Segmenter};
 use crate::motion::{Intrinsics, MaskConfig, MotionError, Variant};
 
+/// Hold of a moving instance for depth-free residuals, in seconds: about a stride,
+/// longer than the stretches in which a walk along the epipolar lines hides (our
+/// measurement on the synthetic walking rooms).
+pub const DEFAULT_MONO_HOLD_S: f64 = 0.5;
+
 #[derive(Debug, Clone, Args)]
 pub struct MotionArgs {
     /// Which mask keeps keypoints out of tracking and mapping.
@@ -57,6 +62,11 @@ pub struct MotionArgs {
     /// video: homography; monocular SLAM runs: epipolar).
     #[arg(long, value_enum)]
     pub mono_residual: Option<MonoResidual>,
+    /// Seconds a moving instance stays masked after the flow last saw it move (0: off).
+    /// Default: 0.5 s for the depth-free residuals, which miss some motions outright, and
+    /// off where depth gives the full rigid flow.
+    #[arg(long)]
+    pub hold: Option<f64>,
     /// ONNX Runtime threads of the embedded detector (2 meets the 40 ms budget at
     /// 640x480 on 2 cores; the pool sleeps while tracking runs).
     #[arg(long, default_value_t = 2)]
@@ -77,6 +87,7 @@ impl Default for MotionArgs {
             dilation: DEFAULT_DILATION_PX,
             movable: DEFAULT_MOVABLE.iter().map(|s| s.to_string()).collect(),
             mono_residual: None,
+            hold: None,
             infer_threads: 2,
         }
     }
@@ -131,6 +142,18 @@ impl MotionArgs {
             }
             d => d,
         };
-        MotionRemoval::new(config, k, depth, self.flow_direction, gap, segmenter, flow)
+        let hold_s = self.hold.unwrap_or(match depth {
+            DepthSource::Monocular(_) => DEFAULT_MONO_HOLD_S,
+            _ => 0.0,
+        });
+        let hold_frames = if fps.is_finite() && fps > 0.0 && hold_s > 0.0 {
+            (hold_s * fps).round().clamp(1.0, f64::from(u16::MAX)) as u16
+        } else {
+            0
+        };
+        Ok(
+            MotionRemoval::new(config, k, depth, self.flow_direction, gap, segmenter, flow)?
+                .with_hold(hold_frames),
+        )
     }
 }

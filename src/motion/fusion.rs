@@ -156,6 +156,8 @@ pub struct InstanceDecision {
     /// r_q over the instance's pixels with a known residual (None without flow).
     pub ratio: Option<f32>,
     pub moving: bool,
+    /// Moving because the flow saw it move within the hold (see [`hold`]), not this frame.
+    pub held: bool,
 }
 
 /// Builds the final mask (true = moving) for `config.variant`, plus the per-instance
@@ -220,6 +222,7 @@ pub fn fuse(
                 pixels: area[i],
                 ratio,
                 moving: decided,
+                held: false,
             });
         }
         if config.variant.needs_instances() {
@@ -234,6 +237,107 @@ pub fn fuse(
         }
     }
     (mask, decisions)
+}
+
+/// Overlap (intersection over union) at which an instance is taken for the one of the
+/// previous frame: a walking person moves a few pixels a frame (IoU ~0.8), while a
+/// seated person uncovered by a passer-by barely overlaps the passer-by's silhouette.
+pub const HOLD_MIN_IOU: f32 = 0.5;
+
+/// Keeps a movable instance moving for up to `hold_frames` frames after the flow last
+/// saw it move, following it from frame to frame by overlap ([`HOLD_MIN_IOU`]).
+///
+/// Why: a single flow pair is blind to some motions (without depth, to a walk along the
+/// epipolar lines), and one frame in which a walking person is taken for static is
+/// enough to put points on them into the map.
+#[derive(Debug, Clone, Default)]
+pub struct Hold {
+    /// The previous frame's moving instances: label per pixel (0 none, i+1 = region i).
+    labels: Vec<u16>,
+    /// Per region: pixel count and frames since the flow last saw it move (1 = fresh).
+    regions: Vec<(usize, u16)>,
+}
+
+impl Hold {
+    /// Marks held instances moving in `decisions` and `mask`, then remembers this
+    /// frame's moving instances.
+    pub fn apply(
+        &mut self,
+        instances: &InstanceMap,
+        decisions: &mut [InstanceDecision],
+        mask: &mut [bool],
+        config: &MaskConfig,
+        hold_frames: u16,
+    ) {
+        let len = instances.ids.len();
+        if self.labels.len() != len {
+            self.labels = vec![0; len];
+            self.regions.clear();
+        }
+        let n_ids = instances
+            .classes
+            .keys()
+            .next_back()
+            .map_or(0, |&k| k as usize + 1);
+        // Overlap of each current id with each previous region.
+        let mut overlap = vec![vec![0usize; self.regions.len()]; n_ids];
+        for (&id, &label) in instances.ids.iter().zip(&self.labels) {
+            let id = id as usize;
+            if id > 0 && id < n_ids && label > 0 {
+                overlap[id][label as usize - 1] += 1;
+            }
+        }
+        let mut age = vec![0u16; n_ids];
+        for d in decisions.iter_mut() {
+            let i = d.id as usize;
+            if i >= n_ids {
+                continue;
+            }
+            if d.moving {
+                age[i] = 1;
+                continue;
+            }
+            if !config.is_movable(&d.class) {
+                continue;
+            }
+            let best = self
+                .regions
+                .iter()
+                .zip(&overlap[i])
+                .filter(|((_, a), _)| *a <= hold_frames)
+                .map(|(&(area, a), &inter)| {
+                    let union = (d.pixels + area).saturating_sub(inter).max(1);
+                    (inter as f32 / union as f32, a)
+                })
+                .max_by(|x, y| x.0.total_cmp(&y.0));
+            if let Some((iou, a)) = best {
+                if iou >= HOLD_MIN_IOU {
+                    d.moving = true;
+                    d.held = true;
+                    age[i] = a + 1;
+                }
+            }
+        }
+        // Remember this frame's moving instances as the next frame's regions.
+        let mut region_of = vec![0u16; n_ids];
+        self.regions.clear();
+        for d in decisions
+            .iter()
+            .filter(|d| d.moving && (d.id as usize) < n_ids)
+        {
+            self.regions.push((d.pixels, age[d.id as usize].max(1)));
+            region_of[d.id as usize] = self.regions.len() as u16;
+        }
+        for ((label, m), &id) in self
+            .labels
+            .iter_mut()
+            .zip(mask.iter_mut())
+            .zip(&instances.ids)
+        {
+            *label = region_of.get(id as usize).copied().unwrap_or(0);
+            *m |= *label > 0;
+        }
+    }
 }
 
 /// Square dilation by `r` pixels (separable running maximum).
@@ -298,6 +402,68 @@ mod tests {
             max_residual_px: 5.0,
             clusters: None,
         }
+    }
+
+    /// 20x4 image: a person on columns `c..c + 4`, a seated person on 14..18 and a chair
+    /// on column 19.
+    fn walker_at(c: u32) -> InstanceMap {
+        let mut m = InstanceMap::empty(20, 4);
+        m.add("person", |x, _| (c..c + 4).contains(&x), [0, 0, 20, 4]);
+        m.add("person", |x, _| (14..18).contains(&x), [0, 0, 20, 4]);
+        m.add("chair", |x, _| x == 19, [0, 0, 20, 4]);
+        m
+    }
+
+    /// One frame through fuse and the hold; the flow sees `fresh` columns moving.
+    fn held_frame(hold: &mut Hold, c: u32, fresh: impl Fn(u32) -> bool) -> Vec<InstanceDecision> {
+        let inst = walker_at(c);
+        let flow = FlowMask {
+            moving: (0..80).map(|i| fresh(i % 20)).collect(),
+            known: vec![true; 80],
+            threshold: 0.5,
+            max_residual_px: 5.0,
+            clusters: None,
+        };
+        let cfg = MaskConfig::default();
+        let (mut mask, mut dec) = fuse(Some(&inst), Some(&flow), &cfg, 80);
+        hold.apply(&inst, &mut dec, &mut mask, &cfg, 3);
+        for (i, &id) in inst.ids.iter().enumerate() {
+            let moving = dec.iter().any(|d| d.id == id && d.moving);
+            assert_eq!(
+                mask[i],
+                id > 0 && moving,
+                "mask and decisions disagree at {i}"
+            );
+        }
+        dec
+    }
+
+    #[test]
+    fn a_walker_the_flow_stops_seeing_is_held_for_the_hold_then_released() {
+        let mut hold = Hold::default();
+        // Frame 0: the flow sees the walker (columns 0-3) and the chair move.
+        let d = held_frame(&mut hold, 0, |x| x < 4 || x == 19);
+        assert!(d[0].moving && !d[0].held);
+        // Frames 1-3: the walker steps one column a frame (IoU 0.6), the flow sees nothing.
+        for c in 1..=3 {
+            let d = held_frame(&mut hold, c, |_| false);
+            assert!(d[0].moving && d[0].held, "frame {c}: walker held");
+            assert!(
+                !d[1].moving,
+                "frame {c}: the seated person was never seen moving"
+            );
+            assert!(
+                !d[2].moving,
+                "frame {c}: chairs are not movable, so never held"
+            );
+        }
+        // Frame 4: three frames without fresh evidence are the hold: released.
+        let d = held_frame(&mut hold, 4, |_| false);
+        assert!(!d[0].moving);
+        // Fresh evidence starts a new hold; a jump to a new place (IoU 0) is not followed.
+        held_frame(&mut hold, 4, |x| (4..8).contains(&x));
+        let d = held_frame(&mut hold, 9, |_| false);
+        assert!(!d[0].moving, "no overlap with the last moving silhouette");
     }
 
     #[test]

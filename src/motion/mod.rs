@@ -44,6 +44,11 @@ impl Intrinsics {
         }
     }
 
+    /// K as a matrix.
+    pub fn matrix(&self) -> nalgebra::Matrix3<f64> {
+        nalgebra::Matrix3::new(self.fx, 0.0, self.cx, 0.0, self.fy, self.cy, 0.0, 0.0, 1.0)
+    }
+
     /// The default for footage without settings: fx = fy = image width, centred.
     pub fn guess(width: u32, height: u32) -> Self {
         Self {

@@ -18,10 +18,15 @@ use image::GrayImage;
 use nalgebra::{Isometry3, Matrix3};
 
 use super::flow::{FlowEstimator, FlowField};
-use super::fusion::{dilate, flow_mask, fuse, FlowMask, InstanceDecision, MaskConfig, Variant};
+use super::fusion::{
+    dilate, flow_mask, fuse, FlowMask, Hold, InstanceDecision, MaskConfig, Variant,
+};
 use super::instances::InstanceMap;
 use super::pose::{estimate_motion, MotionEstimate};
-use super::rigid::{epipolar_residual, homography_residual, rigid_residual, Residual};
+use super::rigid::{
+    epipolar_residual, homography_residual, oriented_epipolar_residual, rigid_residual,
+    EpipolarMotion, Residual,
+};
 use super::semantic::{SegmentInput, Segmenter};
 use super::{Intrinsics, MotionError};
 use crate::bridge::vision::ffi;
@@ -45,6 +50,13 @@ pub fn default_flow_gap(fps: f64) -> usize {
 pub const QUEUE_CAPACITY: usize = 2;
 /// RANSAC tolerance of the homography / fundamental fits to the flow, in pixels.
 pub const MONO_RANSAC_PX: f64 = 1.0;
+/// Fewest flow samples off the movable instances for a model fit; below it every sample
+/// is used (an image filled by people still has a camera motion to find).
+pub const MIN_STATIC_SAMPLES: usize = 64;
+/// The oriented epipolar residual replaces the plain one only when its motion explains
+/// nearly as many static samples as the fundamental matrix does: below that the
+/// translation (near zero, or a guessed K) is not known well enough to orient it.
+pub const ORIENTED_MIN_SUPPORT: f64 = 0.9;
 /// SGBM settings for stereo depth: 128 disparities covers KITTI down to ~3 m.
 pub const SGBM_DISPARITIES: i32 = 128;
 pub const SGBM_BLOCK: i32 = 5;
@@ -113,6 +125,9 @@ pub struct MotionRemoval {
     previous: Option<Frame>,
     /// Last motion estimate: the constant-velocity prediction for the next one.
     last_motion: Isometry3<f64>,
+    /// Frames a moving instance stays moving without fresh flow evidence (0 = off).
+    hold_frames: u16,
+    hold: Hold,
 }
 
 impl MotionRemoval {
@@ -148,7 +163,15 @@ impl MotionRemoval {
             history: VecDeque::new(),
             previous: None,
             last_motion: Isometry3::identity(),
+            hold_frames: 0,
+            hold: Hold::default(),
         })
+    }
+
+    /// Holds moving instances for `frames` frames (see [`Hold`]).
+    pub fn with_hold(mut self, frames: u16) -> Self {
+        self.hold_frames = frames;
+        self
     }
 
     pub fn config(&self) -> &MaskConfig {
@@ -236,7 +259,7 @@ impl MotionRemoval {
                     )));
                 }
                 let flow = estimator.flow(&frame.gray, &other.gray)?;
-                let (residual, motion) = self.residual(&frame, &flow)?;
+                let (residual, motion) = self.residual(&frame, &flow, instances.as_ref())?;
                 (Some(flow_mask(&residual, &self.config)), motion)
             }
             _ => (None, None),
@@ -250,12 +273,18 @@ impl MotionRemoval {
         } else {
             self.config.clone()
         };
-        let (moving, decisions) = fuse(
+        let (mut moving, mut decisions) = fuse(
             instances.as_ref(),
             flow_m.as_ref(),
             &config,
             (w * h) as usize,
         );
+        if let (Some(inst), true) = (&instances, config.variant == Variant::SemanticFlow) {
+            if self.hold_frames > 0 && inst.ids.len() == moving.len() {
+                self.hold
+                    .apply(inst, &mut decisions, &mut moving, &config, self.hold_frames);
+            }
+        }
         let moving = dilate(&moving, w, h, self.config.dilation_px);
         Ok(MaskOutput {
             mask: moving.iter().map(|&m| if m { 255 } else { 0 }).collect(),
@@ -272,6 +301,7 @@ impl MotionRemoval {
         &mut self,
         frame: &Frame,
         flow: &FlowField,
+        instances: Option<&InstanceMap>,
     ) -> Result<(Residual, Option<MotionEstimate>), MotionError> {
         let (w, h) = frame.gray.dimensions();
         let depth = match self.depth_source {
@@ -303,7 +333,24 @@ impl MotionRemoval {
         let DepthSource::Monocular(kind) = self.depth_source else {
             return Err(MotionError::Pipeline("no depth".into()));
         };
-        let (from, to) = flow_samples(flow);
+        // The camera's motion is fitted to what can be static: movable instances (people
+        // may fill a third of the view) would otherwise pull the model onto their motion.
+        let movable = instances
+            .filter(|inst| inst.ids.len() == (w * h) as usize)
+            .map(|inst| {
+                inst.ids
+                    .iter()
+                    .map(|id| {
+                        inst.classes
+                            .get(id)
+                            .is_some_and(|c| self.config.is_movable(c))
+                    })
+                    .collect::<Vec<bool>>()
+            });
+        let (mut from, mut to) = flow_samples(flow, movable.as_deref());
+        if from.len() / 2 < MIN_STATIC_SAMPLES {
+            (from, to) = flow_samples(flow, None);
+        }
         let fit = match kind {
             MonoResidual::Homography => ffi::fit_homography(&from, &to, MONO_RANSAC_PX, 1)?,
             MonoResidual::Epipolar => ffi::fit_fundamental(&from, &to, MONO_RANSAC_PX, 1)?,
@@ -322,20 +369,55 @@ impl MotionRemoval {
         let m = Matrix3::from_row_slice(&fit);
         let r = match kind {
             MonoResidual::Homography => homography_residual(flow, &m),
-            MonoResidual::Epipolar => epipolar_residual(flow, &m),
+            MonoResidual::Epipolar => match self.oriented(&m, &from, &to) {
+                Some(motion) => oriented_epipolar_residual(flow, &motion),
+                None => epipolar_residual(flow, &m),
+            },
         };
         Ok((r, None))
     }
+
+    /// The motion behind the fundamental matrix `f`, when it explains the samples
+    /// nearly as well as `f` itself (see [`ORIENTED_MIN_SUPPORT`]).
+    fn oriented(&self, f: &Matrix3<f64>, from: &[f32], to: &[f32]) -> Option<EpipolarMotion> {
+        let samples: Vec<((f64, f64), (f64, f64))> = from
+            .chunks_exact(2)
+            .zip(to.chunks_exact(2))
+            .map(|(a, b)| {
+                (
+                    (f64::from(a[0]), f64::from(a[1])),
+                    (f64::from(b[0]), f64::from(b[1])),
+                )
+            })
+            .collect();
+        let plain = samples
+            .iter()
+            .filter(|((x, y), (u, v))| {
+                let l = f * nalgebra::Vector3::new(*x, *y, 1.0);
+                let n = (l.x * l.x + l.y * l.y).sqrt();
+                n > 1e-12 && (l.x * u + l.y * v + l.z).abs() / n <= MONO_RANSAC_PX
+            })
+            .count();
+        let (motion, support) = EpipolarMotion::candidates(f, &self.k, &samples, MONO_RANSAC_PX)
+            .into_iter()
+            .next()?;
+        (support as f64 >= ORIENTED_MIN_SUPPORT * plain as f64).then_some(motion)
+    }
 }
 
-/// Grid samples of the flow as (from, to) point lists for model fitting.
-fn flow_samples(flow: &FlowField) -> (Vec<f32>, Vec<f32>) {
+/// Grid samples of the flow as (from, to) point lists for model fitting, leaving out
+/// the pixels `skip` marks.
+fn flow_samples(flow: &FlowField, skip: Option<&[bool]>) -> (Vec<f32>, Vec<f32>) {
     use super::pose::{SAMPLE_BORDER, SAMPLE_STEP};
     let (mut from, mut to) = (Vec::new(), Vec::new());
     let mut y = SAMPLE_BORDER;
     while y + SAMPLE_BORDER < flow.height {
         let mut x = SAMPLE_BORDER;
         while x + SAMPLE_BORDER < flow.width {
+            if skip.is_some_and(|s| s[(y * flow.width + x) as usize]) {
+                x += SAMPLE_STEP;
+                continue;
+            }
             let (dx, dy) = flow.at(x, y);
             from.extend([x as f32, y as f32]);
             to.extend([x as f32 + dx, y as f32 + dy]);
@@ -586,8 +668,8 @@ mod tests {
     }
 
     /// The flow of a sideways camera motion over a corrugated wall, with a square that
-    /// moves across the epipolar lines (in y) on its own.
-    struct SceneFlow;
+    /// moves by `.0` px on its own (static flow: +2.5..8.7 px in x).
+    struct SceneFlow((f32, f32));
 
     const SCENE_W: u32 = 160;
     const SCENE_H: u32 = 120;
@@ -610,7 +692,8 @@ mod tests {
                     flow.data[i] = (u - f64::from(x)) as f32;
                     flow.data[i + 1] = (v - f64::from(y)) as f32;
                     if OBJECT.contains(&x) && OBJECT.contains(&y) {
-                        flow.data[i + 1] += 4.0;
+                        flow.data[i] += self.0 .0;
+                        flow.data[i + 1] += self.0 .1;
                     }
                 }
             }
@@ -620,6 +703,14 @@ mod tests {
 
     #[test]
     fn monocular_epipolar_mask_covers_the_moving_object_only() {
+        // Across the epipolar lines (in y).
+        epipolar_mask_covers_the_object_only((0.0, 4.0));
+        // Along them against the parallax (negative depth): the plain epipolar distance
+        // is blind to it, the oriented residual is not.
+        epipolar_mask_covers_the_object_only((-14.0, 0.0));
+    }
+
+    fn epipolar_mask_covers_the_object_only(shift: (f32, f32)) {
         let config = MaskConfig {
             variant: Variant::Flow,
             dilation_px: 0,
@@ -632,7 +723,7 @@ mod tests {
             FlowDirection::Backward,
             1,
             None,
-            Some(Box::new(SceneFlow)),
+            Some(Box::new(SceneFlow(shift))),
         )
         .unwrap();
         let image = |i: usize| {
@@ -643,7 +734,7 @@ mod tests {
         outs.extend(m.finish().unwrap());
         let mask = &outs.last().unwrap().mask;
         let at = |x: u32, y: u32| mask[(y * SCENE_W + x) as usize];
-        assert_eq!(at(65, 65), 255, "the moving square is masked");
+        assert_eq!(at(65, 65), 255, "the square moving by {shift:?} is masked");
         let static_masked = (0..SCENE_H)
             .flat_map(|y| (0..SCENE_W).map(move |x| (x, y)))
             .filter(|&(x, y)| !(OBJECT.contains(&x) && OBJECT.contains(&y)))

@@ -136,6 +136,123 @@ pub fn epipolar_residual(flow: &FlowField, f: &Matrix3<f64>) -> Residual {
     }
 }
 
+/// The camera motion a fundamental matrix implies once K is known: the rotation and the
+/// direction of translation from this frame to the other.
+///
+/// Why: the plain epipolar distance cannot tell a static point from one that slides
+/// along its epipolar line. With the motion, a static point can only move along the
+/// half-line that starts where it would be at infinite depth (`K R K^-1 p`) and runs
+/// toward the epipole (positive depth); flow pointing the other way is motion whatever
+/// its size, so about half the objects that walk along the epipolar lines stand out.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EpipolarMotion {
+    /// `K R K^-1`: the image of a point at infinite depth.
+    infinite: Matrix3<f64>,
+    /// `K t`: the homogeneous epipole in the other image.
+    epipole: Vector3<f64>,
+}
+
+impl EpipolarMotion {
+    /// From a rotation and translation (any scale) mapping this camera's frame to the
+    /// other's.
+    pub fn new(
+        k: &Intrinsics,
+        rotation: &Matrix3<f64>,
+        translation: &Vector3<f64>,
+    ) -> Option<Self> {
+        let km = k.matrix();
+        let kinv = km.try_inverse()?;
+        Some(Self {
+            infinite: km * rotation * kinv,
+            epipole: km * translation,
+        })
+    }
+
+    /// The decompositions of `E = K^T F K` (two rotations x two signs of t), and for
+    /// each how many of the samples lie within `tolerance` px of their half-line; best
+    /// first.
+    pub fn candidates(
+        f: &Matrix3<f64>,
+        k: &Intrinsics,
+        samples: &[((f64, f64), (f64, f64))],
+        tolerance: f64,
+    ) -> Vec<(Self, usize)> {
+        let km = k.matrix();
+        let svd = (km.transpose() * f * km).svd(true, true);
+        let (Some(mut u), Some(mut vt)) = (svd.u, svd.v_t) else {
+            return Vec::new();
+        };
+        // Proper rotations need det(U) = det(V) = 1; E is defined up to sign.
+        if u.determinant() < 0.0 {
+            u = -u;
+        }
+        if vt.determinant() < 0.0 {
+            vt = -vt;
+        }
+        let w = Matrix3::new(0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0);
+        let t: Vector3<f64> = u.column(2).into_owned();
+        let mut out: Vec<(Self, usize)> = [u * w * vt, u * w.transpose() * vt]
+            .iter()
+            .flat_map(|r| [(*r, t), (*r, -t)])
+            .filter_map(|(r, t)| Self::new(k, &r, &t))
+            .map(|m| {
+                let support = samples
+                    .iter()
+                    .filter(|&&((x, y), (u, v))| {
+                        m.distance(x, y, u, v).is_some_and(|d| d <= tolerance)
+                    })
+                    .count();
+                (m, support)
+            })
+            .collect();
+        out.sort_by(|a, b| b.1.cmp(&a.1));
+        out
+    }
+
+    /// Distance of the flow target (u, v) of pixel (x, y) to the half-line its static
+    /// image may occupy; `None` where the pixel's point at infinity lies behind the
+    /// other camera (no static point can be seen there: the motion is wrong for it).
+    pub fn distance(&self, x: f64, y: f64, u: f64, v: f64) -> Option<f64> {
+        let a = self.infinite * Vector3::new(x, y, 1.0);
+        if a.z <= 1e-12 {
+            return None;
+        }
+        let (px, py) = (a.x / a.z, a.y / a.z);
+        // d/d(1/Z) of the projection at infinite depth: the way positive depth moves.
+        let b = &self.epipole;
+        let (dx, dy) = (b.x - px * b.z, b.y - py * b.z);
+        let (ox, oy) = (u - px, v - py);
+        let norm = (dx * dx + dy * dy).sqrt();
+        let along = (ox * dx + oy * dy) / norm;
+        Some(if norm < 1e-12 || along < 0.0 {
+            // Behind infinity (negative depth), or at the epipole where every depth
+            // maps to the same place.
+            (ox * ox + oy * oy).sqrt()
+        } else {
+            ((ox * dy - oy * dx) / norm).abs()
+        })
+    }
+}
+
+/// Distance of each flow target to the half-line of its static image under `motion`.
+pub fn oriented_epipolar_residual(flow: &FlowField, motion: &EpipolarMotion) -> Residual {
+    let (w, ht) = (flow.width, flow.height);
+    let mut data = vec![f32::NAN; (w * ht) as usize];
+    for y in 0..ht {
+        for x in 0..w {
+            let (fx, fy) = flow.at(x, y);
+            let (xf, yf) = (f64::from(x), f64::from(y));
+            let d = motion.distance(xf, yf, xf + f64::from(fx), yf + f64::from(fy));
+            data[(y * w + x) as usize] = d.map_or(f32::NAN, |d| d as f32);
+        }
+    }
+    Residual {
+        width: w,
+        height: ht,
+        data,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -225,6 +342,71 @@ mod tests {
         let at = |x: u32, y: u32| r.data[(y * 160 + x) as usize];
         assert!(at(10, 10) < 1e-3 && at(120, 100) < 1e-3);
         assert!(at(50, 50) > 2.5, "object residual {}", at(50, 50));
+    }
+
+    #[test]
+    fn a_walk_against_the_parallax_stands_out_of_the_oriented_residual_only() {
+        // Sideways camera motion: static pixels move 11-15 px along x (depth 2-3 m).
+        // The object slides 16 px the other way, along its epipolar line: the plain
+        // residual cannot see it, the oriented one sees the flow point to negative depth.
+        let t = Isometry3::from_parts(
+            Translation3::new(0.05, 0.0, 0.0),
+            UnitQuaternion::from_euler_angles(0.0, 0.004, 0.0),
+        );
+        let (_, mut flow) = scene(&t, -16.0);
+        let kmat = K.matrix();
+        let kinv = kmat.try_inverse().unwrap();
+        let tv = t.translation.vector;
+        let tx = Matrix3::new(0.0, -tv.z, tv.y, tv.z, 0.0, -tv.x, -tv.y, tv.x, 0.0);
+        let rot = *t.rotation.to_rotation_matrix().matrix();
+        let fmat = kinv.transpose() * tx * rot * kinv;
+        let at = |r: &Residual, x: u32, y: u32| r.data[(y * 160 + x) as usize];
+        let plain = epipolar_residual(&flow, &fmat);
+        assert!(
+            at(&plain, 50, 50) < 1e-3,
+            "plain residual {}",
+            at(&plain, 50, 50)
+        );
+
+        // The motion recovered from F alone: of the four decompositions, the true one
+        // explains every static sample and puts the object off its half-line.
+        let samples: Vec<_> = (0..120u32)
+            .step_by(8)
+            .flat_map(|y| (0..160u32).step_by(8).map(move |x| (x, y)))
+            .filter(|&(x, y)| !((40..60).contains(&x) && (40..60).contains(&y)))
+            .map(|(x, y)| {
+                let (dx, dy) = flow.at(x, y);
+                let (xf, yf) = (f64::from(x), f64::from(y));
+                ((xf, yf), (xf + f64::from(dx), yf + f64::from(dy)))
+            })
+            .collect();
+        let ranked = EpipolarMotion::candidates(&fmat, &K, &samples, 0.5);
+        assert_eq!(ranked.len(), 4);
+        assert_eq!(
+            ranked[0].1,
+            samples.len(),
+            "the true motion explains all static flow"
+        );
+        assert!(
+            ranked[1].1 < samples.len() / 2,
+            "a wrong sign or rotation does not"
+        );
+        let oriented = oriented_epipolar_residual(&flow, &ranked[0].0);
+        assert!(at(&oriented, 10, 10) < 1e-3 && at(&oriented, 120, 100) < 1e-3);
+        assert!(
+            at(&oriented, 50, 50) > 3.0,
+            "object residual {}",
+            at(&oriented, 50, 50)
+        );
+
+        // The same slide with the parallax (positive depth) is invisible to both.
+        for y in 40..60u32 {
+            for x in 40..60u32 {
+                flow.data[2 * (y * 160 + x) as usize] += 32.0;
+            }
+        }
+        let oriented = oriented_epipolar_residual(&flow, &ranked[0].0);
+        assert!(at(&oriented, 50, 50) < 1e-3);
     }
 
     #[test]
