@@ -1,12 +1,16 @@
 //! Motion masks on the synthetic walking sequences against their ground truth: the
 //! flow-guided mask alone, and semantic-flow with the ground-truth instances; static
-//! objects of movable classes (the seated person) must not be flagged.
+//! objects of movable classes (the seated person) must not be flagged. The monocular
+//! masks (no depth: the oriented epipolar residual and the hold) are held to the walkers
+//! being masked in most frames.
 
 use std::collections::BTreeMap;
 
 use sfgslam::dataset::tum;
 use sfgslam::motion::flow::{DisFlow, DisPreset};
-use sfgslam::motion::pipeline::{default_flow_gap, DepthSource, FlowDirection, MotionRemoval};
+use sfgslam::motion::pipeline::{
+    default_flow_gap, DepthSource, FlowDirection, MonoResidual, MotionRemoval,
+};
 use sfgslam::motion::semantic::FolderSegmenter;
 use sfgslam::motion::{Intrinsics, MaskConfig, Variant};
 use sfgslam::settings::Settings;
@@ -35,6 +39,15 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn score(summary: &SynthSummary, variant: Variant) -> Scores {
+    score_with(summary, variant, DepthSource::Given, 0)
+}
+
+fn score_with(
+    summary: &SynthSummary,
+    variant: Variant,
+    depth: DepthSource,
+    hold_frames: u16,
+) -> Scores {
     let settings = Settings::load(&summary.settings).unwrap();
     let seq = tum::open_associations(
         &summary.sequence_dir,
@@ -50,13 +63,14 @@ fn score(summary: &SynthSummary, variant: Variant) -> Scores {
     let mut removal = MotionRemoval::new(
         config,
         k,
-        DepthSource::Given,
+        depth,
         FlowDirection::Backward,
         default_flow_gap(settings.camera.fps),
         Some(Box::new(FolderSegmenter::new(&instances).unwrap())),
         Some(Box::new(DisFlow::new(DisPreset::Fast).unwrap())),
     )
-    .unwrap();
+    .unwrap()
+    .with_hold(hold_frames);
     let static_movable: Vec<u16> = summary
         .objects
         .iter()
@@ -141,4 +155,35 @@ fn walking_halfsphere_masks_match_ground_truth() {
 #[test]
 fn walking_static_masks_match_ground_truth() {
     check_preset(TumPreset::WalkingStatic, 14);
+}
+
+/// Monocular: walkers masked (IoU >= 0.5 with the moving ground truth) in most frames,
+/// the seated person rarely; the hold is what the monocular runs use (0.5 s at 30 Hz).
+#[test]
+fn monocular_walking_xyz_masks_follow_the_walkers() {
+    const MONO_FRAMES: usize = 60;
+    let dir = tempfile::tempdir().unwrap();
+    let summary = render_tum(TumPreset::WalkingXyz, MONO_FRAMES, 14, dir.path()).unwrap();
+    let depth_free = DepthSource::Monocular(MonoResidual::Epipolar);
+    let share = |s: &Scores| {
+        s.ious.iter().filter(|&&v| v >= 0.5).count() as f64 / s.ious.len().max(1) as f64
+    };
+    let held = score_with(&summary, Variant::SemanticFlow, depth_free, 15);
+    let fresh = score_with(&summary, Variant::SemanticFlow, depth_free, 0);
+    eprintln!(
+        "monocular walking_xyz: walkers masked in {:.2} of frames with the hold, {:.2} without; \
+         static movable {:?}",
+        share(&held),
+        share(&fresh),
+        held.static_flags
+    );
+    assert!(held.ious.len() >= MONO_FRAMES / 2);
+    assert!(share(&held) >= 0.8, "walkers masked in {:.2}", share(&held));
+    assert!(share(&held) > share(&fresh), "the hold adds frames");
+    for (id, (seen, flagged)) in &held.static_flags {
+        assert!(
+            (*flagged as f64) < 0.25 * *seen as f64,
+            "static object {id} flagged in {flagged}/{seen} frames"
+        );
+    }
 }

@@ -25,7 +25,7 @@ use super::instances::InstanceMap;
 use super::pose::{estimate_motion, MotionEstimate};
 use super::rigid::{
     epipolar_residual, homography_residual, oriented_epipolar_residual, rigid_residual,
-    EpipolarMotion, Residual,
+    EpipolarMotion, FlowSample, Residual,
 };
 use super::semantic::{SegmentInput, Segmenter};
 use super::{Intrinsics, MotionError};
@@ -79,7 +79,8 @@ pub enum MonoResidual {
     /// Homography fitted to the flow: exact for a still or purely rotating camera.
     #[default]
     Homography,
-    /// Distance to the epipolar line of a fundamental matrix fitted to the flow.
+    /// Distance to the epipolar line of a fundamental matrix fitted to the flow, on the
+    /// side of positive depth when K and F give the motion.
     Epipolar,
 }
 
@@ -380,7 +381,7 @@ impl MotionRemoval {
     /// The motion behind the fundamental matrix `f`, when it explains the samples
     /// nearly as well as `f` itself (see [`ORIENTED_MIN_SUPPORT`]).
     fn oriented(&self, f: &Matrix3<f64>, from: &[f32], to: &[f32]) -> Option<EpipolarMotion> {
-        let samples: Vec<((f64, f64), (f64, f64))> = from
+        let samples: Vec<FlowSample> = from
             .chunks_exact(2)
             .zip(to.chunks_exact(2))
             .map(|(a, b)| {

@@ -5,7 +5,8 @@
 //! The residual `||f_full - f_rig||` is near zero on the static background and large on
 //! independently moving objects. Without depth (monocular) a homography fitted to the
 //! flow is exact for a camera that stands still or only rotates, and the distance of the
-//! flow to its epipolar line is the depth-free residual for a general motion.
+//! flow to its epipolar line is the depth-free residual for a general motion; with K it
+//! becomes the distance to the half-line of positive depth ([`EpipolarMotion`]).
 
 use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
 
@@ -136,6 +137,9 @@ pub fn epipolar_residual(flow: &FlowField, f: &Matrix3<f64>) -> Residual {
     }
 }
 
+/// A flow sample: a pixel and where the flow carries it.
+pub type FlowSample = ((f64, f64), (f64, f64));
+
 /// The camera motion a fundamental matrix implies once K is known: the rotation and the
 /// direction of translation from this frame to the other.
 ///
@@ -174,7 +178,7 @@ impl EpipolarMotion {
     pub fn candidates(
         f: &Matrix3<f64>,
         k: &Intrinsics,
-        samples: &[((f64, f64), (f64, f64))],
+        samples: &[FlowSample],
         tolerance: f64,
     ) -> Vec<(Self, usize)> {
         let km = k.matrix();
@@ -205,7 +209,7 @@ impl EpipolarMotion {
                 (m, support)
             })
             .collect();
-        out.sort_by(|a, b| b.1.cmp(&a.1));
+        out.sort_by_key(|c| std::cmp::Reverse(c.1));
         out
     }
 

@@ -11,7 +11,8 @@
 //!
 //! Monocular runs have no depth for the rigid flow: their masks come from the epipolar
 //! residual of the flow against a fundamental matrix fitted to it by RANSAC (unless
-//! `--mono-residual` asks for the homography).
+//! `--mono-residual` asks for the homography), oriented by positive depth and with moving
+//! instances held for half a second (`--hold`; see `motion::pipeline`).
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;
