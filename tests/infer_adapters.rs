@@ -506,6 +506,58 @@ fn depth_metric_and_inverse_outputs() {
     assert_near(right, 2.4, "normalised input");
 }
 
+/// `--depth-model` on a monocular input: masks come from the rigid flow (a camera
+/// motion is estimated from the network's depth), not from a depth-free residual.
+#[test]
+fn a_depth_model_puts_monocular_masks_on_the_rigid_flow() {
+    use sfgslam::cli::motion_args::{DepthOutput, MotionArgs};
+    use sfgslam::dataset::Frame;
+    use sfgslam::motion::pipeline::{DepthSource, MonoResidual};
+    use sfgslam::motion::{Intrinsics, Variant};
+
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("depth.onnx");
+    depth_model(&path, [Named("H"), Named("W")], 2.0, true);
+    // Texture in 150..250 grey: depth 1.2-2 everywhere.
+    let textured = |shift: u32| {
+        RgbImage::from_fn(96, 64, |x, y| {
+            let v = 150 + ((x + shift) * 37 + y * 91) % 100;
+            Rgb([v as u8; 3])
+        })
+    };
+    let mono = DepthSource::Monocular(MonoResidual::Epipolar);
+    let k = Intrinsics::guess(96, 64);
+    let mut args = MotionArgs {
+        variant: Variant::Flow,
+        depth_model: Some(path),
+        depth_output: DepthOutput::Metric,
+        ..MotionArgs::default()
+    };
+    let mut removal = args.build(k, mono, 30.0).unwrap();
+    let mut last = None;
+    for i in 0..2u32 {
+        let frame = Frame::from_rgb(i as usize, format!("{i}"), f64::from(i), textured(i));
+        last = removal.push(frame).unwrap();
+    }
+    assert!(
+        last.unwrap().motion.is_some(),
+        "the rigid path estimates the camera motion"
+    );
+    // Without the model the same input takes the depth-free residual (no motion).
+    args.depth_model = None;
+    let mut removal = args.build(k, mono, 30.0).unwrap();
+    let mut last = None;
+    for i in 0..2u32 {
+        let frame = Frame::from_rgb(i as usize, format!("{i}"), f64::from(i), textured(i));
+        last = removal.push(frame).unwrap();
+    }
+    assert!(last.unwrap().motion.is_none());
+    // A missing model is an error naming the file.
+    args.depth_model = Some(dir.path().join("missing.onnx"));
+    let err = args.build(k, mono, 30.0).err().unwrap().to_string();
+    assert!(err.contains("missing.onnx"), "{err}");
+}
+
 #[test]
 fn depth_from_a_fixed_size_export_without_channel_axis() {
     let dir = tempfile::tempdir().unwrap();

@@ -3,8 +3,9 @@
 
 use std::path::PathBuf;
 
-use clap::Args;
+use clap::{Args, ValueEnum};
 
+use crate::infer::depth_onnx::{DepthKind, OnnxDepth, OnnxDepthOptions};
 use crate::infer::EmbeddedSegmenter;
 use crate::motion::flow::{DisFlow, DisPreset, FlowEstimator};
 use crate::motion::fusion::{
@@ -16,6 +17,16 @@ use crate::motion::pipeline::{
 };
 use crate::motion::semantic::{FolderSegmenter, Segmenter};
 use crate::motion::{Intrinsics, MaskConfig, MotionError, Variant};
+
+/// What a `--depth-model`'s output map holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ValueEnum)]
+pub enum DepthOutput {
+    /// Inverse depth or disparity (Monodepth2, MiDaS): depth = 1 / (value + shift).
+    #[default]
+    Inverse,
+    /// Depth (any unit).
+    Metric,
+}
 
 /// Hold of a moving instance for depth-free residuals, in seconds: about a stride,
 /// longer than the stretches in which a walk along the epipolar lines hides (our
@@ -62,6 +73,18 @@ pub struct MotionArgs {
     /// video: homography; monocular SLAM runs: epipolar).
     #[arg(long, value_enum)]
     pub mono_residual: Option<MonoResidual>,
+    /// Monocular input: a monocular depth network (ONNX, one image [1, 3, H, W] in, one
+    /// map out) whose depth gives the paper's rigid-flow residual instead of a
+    /// depth-free one; its global scale is free. Ignored where the sensor gives depth.
+    #[arg(long)]
+    pub depth_model: Option<PathBuf>,
+    /// What the depth model's output holds.
+    #[arg(long, value_enum, default_value_t = DepthOutput::Inverse)]
+    pub depth_output: DepthOutput,
+    /// Added to an inverse-depth output before inverting (Monodepth2: 1/max_depth in
+    /// its disparity units; 0 for a plain disparity).
+    #[arg(long, default_value_t = 0.0)]
+    pub depth_shift: f32,
     /// Seconds a moving instance stays masked after the flow last saw it move (0: off).
     /// Default: 0.5 s for the depth-free residuals, which miss some motions outright, and
     /// off where depth gives the full rigid flow.
@@ -87,6 +110,9 @@ impl Default for MotionArgs {
             dilation: DEFAULT_DILATION_PX,
             movable: DEFAULT_MOVABLE.iter().map(|s| s.to_string()).collect(),
             mono_residual: None,
+            depth_model: None,
+            depth_output: DepthOutput::Inverse,
+            depth_shift: 0.0,
             hold: None,
             infer_threads: 2,
         }
@@ -136,11 +162,27 @@ impl MotionArgs {
         } else {
             None
         };
-        let depth = match depth {
-            DepthSource::Monocular(default) => {
-                DepthSource::Monocular(self.mono_residual.unwrap_or(default))
+        let (depth, estimator) = match (depth, &self.depth_model) {
+            (DepthSource::Monocular(_), Some(path)) => {
+                let kind = match self.depth_output {
+                    DepthOutput::Inverse => DepthKind::Inverse {
+                        scale: 1.0,
+                        shift: self.depth_shift,
+                    },
+                    DepthOutput::Metric => DepthKind::Metric { scale: 1.0 },
+                };
+                let options = OnnxDepthOptions {
+                    kind,
+                    ..OnnxDepthOptions::default()
+                };
+                let model = OnnxDepth::open(path, self.infer_threads, options)?;
+                (DepthSource::Estimated, Some(model))
             }
-            d => d,
+            (DepthSource::Monocular(default), None) => (
+                DepthSource::Monocular(self.mono_residual.unwrap_or(default)),
+                None,
+            ),
+            (d, _) => (d, None),
         };
         let hold_s = self.hold.unwrap_or(match depth {
             DepthSource::Monocular(_) => DEFAULT_MONO_HOLD_S,
@@ -151,9 +193,12 @@ impl MotionArgs {
         } else {
             0
         };
-        Ok(
+        let mut removal =
             MotionRemoval::new(config, k, depth, self.flow_direction, gap, segmenter, flow)?
-                .with_hold(hold_frames),
-        )
+                .with_hold(hold_frames);
+        if let Some(model) = estimator {
+            removal = removal.with_depth_estimator(Box::new(model));
+        }
+        Ok(removal)
     }
 }

@@ -156,6 +156,12 @@ impl OnnxDepth {
     }
 }
 
+impl crate::motion::pipeline::DepthEstimator for OnnxDepth {
+    fn depth(&mut self, rgb: &RgbImage) -> Result<DepthImage, crate::motion::MotionError> {
+        Ok(OnnxDepth::depth(self, rgb)?)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

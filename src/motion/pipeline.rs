@@ -14,7 +14,7 @@ use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::thread::JoinHandle;
 use std::time::Instant;
 
-use image::GrayImage;
+use image::{GrayImage, RgbImage};
 use nalgebra::{Isometry3, Matrix3};
 
 use super::flow::{FlowEstimator, FlowField};
@@ -84,11 +84,22 @@ pub enum MonoResidual {
     Epipolar,
 }
 
+/// Anything that estimates a depth map from one colour image (a monocular depth
+/// network): depth known up to one global scale is enough (see [`DepthSource::Estimated`]).
+pub trait DepthEstimator: Send {
+    fn depth(&mut self, rgb: &RgbImage) -> Result<DepthImage, MotionError>;
+}
+
 /// Where depth for the rigid flow comes from.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum DepthSource {
-    /// The frame carries a depth map (RGB-D sensor or an ONNX depth model upstream).
+    /// The frame carries a depth map (RGB-D sensor).
     Given,
+    /// A [`DepthEstimator`] on each colour frame (monocular input with a depth model):
+    /// the paper's rigid-flow residual without a depth sensor. An unknown global scale
+    /// does no harm: the camera motion is estimated from the same depth, so its
+    /// translation takes that scale and the rigid flow is unchanged.
+    Estimated,
     /// SGBM on the rectified pair; `bf` = baseline x fx.
     Stereo { bf: f64 },
     /// No depth: a depth-free residual.
@@ -126,6 +137,8 @@ pub struct MotionRemoval {
     previous: Option<Frame>,
     /// Last motion estimate: the constant-velocity prediction for the next one.
     last_motion: Isometry3<f64>,
+    /// The depth of [`DepthSource::Estimated`].
+    depth_model: Option<Box<dyn DepthEstimator>>,
     /// Frames a moving instance stays moving without fresh flow evidence (0 = off).
     hold_frames: u16,
     hold: Hold,
@@ -164,9 +177,16 @@ impl MotionRemoval {
             history: VecDeque::new(),
             previous: None,
             last_motion: Isometry3::identity(),
+            depth_model: None,
             hold_frames: 0,
             hold: Hold::default(),
         })
+    }
+
+    /// The depth network of [`DepthSource::Estimated`].
+    pub fn with_depth_estimator(mut self, estimator: Box<dyn DepthEstimator>) -> Self {
+        self.depth_model = Some(estimator);
+        self
     }
 
     /// Holds moving instances for `frames` frames (see [`Hold`]).
@@ -314,6 +334,12 @@ impl MotionRemoval {
                     MotionError::Pipeline(format!("frame {} has no right image", frame.stem))
                 })?;
                 Some(stereo_depth(&frame.gray, right, bf)?)
+            }
+            DepthSource::Estimated => {
+                let model = self.depth_model.as_mut().ok_or_else(|| {
+                    MotionError::Pipeline("estimated depth without a depth estimator".into())
+                })?;
+                Some(model.depth(&frame.rgb)?)
             }
             DepthSource::Monocular(_) => None,
         };
@@ -684,8 +710,7 @@ mod tests {
             for y in 0..from.height() {
                 for x in 0..from.width() {
                     // Not a plane: a plane's flow fits many fundamental matrices.
-                    let z =
-                        2.5 + 0.8 * (0.15 * f64::from(x)).sin() + 0.6 * (0.2 * f64::from(y)).cos();
+                    let z = wall_depth(x, y);
                     let (u, v) =
                         super::super::rigid::rigid_target(&k, &t, f64::from(x), f64::from(y), z)
                             .ok_or_else(|| MotionError::Pipeline("behind the camera".into()))?;
@@ -711,7 +736,30 @@ mod tests {
         epipolar_mask_covers_the_object_only((-14.0, 0.0));
     }
 
-    fn epipolar_mask_covers_the_object_only(shift: (f32, f32)) {
+    /// The corrugated wall's depth (see [`SceneFlow`]).
+    fn wall_depth(x: u32, y: u32) -> f64 {
+        2.5 + 0.8 * (0.15 * f64::from(x)).sin() + 0.6 * (0.2 * f64::from(y)).cos()
+    }
+
+    /// A depth network that knows the wall up to a scale it cannot know.
+    struct ScaledWall(f32);
+
+    impl DepthEstimator for ScaledWall {
+        fn depth(&mut self, rgb: &image::RgbImage) -> Result<DepthImage, MotionError> {
+            let (w, h) = rgb.dimensions();
+            let data = (0..w * h)
+                .map(|i| self.0 * wall_depth(i % w, i / w) as f32)
+                .collect();
+            DepthImage::from_raw(w, h, data).ok_or_else(|| MotionError::Size("depth".into()))
+        }
+    }
+
+    /// The flow mask of the second frame of the scene, the square moving by `shift`.
+    fn scene_mask(
+        shift: (f32, f32),
+        depth: DepthSource,
+        estimator: Option<Box<dyn DepthEstimator>>,
+    ) -> Vec<u8> {
         let config = MaskConfig {
             variant: Variant::Flow,
             dilation_px: 0,
@@ -720,31 +768,85 @@ mod tests {
         let mut m = MotionRemoval::new(
             config,
             Intrinsics::guess(SCENE_W, SCENE_H),
-            DepthSource::Monocular(MonoResidual::Epipolar),
+            depth,
             FlowDirection::Backward,
             1,
             None,
             Some(Box::new(SceneFlow(shift))),
         )
         .unwrap();
+        if let Some(e) = estimator {
+            m = m.with_depth_estimator(e);
+        }
         let image = |i: usize| {
             let rgb = image::RgbImage::from_pixel(SCENE_W, SCENE_H, image::Rgb([i as u8; 3]));
             Frame::from_rgb(i, format!("{i:06}"), i as f64, rgb)
         };
         let mut outs: Vec<MaskOutput> = (0..2).filter_map(|i| m.push(image(i)).unwrap()).collect();
         outs.extend(m.finish().unwrap());
-        let mask = &outs.last().unwrap().mask;
+        outs.pop().unwrap().mask
+    }
+
+    /// Pixels masked on the square, and masked elsewhere.
+    fn square_and_static_masked(mask: &[u8]) -> (bool, usize) {
         let at = |x: u32, y: u32| mask[(y * SCENE_W + x) as usize];
-        assert_eq!(at(65, 65), 255, "the square moving by {shift:?} is masked");
         let static_masked = (0..SCENE_H)
             .flat_map(|y| (0..SCENE_W).map(move |x| (x, y)))
             .filter(|&(x, y)| !(OBJECT.contains(&x) && OBJECT.contains(&y)))
             .filter(|&(x, y)| at(x, y) != 0)
             .count();
+        (at(65, 65) == 255, static_masked)
+    }
+
+    const STATIC_BUDGET: usize = (SCENE_W * SCENE_H / 50) as usize;
+
+    fn epipolar_mask_covers_the_object_only(shift: (f32, f32)) {
+        let mask = scene_mask(shift, DepthSource::Monocular(MonoResidual::Epipolar), None);
+        let (square, static_masked) = square_and_static_masked(&mask);
+        assert!(square, "the square moving by {shift:?} is masked");
         assert!(
-            static_masked < (SCENE_W * SCENE_H / 50) as usize,
+            static_masked < STATIC_BUDGET,
             "{static_masked} static pixels masked"
         );
+    }
+
+    #[test]
+    fn estimated_depth_sees_a_slide_with_the_parallax_that_no_depth_free_residual_can() {
+        // With the parallax along the epipolar line: a nearer static point would move so.
+        let shift = (10.0, 0.0);
+        let depth_free = scene_mask(shift, DepthSource::Monocular(MonoResidual::Epipolar), None);
+        assert!(!square_and_static_masked(&depth_free).0);
+        // The depth network's scale (0.37 of the truth) is absorbed by the camera motion.
+        let mask = scene_mask(
+            shift,
+            DepthSource::Estimated,
+            Some(Box::new(ScaledWall(0.37))),
+        );
+        let (square, static_masked) = square_and_static_masked(&mask);
+        assert!(square, "the square is masked through the rigid flow");
+        assert!(
+            static_masked < STATIC_BUDGET,
+            "{static_masked} static pixels masked"
+        );
+        // Estimated depth without an estimator is an error, not a silent fallback.
+        let config = MaskConfig {
+            variant: Variant::Flow,
+            ..MaskConfig::default()
+        };
+        let mut m = MotionRemoval::new(
+            config,
+            Intrinsics::guess(SCENE_W, SCENE_H),
+            DepthSource::Estimated,
+            FlowDirection::Backward,
+            1,
+            None,
+            Some(Box::new(SceneFlow(shift))),
+        )
+        .unwrap();
+        let rgb = image::RgbImage::new(SCENE_W, SCENE_H);
+        m.push(Frame::from_rgb(0, "a".into(), 0.0, rgb.clone()))
+            .unwrap();
+        assert!(m.push(Frame::from_rgb(1, "b".into(), 0.1, rgb)).is_err());
     }
 
     #[test]
