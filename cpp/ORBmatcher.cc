@@ -25,6 +25,22 @@ constexpr float kChi2Stereo = 7.8f;
 // Triangulation between monocular keypoints needs them away from the epipole.
 constexpr float kEpipoleDistance2 = 100.0f;
 
+// The two smallest descriptor distances offered, and the index of the smallest: the
+// nearest-neighbour ratio test of every BoW and window search.
+struct BestTwo {
+  int best, second, idx = -1;
+  explicit BestTwo(int start = 256) : best(start), second(start) {}
+  void Offer(int d, int i) {
+    if (d < best) {
+      second = best;
+      best = d;
+      idx = i;
+    } else if (d < second) {
+      second = d;
+    }
+  }
+};
+
 bool CheckDistEpipolarLine(const cv::KeyPoint& kp1, const cv::KeyPoint& kp2,
                            const Eigen::Matrix3d& F12, const KeyFrame* kf2) {
   const double a = kp1.pt.x * F12(0, 0) + kp1.pt.y * F12(1, 0) + F12(2, 0);
@@ -259,19 +275,14 @@ int ORBmatcher::SearchForInitialization(const Frame& F1, const Frame& F2, float 
     const auto indices = F2.GetFeaturesInArea(kp1.pt.x, kp1.pt.y, windowSize, kp1.octave, kp1.octave);
     if (indices.empty()) continue;
     const uint8_t* d1 = F1.mDescriptors.ptr<uint8_t>(i1);
-    int bestDist = std::numeric_limits<int>::max(), bestDist2 = bestDist, bestIdx2 = -1;
+    BestTwo b(std::numeric_limits<int>::max());
     for (size_t i2 : indices) {
       const int d = DescriptorDistance(d1, F2.mDescriptors.ptr<uint8_t>(static_cast<int>(i2)));
       if (dist21[i2] <= d) continue;
-      if (d < bestDist) {
-        bestDist2 = bestDist;
-        bestDist = d;
-        bestIdx2 = static_cast<int>(i2);
-      } else if (d < bestDist2) {
-        bestDist2 = d;
-      }
+      b.Offer(d, static_cast<int>(i2));
     }
-    if (bestDist > TH_LOW || static_cast<float>(bestDist) >= mfNNratio * bestDist2) continue;
+    const int bestDist = b.best, bestIdx2 = b.idx;
+    if (bestDist > TH_LOW || static_cast<float>(bestDist) >= mfNNratio * b.second) continue;
     if (matches21[bestIdx2] >= 0) {  // a better match takes the keypoint over
       matches12[matches21[bestIdx2]] = -1;
       nmatches--;
@@ -484,19 +495,14 @@ int ORBmatcher::SearchByBoW(KeyFrame* kf, Frame& F, std::vector<MapPoint*>& matc
       MapPoint* mp = mps[ik];
       if (!mp || mp->isBad()) continue;
       const uint8_t* dk = kf->mDescriptors.ptr<uint8_t>(static_cast<int>(ik));
-      int best = 256, second = 256, bestIdx = -1;
+      BestTwo b;
       for (unsigned jf : inF) {
         if (matches[jf]) continue;
-        const int d = DescriptorDistance(dk, F.mDescriptors.ptr<uint8_t>(static_cast<int>(jf)));
-        if (d < best) {
-          second = best;
-          best = d;
-          bestIdx = static_cast<int>(jf);
-        } else if (d < second) {
-          second = d;
-        }
+        b.Offer(DescriptorDistance(dk, F.mDescriptors.ptr<uint8_t>(static_cast<int>(jf))),
+                static_cast<int>(jf));
       }
-      if (best > TH_LOW || !PassesRatio(best, second, mfNNratio)) continue;
+      if (b.best > TH_LOW || !PassesRatio(b.best, b.second, mfNNratio)) continue;
+      const int bestIdx = b.idx;
       matches[bestIdx] = mp;
       nmatches++;
       if (mbCheckOrientation)
@@ -520,20 +526,15 @@ int ORBmatcher::SearchByBoW(KeyFrame* kf1, KeyFrame* kf2, std::vector<MapPoint*>
       MapPoint* mp1 = mps1[i1];
       if (!mp1 || mp1->isBad()) continue;
       const uint8_t* d1 = kf1->mDescriptors.ptr<uint8_t>(static_cast<int>(i1));
-      int best = 256, second = 256, bestIdx = -1;
+      BestTwo b;
       for (unsigned i2 : in2) {
         MapPoint* mp2 = mps2[i2];
         if (matched2[i2] || !mp2 || mp2->isBad()) continue;
-        const int d = DescriptorDistance(d1, kf2->mDescriptors.ptr<uint8_t>(static_cast<int>(i2)));
-        if (d < best) {
-          second = best;
-          best = d;
-          bestIdx = static_cast<int>(i2);
-        } else if (d < second) {
-          second = d;
-        }
+        b.Offer(DescriptorDistance(d1, kf2->mDescriptors.ptr<uint8_t>(static_cast<int>(i2))),
+                static_cast<int>(i2));
       }
-      if (best > TH_LOW || !PassesRatio(best, second, mfNNratio)) continue;
+      if (b.best > TH_LOW || !PassesRatio(b.best, b.second, mfNNratio)) continue;
+      const int bestIdx = b.idx;
       matches12[i1] = mps2[bestIdx];
       matched2[bestIdx] = true;
       nmatches++;

@@ -2,24 +2,26 @@
 //! current directory, and clear failures (exit status non-zero) for bad inputs, with the
 //! trajectory so far saved.
 
+#[path = "support/cli.rs"]
+mod cli;
+
 use std::path::Path;
 use std::process::Command;
+
+use cli::outcome;
 
 use sfgslam::synth::{render_tum, TumPreset};
 
 const FRAMES: usize = 24;
 
 fn rgbd_tum(cwd: &Path, args: &[&str]) -> (bool, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_rgbd_tum"))
-        .args(args)
-        .arg("--motion-removal")
-        .arg("off")
-        .current_dir(cwd)
-        .output()
-        .unwrap();
-    let text =
-        String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
-    (out.status.success(), text)
+    outcome(
+        Command::new(env!("CARGO_BIN_EXE_rgbd_tum"))
+            .args(args)
+            .arg("--motion-removal")
+            .arg("off")
+            .current_dir(cwd),
+    )
 }
 
 #[test]

@@ -3,23 +3,25 @@
 //! (exit status non-zero, the file named) for bad inputs. `sfgslam run mono` takes the
 //! same inputs as named options.
 
+#[path = "support/cli.rs"]
+mod cli;
+
 use std::path::Path;
 use std::process::Command;
+
+use cli::outcome;
 
 use sfgslam::synth::{render_kitti, render_tum, KittiPreset, TumPreset};
 
 const FRAMES: usize = 30;
 
 fn call(bin: &str, cwd: &Path, args: &[&str]) -> (bool, String) {
-    let out = Command::new(bin)
-        .args(args)
-        .args(["--motion-removal", "off", "--deterministic"])
-        .current_dir(cwd)
-        .output()
-        .unwrap();
-    let text =
-        String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
-    (out.status.success(), text)
+    outcome(
+        Command::new(bin)
+            .args(args)
+            .args(["--motion-removal", "off", "--deterministic"])
+            .current_dir(cwd),
+    )
 }
 
 #[test]

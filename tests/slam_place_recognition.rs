@@ -4,8 +4,12 @@
 
 #[path = "support/ate.rs"]
 mod ate;
+#[path = "support/blackout.rs"]
+mod blackout;
 
 use std::path::Path;
+
+use blackout::black_out;
 
 use sfgslam::cli::motion_args::MotionArgs;
 use sfgslam::eval::align::Alignment;
@@ -38,12 +42,7 @@ fn relocalisation_recovers_after_fifteen_black_frames() {
     // comes back to is 0.5 s away from the last one it knew.
     const BLACK: std::ops::Range<usize> = 55..70;
     const RECOVERY_FRAMES: usize = 5;
-    let black = image::RgbImage::new(640, 480);
-    for i in BLACK {
-        black
-            .save(seq.join("rgb").join(format!("{}.png", synth.stems[i])))
-            .unwrap();
-    }
+    black_out(&seq, &synth.stems, BLACK);
     let out = dir.path().join("out");
     let summary = run_rgbd_tum(
         &synth.settings,

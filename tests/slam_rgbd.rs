@@ -3,8 +3,12 @@
 
 #[path = "support/ate.rs"]
 mod ate;
+#[path = "support/blackout.rs"]
+mod blackout;
 
 use std::path::Path;
+
+use blackout::black_out;
 
 use sfgslam::cli::motion_args::MotionArgs;
 use sfgslam::eval::align::Alignment;
@@ -256,12 +260,7 @@ fn lost_frames_are_reported_and_tracking_recovers() {
     let synth = render_tum(TumPreset::Static, 50, 5, &seq).unwrap();
     // Black frames: 3-4 (a young map: reset and re-initialise) and 30-32 (lost, then
     // found again from the last pose).
-    let black = image::RgbImage::new(640, 480);
-    for i in [3, 4, 30, 31, 32] {
-        black
-            .save(seq.join("rgb").join(format!("{}.png", synth.stems[i])))
-            .unwrap();
-    }
+    black_out(&seq, &synth.stems, [3, 4, 30, 31, 32]);
     let out = dir.path().join("out");
     let summary = run_rgbd_tum(
         &synth.settings,

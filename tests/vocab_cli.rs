@@ -1,17 +1,16 @@
 //! `sfgslam vocab train | convert | info` end to end, on OpenCV's sample photos.
 
+#[path = "support/cli.rs"]
+mod cli;
+
 use std::process::Command;
+
+use cli::outcome;
 
 const DATA: &str = "/usr/share/doc/opencv-doc/examples/data";
 
 fn sfgslam(args: &[&str]) -> (bool, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_sfgslam"))
-        .args(args)
-        .output()
-        .unwrap();
-    let text =
-        String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
-    (out.status.success(), text)
+    outcome(Command::new(env!("CARGO_BIN_EXE_sfgslam")).args(args))
 }
 
 #[test]

@@ -24,8 +24,8 @@ use super::fusion::{
 use super::instances::InstanceMap;
 use super::pose::{estimate_motion, MotionEstimate};
 use super::rigid::{
-    epipolar_residual, homography_residual, oriented_epipolar_residual, rigid_residual,
-    EpipolarMotion, FlowSample, Residual,
+    epipolar_distance, epipolar_residual, homography_residual, oriented_epipolar_residual,
+    rigid_residual, EpipolarMotion, FlowSample, Residual,
 };
 use super::semantic::{SegmentInput, Segmenter};
 use super::{Intrinsics, MotionError};
@@ -419,10 +419,8 @@ impl MotionRemoval {
             .collect();
         let plain = samples
             .iter()
-            .filter(|((x, y), (u, v))| {
-                let l = f * nalgebra::Vector3::new(*x, *y, 1.0);
-                let n = (l.x * l.x + l.y * l.y).sqrt();
-                n > 1e-12 && (l.x * u + l.y * v + l.z).abs() / n <= MONO_RANSAC_PX
+            .filter(|&&((x, y), (u, v))| {
+                epipolar_distance(f, x, y, u, v).is_some_and(|d| d <= MONO_RANSAC_PX)
             })
             .count();
         let (motion, support) = EpipolarMotion::candidates(f, &self.k, &samples, MONO_RANSAC_PX)

@@ -91,20 +91,20 @@ pub fn rigid_residual(
     }
 }
 
-/// Residual against a homography `h` (row-major, maps this frame to the other).
-pub fn homography_residual(flow: &FlowField, h: &Matrix3<f64>) -> Residual {
+/// The residual `distance(x, y, u, v)` of every pixel (x, y) and its flow target (u, v);
+/// NaN where it gives none.
+fn per_flow_target(
+    flow: &FlowField,
+    distance: impl Fn(f64, f64, f64, f64) -> Option<f64>,
+) -> Residual {
     let (w, ht) = (flow.width, flow.height);
     let mut data = vec![f32::NAN; (w * ht) as usize];
     for y in 0..ht {
         for x in 0..w {
-            let p = h * Vector3::new(f64::from(x), f64::from(y), 1.0);
-            if p.z.abs() < 1e-12 {
-                continue;
-            }
             let (fx, fy) = flow.at(x, y);
-            let dx = f64::from(x) + f64::from(fx) - p.x / p.z;
-            let dy = f64::from(y) + f64::from(fy) - p.y / p.z;
-            data[(y * w + x) as usize] = (dx * dx + dy * dy).sqrt() as f32;
+            let (xf, yf) = (f64::from(x), f64::from(y));
+            let d = distance(xf, yf, xf + f64::from(fx), yf + f64::from(fy));
+            data[(y * w + x) as usize] = d.map_or(f32::NAN, |d| d as f32);
         }
     }
     Residual {
@@ -114,27 +114,29 @@ pub fn homography_residual(flow: &FlowField, h: &Matrix3<f64>) -> Residual {
     }
 }
 
+/// Residual against a homography `h` (row-major, maps this frame to the other).
+pub fn homography_residual(flow: &FlowField, h: &Matrix3<f64>) -> Residual {
+    per_flow_target(flow, |x, y, u, v| {
+        let p = h * Vector3::new(x, y, 1.0);
+        if p.z.abs() < 1e-12 {
+            return None;
+        }
+        let (dx, dy) = (u - p.x / p.z, v - p.y / p.z);
+        Some((dx * dx + dy * dy).sqrt())
+    })
+}
+
+/// Distance of (u, v) in the other image to the epipolar line `F (x, y, 1)` of pixel
+/// (x, y) (x_other^T F x_this = 0); `None` where F gives no line.
+pub fn epipolar_distance(f: &Matrix3<f64>, x: f64, y: f64, u: f64, v: f64) -> Option<f64> {
+    let l = f * Vector3::new(x, y, 1.0);
+    let norm = (l.x * l.x + l.y * l.y).sqrt();
+    (norm >= 1e-12).then(|| (l.x * u + l.y * v + l.z).abs() / norm)
+}
+
 /// Distance of each flow target to its epipolar line `F x` (x_other^T F x_this = 0).
 pub fn epipolar_residual(flow: &FlowField, f: &Matrix3<f64>) -> Residual {
-    let (w, ht) = (flow.width, flow.height);
-    let mut data = vec![f32::NAN; (w * ht) as usize];
-    for y in 0..ht {
-        for x in 0..w {
-            let l = f * Vector3::new(f64::from(x), f64::from(y), 1.0);
-            let norm = (l.x * l.x + l.y * l.y).sqrt();
-            if norm < 1e-12 {
-                continue;
-            }
-            let (fx, fy) = flow.at(x, y);
-            let (u, v) = (f64::from(x) + f64::from(fx), f64::from(y) + f64::from(fy));
-            data[(y * w + x) as usize] = ((l.x * u + l.y * v + l.z).abs() / norm) as f32;
-        }
-    }
-    Residual {
-        width: w,
-        height: ht,
-        data,
-    }
+    per_flow_target(flow, |x, y, u, v| epipolar_distance(f, x, y, u, v))
 }
 
 /// A flow sample: a pixel and where the flow carries it.
@@ -240,21 +242,7 @@ impl EpipolarMotion {
 
 /// Distance of each flow target to the half-line of its static image under `motion`.
 pub fn oriented_epipolar_residual(flow: &FlowField, motion: &EpipolarMotion) -> Residual {
-    let (w, ht) = (flow.width, flow.height);
-    let mut data = vec![f32::NAN; (w * ht) as usize];
-    for y in 0..ht {
-        for x in 0..w {
-            let (fx, fy) = flow.at(x, y);
-            let (xf, yf) = (f64::from(x), f64::from(y));
-            let d = motion.distance(xf, yf, xf + f64::from(fx), yf + f64::from(fy));
-            data[(y * w + x) as usize] = d.map_or(f32::NAN, |d| d as f32);
-        }
-    }
-    Residual {
-        width: w,
-        height: ht,
-        data,
-    }
+    per_flow_target(flow, |x, y, u, v| motion.distance(x, y, u, v))
 }
 
 #[cfg(test)]
