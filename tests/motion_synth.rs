@@ -12,6 +12,7 @@ use sfgslam::motion::pipeline::{
     default_flow_gap, DepthSource, FlowDirection, MonoResidual, MotionRemoval,
 };
 use sfgslam::motion::semantic::FolderSegmenter;
+use sfgslam::motion::tracks::TrackConfig;
 use sfgslam::motion::{Intrinsics, MaskConfig, Variant};
 use sfgslam::settings::Settings;
 use sfgslam::synth::{render_tum, SynthSummary, TumPreset};
@@ -39,14 +40,14 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn score(summary: &SynthSummary, variant: Variant) -> Scores {
-    score_with(summary, variant, DepthSource::Given, 0)
+    score_with(summary, variant, DepthSource::Given, TrackConfig::default())
 }
 
 fn score_with(
     summary: &SynthSummary,
     variant: Variant,
     depth: DepthSource,
-    hold_frames: u16,
+    tracks: TrackConfig,
 ) -> Scores {
     let settings = Settings::load(&summary.settings).unwrap();
     let seq = tum::open_associations(
@@ -70,7 +71,7 @@ fn score_with(
         Some(Box::new(DisFlow::new(DisPreset::Fast).unwrap())),
     )
     .unwrap()
-    .with_hold(hold_frames);
+    .with_tracks(tracks);
     let static_movable: Vec<u16> = summary
         .objects
         .iter()
@@ -158,7 +159,7 @@ fn walking_static_masks_match_ground_truth() {
 }
 
 /// Monocular: walkers masked (IoU >= 0.5 with the moving ground truth) in most frames,
-/// the seated person rarely; the hold is what the monocular runs use (0.5 s at 30 Hz).
+/// the seated person rarely; the instance tracks are what makes the difference.
 #[test]
 fn monocular_walking_xyz_masks_follow_the_walkers() {
     const MONO_FRAMES: usize = 60;
@@ -168,8 +169,18 @@ fn monocular_walking_xyz_masks_follow_the_walkers() {
     let share = |s: &Scores| {
         s.ious.iter().filter(|&&v| v >= 0.5).count() as f64 / s.ious.len().max(1) as f64
     };
-    let held = score_with(&summary, Variant::SemanticFlow, depth_free, 15);
-    let fresh = score_with(&summary, Variant::SemanticFlow, depth_free, 0);
+    let held = score_with(
+        &summary,
+        Variant::SemanticFlow,
+        depth_free,
+        TrackConfig::default(),
+    );
+    let per_frame = TrackConfig {
+        release_s: 0.0,
+        max_carry_frames: 0,
+        unknown_movers: false,
+    };
+    let fresh = score_with(&summary, Variant::SemanticFlow, depth_free, per_frame);
     eprintln!(
         "monocular walking_xyz: walkers masked in {:.2} of frames with the hold, {:.2} without; \
          static movable {:?}",
@@ -179,7 +190,7 @@ fn monocular_walking_xyz_masks_follow_the_walkers() {
     );
     assert!(held.ious.len() >= MONO_FRAMES / 2);
     assert!(share(&held) >= 0.8, "walkers masked in {:.2}", share(&held));
-    assert!(share(&held) > share(&fresh), "the hold adds frames");
+    assert!(share(&held) > share(&fresh), "the tracks add frames");
     for (id, (seen, flagged)) in &held.static_flags {
         assert!(
             (*flagged as f64) < 0.25 * *seen as f64,

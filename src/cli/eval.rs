@@ -38,6 +38,23 @@ pub enum EvalCommand {
     Rpe(RpeArgs),
     /// KITTI odometry devkit metric (t_rel, r_rel) and SE(3)-aligned t_abs.
     Kitti(KittiArgs),
+    /// Motion masks against a synthetic sequence's per-object ground truth: movers
+    /// covered, runs of misses, static objects flagged.
+    Masks(MasksEvalArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct MasksEvalArgs {
+    /// The ground-truth folder `sfgslam synth` writes (`gt/`: instances/, objects.json).
+    pub gt: PathBuf,
+    /// Masks, `<stem>.png` with non-zero on masked pixels (what `sfgslam masks` writes).
+    pub masks: PathBuf,
+    /// Frames left out at the start (the first has no flow partner).
+    #[arg(long, default_value_t = 1)]
+    pub skip: usize,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -109,7 +126,34 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
         EvalCommand::Ape(a) => run_ape(a),
         EvalCommand::Rpe(a) => run_rpe(a),
         EvalCommand::Kitti(a) => run_kitti(a),
+        EvalCommand::Masks(a) => run_masks(a),
     }
+}
+
+fn run_masks(a: &MasksEvalArgs) -> anyhow::Result<()> {
+    let r = crate::eval::masks::score_folder(&a.gt, &a.masks, a.skip)?;
+    if a.json {
+        return print_json(&r);
+    }
+    println!("| object | class | kind | frames | masked | share | longest miss run |");
+    println!("|---:|---|---|---:|---:|---:|---:|");
+    for o in &r.objects {
+        println!(
+            "| {} | {} | {} | {} | {} | {:.3} | {} |",
+            o.id,
+            o.class,
+            o.kind,
+            o.frames,
+            o.masked,
+            o.share(),
+            o.longest_miss_run
+        );
+    }
+    println!(
+        "movers: lowest coverage {:.3}, longest miss run {}; statics: highest flag share {:.3}",
+        r.min_mover_share, r.max_miss_run, r.max_static_share
+    );
+    Ok(())
 }
 
 /// The pairs of the inputs after loading, association (or count check) and alignment.

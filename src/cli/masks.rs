@@ -61,7 +61,10 @@ pub fn run(args: &MasksArgs) -> anyhow::Result<()> {
             .with_context(|| format!("{}: cannot create", args.out.display()))?;
     }
     if args.overlay {
-        std::fs::create_dir_all(args.out.join("overlay"))?;
+        for sub in ["overlay", "flow"] {
+            std::fs::create_dir_all(args.out.join(sub))
+                .with_context(|| format!("{}: cannot create", args.out.join(sub).display()))?;
+        }
     }
     let mut source = open_source(args)?;
     let k = match source.intrinsics {
@@ -236,6 +239,12 @@ fn write_frame(dir: &Path, out: &MaskOutput, overlay: bool) -> anyhow::Result<()
     if overlay {
         draw_overlay(&f.rgb, &f.gray, &out.mask)?
             .save(dir.join("overlay").join(format!("{stem}.png")))?;
+        if let Some(fm) = &out.flow_mask {
+            let raw = fm.iter().map(|&m| if m { 255 } else { 0 }).collect();
+            GrayImage::from_raw(w, h, raw)
+                .context("flow mask size")?
+                .save(dir.join("flow").join(format!("{stem}.png")))?;
+        }
     }
     Ok(())
 }

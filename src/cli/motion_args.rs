@@ -9,13 +9,14 @@ use crate::infer::depth_onnx::{DepthKind, OnnxDepth, OnnxDepthOptions};
 use crate::infer::EmbeddedSegmenter;
 use crate::motion::flow::{DisFlow, DisPreset, FlowEstimator};
 use crate::motion::fusion::{
-    DEFAULT_DILATION_PX, DEFAULT_MIN_RESIDUAL_PX, DEFAULT_RATIO_THRESHOLD,
+    DEFAULT_DILATION_PX, DEFAULT_MIN_RESIDUAL_PX, DEFAULT_NOISE_SIGMAS, DEFAULT_RATIO_THRESHOLD,
 };
 use crate::motion::instances::DEFAULT_MOVABLE;
 use crate::motion::pipeline::{
-    default_flow_gap, DepthSource, FlowDirection, MonoResidual, MotionRemoval,
+    default_flow_gap, DepthSource, FlowDirection, MonoResidual, MotionRemoval, FALLBACK_FRAME_DT_S,
 };
 use crate::motion::semantic::{FolderSegmenter, Segmenter};
+use crate::motion::tracks::{TrackConfig, DEFAULT_RELEASE_S};
 use crate::motion::{Intrinsics, MaskConfig, MotionError, Variant};
 
 /// What a `--depth-model`'s output map holds.
@@ -28,10 +29,19 @@ pub enum DepthOutput {
     Metric,
 }
 
-/// Hold of a moving instance for depth-free residuals, in seconds: about a stride,
-/// longer than the stretches in which a walk along the epipolar lines hides (our
-/// measurement on the synthetic walking rooms).
-pub const DEFAULT_MONO_HOLD_S: f64 = 0.5;
+/// Missed-detection compensation, in seconds (see `motion::tracks`).
+pub const DEFAULT_CARRY_S: f64 = 0.5;
+
+/// Whether movers of unknown class are looked for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ValueEnum)]
+pub enum UnknownMovers {
+    /// Where depth gives the full rigid flow (RGB-D, stereo, a depth model); off for the
+    /// depth-free residuals, which cannot see some motions and see others twice.
+    #[default]
+    Auto,
+    On,
+    Off,
+}
 
 #[derive(Debug, Clone, Args)]
 pub struct MotionArgs {
@@ -85,11 +95,25 @@ pub struct MotionArgs {
     /// its disparity units; 0 for a plain disparity).
     #[arg(long, default_value_t = 0.0)]
     pub depth_shift: f32,
-    /// Seconds a moving instance stays masked after the flow last saw it move (0: off).
-    /// Default: 0.5 s for the depth-free residuals, which miss some motions outright, and
-    /// off where depth gives the full rigid flow.
-    #[arg(long)]
-    pub hold: Option<f64>,
+    /// Seconds a track that has moved stays masked while the flow shows it static (a
+    /// person who pauses is still a walker); 0: the paper's per-frame decision. The same
+    /// instance tracks for every sensor (this flag was a monocular-only 0.5 s hold before;
+    /// its meaning, how long a mover stays masked without fresh evidence, is kept).
+    #[arg(long, default_value_t = DEFAULT_RELEASE_S)]
+    pub hold: f64,
+    /// Seconds a moving track the detector misses is carried forward by the optical flow,
+    /// while the residual inside it still says moving (0: off).
+    #[arg(long, default_value_t = DEFAULT_CARRY_S)]
+    pub carry: f64,
+    /// Movers of unknown class: large, compact, persistent moving regions outside every
+    /// movable instance (a pushed chair, a carried box).
+    #[arg(long, value_enum, default_value_t = UnknownMovers::Auto)]
+    pub unknown_movers: UnknownMovers,
+    /// Lower the 2-means split to this many robust sigmas of the static scene's residual
+    /// above its median, so that one large mover does not hide a smaller one (0: the
+    /// paper's max-normalised 2-means alone).
+    #[arg(long, default_value_t = DEFAULT_NOISE_SIGMAS)]
+    pub noise_sigmas: f32,
     /// ONNX Runtime threads of the embedded detector (2 meets the 40 ms budget at
     /// 640x480 on 2 cores; the pool sleeps while tracking runs).
     #[arg(long, default_value_t = 2)]
@@ -113,7 +137,10 @@ impl Default for MotionArgs {
             depth_model: None,
             depth_output: DepthOutput::Inverse,
             depth_shift: 0.0,
-            hold: None,
+            hold: DEFAULT_RELEASE_S,
+            carry: DEFAULT_CARRY_S,
+            unknown_movers: UnknownMovers::Auto,
+            noise_sigmas: DEFAULT_NOISE_SIGMAS,
             infer_threads: 2,
         }
     }
@@ -128,6 +155,8 @@ impl MotionArgs {
             min_residual_px: self.min_residual_px,
             dilation_px: self.dilation,
             movable_classes: self.movable.clone(),
+            noise_sigmas: self.noise_sigmas,
+            unknown_movers: self.unknown_movers != UnknownMovers::Off,
         }
     }
 
@@ -151,7 +180,7 @@ impl MotionArgs {
         fps: f64,
     ) -> Result<MotionRemoval, MotionError> {
         let gap = self.flow_gap.unwrap_or_else(|| default_flow_gap(fps));
-        let config = self.config();
+        let mut config = self.config();
         let segmenter = if config.variant.needs_instances() {
             Some(self.segmenter()?)
         } else {
@@ -184,18 +213,22 @@ impl MotionArgs {
             ),
             (d, _) => (d, None),
         };
-        let hold_s = self.hold.unwrap_or(match depth {
-            DepthSource::Monocular(_) => DEFAULT_MONO_HOLD_S,
-            _ => 0.0,
-        });
-        let hold_frames = if fps.is_finite() && fps > 0.0 && hold_s > 0.0 {
-            (hold_s * fps).round().clamp(1.0, f64::from(u16::MAX)) as u16
+        if self.unknown_movers == UnknownMovers::Auto {
+            config.unknown_movers = !matches!(depth, DepthSource::Monocular(_));
+        }
+        let fps = if fps.is_finite() && fps > 0.0 {
+            fps
         } else {
-            0
+            1.0 / FALLBACK_FRAME_DT_S
+        };
+        let tracks = TrackConfig {
+            release_s: self.hold.max(0.0),
+            max_carry_frames: (self.carry.max(0.0) * fps).round().min(f64::from(u16::MAX)) as u16,
+            unknown_movers: config.unknown_movers,
         };
         let mut removal =
             MotionRemoval::new(config, k, depth, self.flow_direction, gap, segmenter, flow)?
-                .with_hold(hold_frames);
+                .with_tracks(tracks);
         if let Some(model) = estimator {
             removal = removal.with_depth_estimator(Box::new(model));
         }

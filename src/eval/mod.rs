@@ -13,7 +13,8 @@
 //! - [`stats`]: rmse, mean, median, population std, min, max, sse (numpy's definitions);
 //! - [`kitti`]: the devkit's t_rel / r_rel over 100..800 m segments plus the SE(3)-aligned
 //!   translation RMSE;
-//! - [`plot`]: a PNG of both trajectories seen from above.
+//! - [`plot`]: a PNG of both trajectories seen from above;
+//! - [`masks`]: motion masks against per-object ground truth (synthetic sequences).
 //!
 //! Typical use:
 //! ```no_run
@@ -33,6 +34,7 @@ pub mod align;
 pub mod ape;
 pub mod assoc;
 pub mod kitti;
+pub mod masks;
 pub mod plot;
 pub mod rpe;
 pub mod stats;

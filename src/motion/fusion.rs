@@ -14,6 +14,37 @@ pub const DEFAULT_RATIO_THRESHOLD: f32 = 0.5;
 /// even when nothing moves; a residual below ~1 px is within DIS's accuracy on static
 /// texture, so it is never called motion. (Our addition to the paper; `0` disables it.)
 pub const DEFAULT_MIN_RESIDUAL_PX: f32 = 1.0;
+/// Multiples of the static scene's residual spread (1.4826 MAD, a robust sigma) above
+/// its median at which a residual is motion whatever the 2-means split says. Why: the
+/// paper's split is made on the residual normalised by its maximum, so one large mover
+/// near the camera (30 px of residual) pulls the split above a second, farther walker
+/// (3-5 px) and hides it. Anchored on the static scene's own noise, the split can only be
+/// lowered to what the static scene cannot produce; with nothing moving, 2-means splits
+/// the noise below this anchor and decides as before. 4 sigma leaves 1 static pixel in
+/// ~16k for Gaussian noise; the residual's heavy tails (depth edges) stay well under r_th.
+pub const DEFAULT_NOISE_SIGMAS: f32 = 4.0;
+/// MAD to a Gaussian's standard deviation.
+const MAD_TO_SIGMA: f32 = 1.4826;
+/// Every n-th pixel enters the noise estimate (a median of ~20k samples at 640x480).
+const NOISE_SAMPLE_STEP: usize = 16;
+
+/// Width of the band in which DIS's flow carries a mover's motion across an occlusion
+/// boundary (its 8 px patches plus the variational smoothing: 10-20 px seen on the
+/// synthetic walking rooms). Within this band of another movable instance, an
+/// instance's pixels say nothing about its own motion: the slivers of a seated person
+/// seen between a passer-by's legs take the legs' flow. (Into the background, a fast
+/// mover drags the halo as far again as it moves: [`FlowMask::halo_px`].)
+pub const FLOW_HALO_PX: u32 = 16;
+/// Share of an instance's known pixels that must lie outside the halo band for its
+/// ratio to be its own; below it the ratio over all its pixels is reported, marked
+/// `contested`: the paper's rule uses it, the instance tracks do not.
+pub const MIN_CLEAN_SHARE: f32 = 0.25;
+/// Bound on the halo band (a frame-wide failure of the motion estimate is not a mover).
+pub const FLOW_HALO_MAX_PX: u32 = 64;
+/// The movers' displacement in the halo: this quantile of the residual over the moving
+/// pixels (the fast end of the movers, not the single fastest pixel).
+const HALO_QUANTILE: f64 = 0.9;
+
 /// Dilation of the final mask: keypoints on an object's silhouette carry its motion
 /// while their pixel may fall just outside a tight mask. Kept small so masks stay
 /// accurate (DynaSLAM dilates by 15 px).
@@ -78,6 +109,10 @@ pub struct MaskConfig {
     pub min_residual_px: f32,
     pub dilation_px: u32,
     pub movable_classes: Vec<String>,
+    /// Noise anchor of the split in robust sigmas ([`DEFAULT_NOISE_SIGMAS`]; 0 = off).
+    pub noise_sigmas: f32,
+    /// Mask movers of unknown class found by the flow alone (see [`super::tracks`]).
+    pub unknown_movers: bool,
 }
 
 impl Default for MaskConfig {
@@ -89,6 +124,8 @@ impl Default for MaskConfig {
             min_residual_px: DEFAULT_MIN_RESIDUAL_PX,
             dilation_px: DEFAULT_DILATION_PX,
             movable_classes: DEFAULT_MOVABLE.iter().map(|s| s.to_string()).collect(),
+            noise_sigmas: DEFAULT_NOISE_SIGMAS,
+            unknown_movers: true,
         }
     }
 }
@@ -108,10 +145,60 @@ pub struct FlowMask {
     pub threshold: f32,
     pub max_residual_px: f32,
     pub clusters: Option<TwoMeans>,
+    /// The cut applied, in pixels of residual (after the noise anchor and the floor).
+    pub cut_px: f32,
+    /// How far the flow carries the movers' motion into their neighbours:
+    /// [`FLOW_HALO_PX`] plus the movers' residual ([`HALO_QUANTILE`]), at most
+    /// [`FLOW_HALO_MAX_PX`].
+    pub halo_px: u32,
 }
 
-/// Eqs. 3-4: normalise the residual by its maximum, split by 2-means (or `m_th`).
-pub fn flow_mask(residual: &Residual, config: &MaskConfig) -> FlowMask {
+/// [`FlowMask::halo_px`] of a residual and its moving pixels.
+fn halo(residual: &Residual, moving: &[bool]) -> u32 {
+    let mut v: Vec<f32> = residual
+        .data
+        .iter()
+        .zip(moving)
+        .step_by(NOISE_SAMPLE_STEP)
+        .filter(|&(_, &m)| m)
+        .map(|(&r, _)| r)
+        .collect();
+    if v.is_empty() {
+        return FLOW_HALO_PX;
+    }
+    let k = ((v.len() - 1) as f64 * HALO_QUANTILE) as usize;
+    let fast = *v.select_nth_unstable_by(k, f32::total_cmp).1;
+    (FLOW_HALO_PX + fast.max(0.0).ceil() as u32).min(FLOW_HALO_MAX_PX)
+}
+
+/// Median + `sigmas` robust sigmas of the residual over the pixels `exclude` leaves
+/// (those that can be static), in pixels; `None` without samples.
+pub fn noise_anchor(residual: &Residual, exclude: Option<&[bool]>, sigmas: f32) -> Option<f32> {
+    let mut v: Vec<f32> = residual
+        .data
+        .iter()
+        .enumerate()
+        .step_by(NOISE_SAMPLE_STEP)
+        .filter(|&(i, r)| r.is_finite() && !exclude.is_some_and(|e| e.get(i) == Some(&true)))
+        .map(|(_, &r)| r)
+        .collect();
+    if v.len() < 2 {
+        return None;
+    }
+    let mid = v.len() / 2;
+    let median = *v.select_nth_unstable_by(mid, f32::total_cmp).1;
+    for x in &mut v {
+        *x = (*x - median).abs();
+    }
+    let mad = *v.select_nth_unstable_by(mid, f32::total_cmp).1;
+    Some(median + sigmas * MAD_TO_SIGMA * mad)
+}
+
+/// Eqs. 3-4: normalise the residual by its maximum, split by 2-means (or `m_th`); the
+/// split is lowered to the static scene's noise anchor ([`DEFAULT_NOISE_SIGMAS`]) where
+/// it lies above it, and never below `min_residual_px`. `exclude` marks pixels that may
+/// move (movable instances), left out of the noise estimate.
+pub fn flow_mask(residual: &Residual, config: &MaskConfig, exclude: Option<&[bool]>) -> FlowMask {
     let max = residual.max();
     let known: Vec<bool> = residual.data.iter().map(|v| v.is_finite()).collect();
     if max <= 0.0 {
@@ -121,6 +208,8 @@ pub fn flow_mask(residual: &Residual, config: &MaskConfig) -> FlowMask {
             threshold: 1.0,
             max_residual_px: 0.0,
             clusters: None,
+            cut_px: 0.0,
+            halo_px: FLOW_HALO_PX,
         };
     }
     let clusters = match config.fixed_threshold {
@@ -131,20 +220,42 @@ pub fn flow_mask(residual: &Residual, config: &MaskConfig) -> FlowMask {
         .fixed_threshold
         .or(clusters.map(|c| c.threshold))
         .unwrap_or(1.0);
-    let floor = config.min_residual_px / max;
-    let cut = threshold.max(floor);
-    let moving = residual
+    let mut cut_px = threshold * max;
+    if config.noise_sigmas > 0.0 && config.fixed_threshold.is_none() {
+        if let Some(anchor) = noise_anchor(residual, exclude, config.noise_sigmas) {
+            cut_px = cut_px.min(anchor);
+        }
+    }
+    let cut_px = cut_px.max(config.min_residual_px);
+    let moving: Vec<bool> = residual
         .data
         .iter()
-        .map(|&v| v.is_finite() && v / max > cut)
+        .map(|&v| v.is_finite() && v > cut_px)
         .collect();
     FlowMask {
+        halo_px: halo(residual, &moving),
         moving,
         known,
         threshold,
         max_residual_px: max,
         clusters,
+        cut_px,
     }
+}
+
+/// Why an instance is in the mask (or would be).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Source {
+    /// Decided on this frame's detection and flow (the paper's rule).
+    #[default]
+    Detected,
+    /// Detected, static in this frame's flow, moving by its track's history.
+    Held,
+    /// Not detected this frame: the track's last mask carried by the flow.
+    Carried,
+    /// Found by the flow alone, outside every movable instance.
+    Unknown,
 }
 
 /// The decision about one instance (eq. 6).
@@ -156,8 +267,14 @@ pub struct InstanceDecision {
     /// r_q over the instance's pixels with a known residual (None without flow).
     pub ratio: Option<f32>,
     pub moving: bool,
-    /// Moving because the flow saw it move within the hold (see [`hold`]), not this frame.
-    pub held: bool,
+    pub source: Source,
+    /// `ratio` comes from pixels in the halo band where the instance touches another
+    /// movable one ([`FlowMask::halo_px`]): too few of its own to judge it by.
+    pub contested: bool,
+    /// The track the decision was made on (see [`super::tracks`]).
+    pub track: Option<u32>,
+    /// The track's moving probability after this frame.
+    pub p_moving: Option<f32>,
 }
 
 /// Builds the final mask (true = moving) for `config.variant`, plus the per-instance
@@ -176,11 +293,16 @@ pub fn fuse(
             .keys()
             .next_back()
             .map_or(0, |&k| k as usize + 1);
-        let (mut area, mut known, mut moving) = (
+        // Known and moving pixels per id: all of them, and those outside the halo band
+        // where two movable instances touch (their own motion, not a neighbour's).
+        let (mut area, mut known, mut moving, mut clean_known, mut clean_moving) = (
+            vec![0usize; n_ids],
+            vec![0usize; n_ids],
             vec![0usize; n_ids],
             vec![0usize; n_ids],
             vec![0usize; n_ids],
         );
+        let contested = flow.and_then(|_| contact_band(inst, config, FLOW_HALO_PX));
         for (i, &id) in inst.ids.iter().enumerate() {
             let id = id as usize;
             if id == 0 || id >= n_ids {
@@ -189,8 +311,13 @@ pub fn fuse(
             area[id] += 1;
             if let Some(f) = flow {
                 if f.known[i] {
+                    let m = usize::from(f.moving[i]);
                     known[id] += 1;
-                    moving[id] += usize::from(f.moving[i]);
+                    moving[id] += m;
+                    if !contested.as_ref().is_some_and(|c| c[i]) {
+                        clean_known[id] += 1;
+                        clean_moving[id] += m;
+                    }
                 }
             }
         }
@@ -201,13 +328,12 @@ pub fn fuse(
                 continue;
             }
             let movable = config.is_movable(class);
-            let ratio = flow.map(|_| {
-                if known[i] > 0 {
-                    moving[i] as f32 / known[i] as f32
-                } else {
-                    0.0
-                }
-            });
+            let clean = (clean_known[i] > 0
+                && clean_known[i] as f32 >= MIN_CLEAN_SHARE * known[i] as f32)
+                .then(|| clean_moving[i] as f32 / clean_known[i] as f32);
+            let full = (known[i] > 0).then(|| moving[i] as f32 / known[i] as f32);
+            let ratio = flow.and(clean.or(full));
+            let contested = flow.is_some() && clean.is_none() && full.is_some();
             let decided = match config.variant {
                 Variant::Semantic => movable,
                 Variant::SemanticFlow => {
@@ -222,7 +348,10 @@ pub fn fuse(
                 pixels: area[i],
                 ratio,
                 moving: decided,
-                held: false,
+                source: Source::Detected,
+                contested,
+                track: None,
+                p_moving: None,
             });
         }
         if config.variant.needs_instances() {
@@ -239,105 +368,52 @@ pub fn fuse(
     (mask, decisions)
 }
 
-/// Overlap (intersection over union) at which an instance is taken for the one of the
-/// previous frame: a walking person moves a few pixels a frame (IoU ~0.8), while a
-/// seated person uncovered by a passer-by barely overlaps the passer-by's silhouette.
-pub const HOLD_MIN_IOU: f32 = 0.5;
-
-/// Keeps a movable instance moving for up to `hold_frames` frames after the flow last
-/// saw it move, following it from frame to frame by overlap ([`HOLD_MIN_IOU`]).
-///
-/// Why: a single flow pair is blind to some motions (without depth, to a walk along the
-/// epipolar lines), and one frame in which a walking person is taken for static is
-/// enough to put points on them into the map.
-#[derive(Debug, Clone, Default)]
-pub struct Hold {
-    /// The previous frame's moving instances: label per pixel (0 none, i+1 = region i).
-    labels: Vec<u16>,
-    /// Per region: pixel count and frames since the flow last saw it move (1 = fresh).
-    regions: Vec<(usize, u16)>,
-}
-
-impl Hold {
-    /// Marks held instances moving in `decisions` and `mask`, then remembers this
-    /// frame's moving instances.
-    pub fn apply(
-        &mut self,
-        instances: &InstanceMap,
-        decisions: &mut [InstanceDecision],
-        mask: &mut [bool],
-        config: &MaskConfig,
-        hold_frames: u16,
-    ) {
-        let len = instances.ids.len();
-        if self.labels.len() != len {
-            self.labels = vec![0; len];
-            self.regions.clear();
-        }
-        let n_ids = instances
-            .classes
-            .keys()
-            .next_back()
-            .map_or(0, |&k| k as usize + 1);
-        // Overlap of each current id with each previous region.
-        let mut overlap = vec![vec![0usize; self.regions.len()]; n_ids];
-        for (&id, &label) in instances.ids.iter().zip(&self.labels) {
-            let id = id as usize;
-            if id > 0 && id < n_ids && label > 0 {
-                overlap[id][label as usize - 1] += 1;
-            }
-        }
-        let mut age = vec![0u16; n_ids];
-        for d in decisions.iter_mut() {
-            let i = d.id as usize;
-            if i >= n_ids {
-                continue;
-            }
-            if d.moving {
-                age[i] = 1;
-                continue;
-            }
-            if !config.is_movable(&d.class) {
-                continue;
-            }
-            let best = self
-                .regions
-                .iter()
-                .zip(&overlap[i])
-                .filter(|((_, a), _)| *a <= hold_frames)
-                .map(|(&(area, a), &inter)| {
-                    let union = (d.pixels + area).saturating_sub(inter).max(1);
-                    (inter as f32 / union as f32, a)
-                })
-                .max_by(|x, y| x.0.total_cmp(&y.0));
-            if let Some((iou, a)) = best {
-                if iou >= HOLD_MIN_IOU {
-                    d.moving = true;
-                    d.held = true;
-                    age[i] = a + 1;
-                }
-            }
-        }
-        // Remember this frame's moving instances as the next frame's regions.
-        let mut region_of = vec![0u16; n_ids];
-        self.regions.clear();
-        for d in decisions
-            .iter()
-            .filter(|d| d.moving && (d.id as usize) < n_ids)
-        {
-            self.regions.push((d.pixels, age[d.id as usize].max(1)));
-            region_of[d.id as usize] = self.regions.len() as u16;
-        }
-        for ((label, m), &id) in self
-            .labels
-            .iter_mut()
-            .zip(mask.iter_mut())
-            .zip(&instances.ids)
-        {
-            *label = region_of.get(id as usize).copied().unwrap_or(0);
-            *m |= *label > 0;
+/// Pixels of a movable instance within `r` of another movable instance (see
+/// [`FLOW_HALO_PX`]): the flow there may carry the other's motion, touching or not.
+/// `None` when there are fewer than two.
+pub fn contact_band(inst: &InstanceMap, config: &MaskConfig, r: u32) -> Option<Vec<bool>> {
+    let (w, h) = (inst.width as usize, inst.height as usize);
+    if inst.ids.len() != w * h {
+        return None;
+    }
+    let movable: std::collections::BTreeSet<u16> = inst
+        .classes
+        .iter()
+        .filter(|(_, c)| config.is_movable(c))
+        .map(|(&id, _)| id)
+        .collect();
+    if movable.len() < 2 {
+        return None;
+    }
+    // Bounding box of each movable instance.
+    let mut boxes: std::collections::BTreeMap<u16, [usize; 4]> = Default::default();
+    for (i, &id) in inst.ids.iter().enumerate() {
+        if movable.contains(&id) {
+            let (x, y) = (i % w, i / w);
+            let b = boxes.entry(id).or_insert([x, y, x, y]);
+            *b = [b[0].min(x), b[1].min(y), b[2].max(x), b[3].max(y)];
         }
     }
+    let r = r as usize;
+    let mut band = vec![false; w * h];
+    for (&id, b) in &boxes {
+        // The instance dilated by r inside its box grown by r.
+        let (x0, y0) = (b[0].saturating_sub(r), b[1].saturating_sub(r));
+        let (x1, y1) = ((b[2] + r).min(w - 1), (b[3] + r).min(h - 1));
+        let (bw, bh) = (x1 - x0 + 1, y1 - y0 + 1);
+        let local: Vec<bool> = (0..bw * bh)
+            .map(|j| inst.ids[(y0 + j / bw) * w + x0 + j % bw] == id)
+            .collect();
+        let grown = dilate(&local, bw as u32, bh as u32, r as u32);
+        for (j, _) in grown.iter().enumerate().filter(|(_, &g)| g) {
+            let i = (y0 + j / bw) * w + x0 + j % bw;
+            let other = inst.ids[i];
+            if other != id && movable.contains(&other) {
+                band[i] = true;
+            }
+        }
+    }
+    Some(band)
 }
 
 /// Square dilation by `r` pixels (separable running maximum).
@@ -401,69 +477,9 @@ mod tests {
             threshold: 0.5,
             max_residual_px: 5.0,
             clusters: None,
+            cut_px: 2.5,
+            halo_px: FLOW_HALO_PX,
         }
-    }
-
-    /// 20x4 image: a person on columns `c..c + 4`, a seated person on 14..18 and a chair
-    /// on column 19.
-    fn walker_at(c: u32) -> InstanceMap {
-        let mut m = InstanceMap::empty(20, 4);
-        m.add("person", |x, _| (c..c + 4).contains(&x), [0, 0, 20, 4]);
-        m.add("person", |x, _| (14..18).contains(&x), [0, 0, 20, 4]);
-        m.add("chair", |x, _| x == 19, [0, 0, 20, 4]);
-        m
-    }
-
-    /// One frame through fuse and the hold; the flow sees `fresh` columns moving.
-    fn held_frame(hold: &mut Hold, c: u32, fresh: impl Fn(u32) -> bool) -> Vec<InstanceDecision> {
-        let inst = walker_at(c);
-        let flow = FlowMask {
-            moving: (0..80).map(|i| fresh(i % 20)).collect(),
-            known: vec![true; 80],
-            threshold: 0.5,
-            max_residual_px: 5.0,
-            clusters: None,
-        };
-        let cfg = MaskConfig::default();
-        let (mut mask, mut dec) = fuse(Some(&inst), Some(&flow), &cfg, 80);
-        hold.apply(&inst, &mut dec, &mut mask, &cfg, 3);
-        for (i, &id) in inst.ids.iter().enumerate() {
-            let moving = dec.iter().any(|d| d.id == id && d.moving);
-            assert_eq!(
-                mask[i],
-                id > 0 && moving,
-                "mask and decisions disagree at {i}"
-            );
-        }
-        dec
-    }
-
-    #[test]
-    fn a_walker_the_flow_stops_seeing_is_held_for_the_hold_then_released() {
-        let mut hold = Hold::default();
-        // Frame 0: the flow sees the walker (columns 0-3) and the chair move.
-        let d = held_frame(&mut hold, 0, |x| x < 4 || x == 19);
-        assert!(d[0].moving && !d[0].held);
-        // Frames 1-3: the walker steps one column a frame (IoU 0.6), the flow sees nothing.
-        for c in 1..=3 {
-            let d = held_frame(&mut hold, c, |_| false);
-            assert!(d[0].moving && d[0].held, "frame {c}: walker held");
-            assert!(
-                !d[1].moving,
-                "frame {c}: the seated person was never seen moving"
-            );
-            assert!(
-                !d[2].moving,
-                "frame {c}: chairs are not movable, so never held"
-            );
-        }
-        // Frame 4: three frames without fresh evidence are the hold: released.
-        let d = held_frame(&mut hold, 4, |_| false);
-        assert!(!d[0].moving);
-        // Fresh evidence starts a new hold; a jump to a new place (IoU 0) is not followed.
-        held_frame(&mut hold, 4, |x| (4..8).contains(&x));
-        let d = held_frame(&mut hold, 9, |_| false);
-        assert!(!d[0].moving, "no overlap with the last moving silhouette");
     }
 
     #[test]
@@ -509,7 +525,7 @@ mod tests {
             height: 1,
             data: vec![0.1, 0.2, 0.1, 0.3, 0.9, 0.8, 0.1, 0.2, f32::NAN, 0.1],
         };
-        let fm = flow_mask(&res, &MaskConfig::default());
+        let fm = flow_mask(&res, &MaskConfig::default(), None);
         assert!(fm.moving.iter().all(|&m| !m));
         assert!(!fm.known[8]);
         let res = Residual {
@@ -517,8 +533,42 @@ mod tests {
             height: 1,
             data: vec![0.2, 0.3, 6.0, 5.5],
         };
-        let fm = flow_mask(&res, &MaskConfig::default());
+        let fm = flow_mask(&res, &MaskConfig::default(), None);
         assert_eq!(fm.moving, vec![false, false, true, true]);
+    }
+
+    #[test]
+    fn one_big_mover_does_not_hide_another() {
+        // 100x100 residual: static noise 0.1-0.5 px, a near walker at 30 px on rows
+        // 0-29, a far walker at 3 px on rows 90-94.
+        let data: Vec<f32> = (0..10_000)
+            .map(|i| match i / 100 {
+                0..=29 => 30.0,
+                90..=94 => 3.0,
+                _ => 0.1 + 0.4 * ((i * 37 % 101) as f32 / 100.0),
+            })
+            .collect();
+        let res = Residual {
+            width: 100,
+            height: 100,
+            data,
+        };
+        let far = |fm: &FlowMask| (9000..9500).filter(|&i| fm.moving[i]).count();
+        let plain = MaskConfig {
+            noise_sigmas: 0.0,
+            ..MaskConfig::default()
+        };
+        let fm = flow_mask(&res, &plain, None);
+        assert_eq!(
+            far(&fm),
+            0,
+            "max-normalised 2-means: the far walker is hidden"
+        );
+        let fm = flow_mask(&res, &MaskConfig::default(), None);
+        assert_eq!(far(&fm), 500, "anchored on the static noise: seen");
+        assert!(fm.cut_px >= 1.0 && fm.cut_px < 3.0, "{}", fm.cut_px);
+        let static_moving = (3000..9000).filter(|&i| fm.moving[i]).count();
+        assert_eq!(static_moving, 0);
     }
 
     #[test]

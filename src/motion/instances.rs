@@ -9,6 +9,9 @@ use std::path::{Path, PathBuf};
 use super::MotionError;
 
 /// Classes that can move (the paper's set C); configurable through [`super::MaskConfig`].
+/// [`BINARY_CLASS`] is in it: whoever wrote a binary mask folder (DynaSLAM's, say) marked
+/// objects that can move, so `--instances DIR` masks them without `--movable object`;
+/// `--movable person,...` still narrows.
 pub const DEFAULT_MOVABLE: &[&str] = &[
     "person",
     "rider",
@@ -17,6 +20,7 @@ pub const DEFAULT_MOVABLE: &[&str] = &[
     "motorcycle",
     "bus",
     "truck",
+    BINARY_CLASS,
 ];
 
 /// Class given to the connected components of a binary mask folder (no class known).

@@ -8,6 +8,10 @@
 //!   residual normalised by its maximum (eq. 3) is split by [`kmeans`] (eq. 4).
 //! - [`fusion`]: an instance is moving when at least `r_th` of its pixels are in the flow
 //!   mask (eqs. 5-6); the variants `semantic`, `flow` and `semantic-flow`.
+//! - [`tracks`]: the decision made on instance tracks over time (flow-warped
+//!   association, a moving probability per track, missed-detection compensation, movers
+//!   of unknown class), so that a pause, a turn or a detector dropout does not unmask a
+//!   walker.
 //! - [`pipeline`]: all of it in a thread in front of tracking, with a bounded queue.
 
 pub mod flow;
@@ -18,6 +22,7 @@ pub mod pipeline;
 pub mod pose;
 pub mod rigid;
 pub mod semantic;
+pub mod tracks;
 
 use std::path::PathBuf;
 

@@ -18,16 +18,15 @@ use image::{GrayImage, RgbImage};
 use nalgebra::{Isometry3, Matrix3};
 
 use super::flow::{FlowEstimator, FlowField};
-use super::fusion::{
-    dilate, flow_mask, fuse, FlowMask, Hold, InstanceDecision, MaskConfig, Variant,
-};
+use super::fusion::{dilate, flow_mask, fuse, FlowMask, InstanceDecision, MaskConfig, Variant};
 use super::instances::InstanceMap;
 use super::pose::{estimate_motion, MotionEstimate};
 use super::rigid::{
-    epipolar_distance, epipolar_residual, homography_residual, oriented_epipolar_residual,
-    rigid_residual, EpipolarMotion, FlowSample, Residual,
+    epipolar_distance, epipolar_residual, homography_residual, mask_occluded,
+    oriented_epipolar_residual, rigid_residual, EpipolarMotion, FlowSample, Residual,
 };
 use super::semantic::{SegmentInput, Segmenter};
+use super::tracks::{FrameEvidence, TrackConfig, Tracker};
 use super::{Intrinsics, MotionError};
 use crate::bridge::vision::ffi;
 use crate::dataset::{DepthImage, Frame};
@@ -46,6 +45,8 @@ pub fn default_flow_gap(fps: f64) -> usize {
         1
     }
 }
+/// Seconds between frames when the stamps do not tell (duplicated or decreasing): 30 Hz.
+pub const FALLBACK_FRAME_DT_S: f64 = 1.0 / 30.0;
 /// Frames queued between the reader, the mask thread and tracking.
 pub const QUEUE_CAPACITY: usize = 2;
 /// RANSAC tolerance of the homography / fundamental fits to the flow, in pixels.
@@ -139,9 +140,10 @@ pub struct MotionRemoval {
     last_motion: Isometry3<f64>,
     /// The depth of [`DepthSource::Estimated`].
     depth_model: Option<Box<dyn DepthEstimator>>,
-    /// Frames a moving instance stays moving without fresh flow evidence (0 = off).
-    hold_frames: u16,
-    hold: Hold,
+    /// The decision on instance tracks (semantic-flow).
+    tracker: Tracker,
+    /// Stamp of the last frame whose mask was made.
+    last_stamp: Option<f64>,
 }
 
 impl MotionRemoval {
@@ -178,8 +180,8 @@ impl MotionRemoval {
             previous: None,
             last_motion: Isometry3::identity(),
             depth_model: None,
-            hold_frames: 0,
-            hold: Hold::default(),
+            tracker: Tracker::new(TrackConfig::default()),
+            last_stamp: None,
         })
     }
 
@@ -189,9 +191,9 @@ impl MotionRemoval {
         self
     }
 
-    /// Holds moving instances for `frames` frames (see [`Hold`]).
-    pub fn with_hold(mut self, frames: u16) -> Self {
-        self.hold_frames = frames;
+    /// How instance tracks decide (see [`super::tracks`]).
+    pub fn with_tracks(mut self, config: TrackConfig) -> Self {
+        self.tracker = Tracker::new(config);
         self
     }
 
@@ -271,7 +273,21 @@ impl MotionRemoval {
             })?),
             _ => None,
         };
-        let (flow_m, motion) = match (partner, &mut self.flow) {
+        // Pixels that may move: out of the camera-motion fit and of the noise estimate.
+        let movable = instances
+            .as_ref()
+            .filter(|inst| inst.ids.len() == (w * h) as usize)
+            .map(|inst| {
+                inst.ids
+                    .iter()
+                    .map(|id| {
+                        inst.classes
+                            .get(id)
+                            .is_some_and(|c| self.config.is_movable(c))
+                    })
+                    .collect::<Vec<bool>>()
+            });
+        let (flow_m, motion, flow) = match (partner, &mut self.flow) {
             (Some(other), Some(estimator)) if self.config.variant.needs_flow() => {
                 if other.gray.dimensions() != (w, h) {
                     return Err(MotionError::Size(format!(
@@ -280,10 +296,18 @@ impl MotionRemoval {
                     )));
                 }
                 let flow = estimator.flow(&frame.gray, &other.gray)?;
-                let (residual, motion) = self.residual(&frame, &flow, instances.as_ref())?;
-                (Some(flow_mask(&residual, &self.config)), motion)
+                let (residual, motion) =
+                    self.residual(&frame, other.depth.as_ref(), &flow, movable.as_deref())?;
+                let fm = flow_mask(&residual, &self.config, movable.as_deref());
+                // Frames between the pair: the flow over one frame is flow / frames.
+                let frames = frame.index as f64 - other.index as f64;
+                (
+                    Some(fm),
+                    motion,
+                    (frames != 0.0).then(|| (flow, (1.0 / frames) as f32)),
+                )
             }
-            _ => (None, None),
+            _ => (None, None, None),
         };
         let config = if flow_m.is_none() && self.config.variant == Variant::SemanticFlow {
             // No flow partner yet: be conservative (see the module docs).
@@ -300,11 +324,26 @@ impl MotionRemoval {
             &config,
             (w * h) as usize,
         );
-        if let (Some(inst), true) = (&instances, config.variant == Variant::SemanticFlow) {
-            if self.hold_frames > 0 && inst.ids.len() == moving.len() {
-                self.hold
-                    .apply(inst, &mut decisions, &mut moving, &config, self.hold_frames);
-            }
+        let dt = self
+            .last_stamp
+            .map(|last| frame.stamp - last)
+            .filter(|dt| dt.is_finite() && *dt > 0.0)
+            .unwrap_or(FALLBACK_FRAME_DT_S);
+        self.last_stamp = Some(frame.stamp);
+        if self.config.variant == Variant::SemanticFlow {
+            let evidence = FrameEvidence {
+                gray: &frame.gray,
+                flow: flow.as_ref().map(|(f, s)| (f, *s)),
+                flow_mask: flow_m.as_ref(),
+                dt,
+            };
+            self.tracker.apply(
+                instances.as_ref(),
+                &mut decisions,
+                &mut moving,
+                &evidence,
+                &config,
+            );
         }
         let moving = dilate(&moving, w, h, self.config.dilation_px);
         Ok(MaskOutput {
@@ -321,8 +360,9 @@ impl MotionRemoval {
     fn residual(
         &mut self,
         frame: &Frame,
+        other_depth: Option<&DepthImage>,
         flow: &FlowField,
-        instances: Option<&InstanceMap>,
+        movable: Option<&[bool]>,
     ) -> Result<(Residual, Option<MotionEstimate>), MotionError> {
         let (w, h) = frame.gray.dimensions();
         let depth = match self.depth_source {
@@ -352,29 +392,25 @@ impl MotionRemoval {
             }
             let est = estimate_motion(flow, &depth, &self.k, self.last_motion)?;
             self.last_motion = est.t_other_from_this;
-            return Ok((
-                rigid_residual(flow, &depth, &self.k, &est.t_other_from_this),
-                Some(est),
-            ));
+            let mut residual = rigid_residual(flow, &depth, &self.k, &est.t_other_from_this);
+            if let (DepthSource::Given, Some(other_depth)) = (self.depth_source, other_depth) {
+                mask_occluded(
+                    &mut residual,
+                    flow,
+                    &depth,
+                    other_depth,
+                    &self.k,
+                    &est.t_other_from_this,
+                );
+            }
+            return Ok((residual, Some(est)));
         }
         let DepthSource::Monocular(kind) = self.depth_source else {
             return Err(MotionError::Pipeline("no depth".into()));
         };
         // The camera's motion is fitted to what can be static: movable instances (people
         // may fill a third of the view) would otherwise pull the model onto their motion.
-        let movable = instances
-            .filter(|inst| inst.ids.len() == (w * h) as usize)
-            .map(|inst| {
-                inst.ids
-                    .iter()
-                    .map(|id| {
-                        inst.classes
-                            .get(id)
-                            .is_some_and(|c| self.config.is_movable(c))
-                    })
-                    .collect::<Vec<bool>>()
-            });
-        let (mut from, mut to) = flow_samples(flow, movable.as_deref());
+        let (mut from, mut to) = flow_samples(flow, movable);
         if from.len() / 2 < MIN_STATIC_SAMPLES {
             (from, to) = flow_samples(flow, None);
         }

@@ -91,6 +91,60 @@ pub fn rigid_residual(
     }
 }
 
+/// A pixel is hidden in the other frame when the other frame's depth at its flow target
+/// is nearer than its own predicted depth there by more than this (metres) ...
+pub const OCCLUSION_MARGIN_M: f64 = 0.1;
+/// ... plus this share of that depth (Kinect noise grows with depth; a walker steps
+/// ~8 cm in depth over a 0.1 s flow pair, well inside the margin at 1-4 m).
+pub const OCCLUSION_MARGIN_SHARE: f64 = 0.1;
+
+/// Marks unknown (NaN) the pixels that were hidden in the other frame: the other frame's
+/// depth at the flow target is much nearer than where the camera motion puts the pixel.
+/// Why: backward flow pairs t with t-gap, and a static pixel that a passer-by covered
+/// at t-gap has no correspondence there; DIS fills in the passer-by's motion, and the
+/// pixel (a seated person's sliver beside the passer-by) would read as moving.
+pub fn mask_occluded(
+    residual: &mut Residual,
+    flow: &FlowField,
+    depth: &DepthImage,
+    other_depth: &DepthImage,
+    k: &Intrinsics,
+    t_other_from_this: &Isometry3<f64>,
+) {
+    let (w, h) = (flow.width, flow.height);
+    if depth.dimensions() != (w, h) || other_depth.dimensions() != (w, h) {
+        return;
+    }
+    for y in 0..h {
+        for x in 0..w {
+            let i = (y * w + x) as usize;
+            let z = depth.get_pixel(x, y).0[0];
+            if !residual.data[i].is_finite() || z <= 0.0 || !z.is_finite() {
+                continue;
+            }
+            let p = Point3::new(
+                (f64::from(x) - k.cx) / k.fx * f64::from(z),
+                (f64::from(y) - k.cy) / k.fy * f64::from(z),
+                f64::from(z),
+            );
+            let predicted = (t_other_from_this * p).z;
+            let (fx, fy) = flow.at(x, y);
+            let (u, v) = (
+                (x as f32 + fx).round() as i64,
+                (y as f32 + fy).round() as i64,
+            );
+            if u < 0 || v < 0 || u >= i64::from(w) || v >= i64::from(h) {
+                continue;
+            }
+            let seen = f64::from(other_depth.get_pixel(u as u32, v as u32).0[0]);
+            let margin = OCCLUSION_MARGIN_M + OCCLUSION_MARGIN_SHARE * predicted;
+            if seen > 0.0 && seen.is_finite() && seen < predicted - margin {
+                residual.data[i] = f32::NAN;
+            }
+        }
+    }
+}
+
 /// The residual `distance(x, y, u, v)` of every pixel (x, y) and its flow target (u, v);
 /// NaN where it gives none.
 fn per_flow_target(

@@ -11,8 +11,9 @@
 //!
 //! Monocular runs have no depth for the rigid flow: their masks come from the epipolar
 //! residual of the flow against a fundamental matrix fitted to it by RANSAC (unless
-//! `--mono-residual` asks for the homography), oriented by positive depth and with moving
-//! instances held for half a second (`--hold`; see `motion::pipeline`).
+//! `--mono-residual` asks for the homography), oriented by positive depth; as for every
+//! sensor, the decision is made on instance tracks (`--hold`, `--carry`; see
+//! `motion::tracks`).
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;

@@ -1,0 +1,873 @@
+//! Instance tracks: the mask decision made on an object followed over time, not on one
+//! frame's flow pair.
+//!
+//! Why: a single flow pair is blind at times to a walker who is plainly walking (a pause,
+//! a turn, a walk along the camera's own rigid flow, a walk along the epipolar lines
+//! without depth), and the detector misses people for runs of frames on real video. One
+//! frame in which a walker is taken for static, or not detected at all, is enough to put
+//! points on them into the map. So every movable instance is followed from frame to frame
+//! and the decision is the track's:
+//!
+//! - **Association** by mask IoU after warping the previous frame's track masks by the
+//!   optical flow ([`TRACK_MIN_IOU`]): a fast mover overlaps its own warped silhouette,
+//!   while a seated person uncovered by a passer-by barely overlaps the passer-by's.
+//! - **Moving probability** as clamped log-odds (a binary Bayes filter, as occupancy
+//!   grids keep theirs): every frame with a known ratio r_q adds evidence, strong for
+//!   r_q >= r_th (the paper's rule), weak and per second for r_q < r_th. Why Bayes with
+//!   clamps rather than a plain counter: the clamp at [`LOG_ODDS_MAX`] turns "moved for a
+//!   long time" into a bounded memory, and the per-second static rate makes the release
+//!   time ([`DEFAULT_RELEASE_S`]) a property of time, not of the frame rate. A track is
+//!   masked in a frame when r_q >= r_th there (the paper's decision, unchanged) or when
+//!   its probability is above one half.
+//! - **Missed detections** (Dynamic-SLAM's compensation): a moving track the detector
+//!   does not report is carried forward by the flow for up to
+//!   [`DEFAULT_MAX_CARRY_FRAMES`] frames, while the residual inside the carried mask
+//!   still says moving ([`CARRY_MIN_RATIO`]).
+//! - **Movers of unknown class**: large, compact, textured regions of the moving cluster
+//!   outside every movable instance become tracks of class [`UNKNOWN_CLASS`], masked once
+//!   they have persisted [`UNKNOWN_CONFIRM_FRAMES`] frames (a pushed chair, a carried box,
+//!   a door). The guards keep static rooms clean: texture-less walls (flow there is a
+//!   guess), depth holes (no residual), occlusion boundaries (thin: removed by an
+//!   opening) and a frame-wide failure of the motion estimate (too large).
+
+use std::collections::BTreeMap;
+
+use image::GrayImage;
+
+use super::flow::FlowField;
+use super::fusion::{dilate, FlowMask, InstanceDecision, MaskConfig, Source};
+use super::instances::InstanceMap;
+
+/// IoU between an instance and a track's flow-warped mask at which they are the same
+/// object. Detections of one walker in consecutive frames overlap at 0.6-0.9 after the
+/// warp (segmentation jitter, limbs); 0.3 tolerates that and a partial occlusion, while
+/// a neighbour's warped silhouette rarely covers a third of another person.
+pub const TRACK_MIN_IOU: f32 = 0.3;
+/// Share of the smaller of an instance and a warped track that must lie in the other for
+/// them to be associated when their IoU is too low: an object nearly hidden by a
+/// passer-by (a sliver of 20 px) and the same object uncovered again (2000 px).
+pub const TRACK_MIN_CONTAINMENT: f32 = 0.8;
+/// Default time a track that has moved stays masked while the flow shows it static: a
+/// person who pauses (to look, to turn) for up to about a second is still a walker.
+pub const DEFAULT_RELEASE_S: f64 = 1.0;
+/// Log-odds added by a frame with r_q >= r_th.
+pub const LOG_ODDS_MOVING_STEP: f32 = 2.0;
+/// Log-odds of a new track: two frames at r_q >= r_th within a short time are needed to
+/// latch it (one frame still masks it in that frame, by the paper's rule), so that one
+/// noisy frame of a seated person does not mask them for a second.
+pub const LOG_ODDS_PRIOR: f32 = -1.5 * LOG_ODDS_MOVING_STEP;
+/// Clamp of the log-odds: the memory of a long walk. Static evidence arrives at
+/// `LOG_ODDS_MAX / release_s` per second, so a saturated track is released after
+/// `release_s` seconds of sustained static flow.
+pub const LOG_ODDS_MAX: f32 = 3.0 * LOG_ODDS_MOVING_STEP;
+pub const LOG_ODDS_MIN: f32 = -LOG_ODDS_MAX;
+/// Default bound on missed-detection compensation: half a second at 30 Hz, longer than
+/// the detector dropouts measured on real footage (up to ~10 frames on vtest.avi).
+pub const DEFAULT_MAX_CARRY_FRAMES: u16 = 15;
+/// Share of a carried mask's known pixels that must be moving for the carry to go on.
+/// Lower than r_th: the warped silhouette drifts off the person by a few pixels a frame.
+pub const CARRY_MIN_RATIO: f32 = 0.3;
+/// A carried mask keeps only the warped pixels within this distance of the moving
+/// cluster. Why: the warp pulls labels along the flow, so the static background a mover
+/// uncovers pulls its own (labelled) position and would leave a growing trail.
+pub const CARRY_CLEARANCE_PX: u32 = 8;
+/// Class of the movers found by the flow alone.
+pub const UNKNOWN_CLASS: &str = "unknown";
+/// Cell size of the grid on which unknown movers are found (px): coarse enough that an
+/// opening of one cell removes the thin strips of occlusion boundaries.
+pub const UNKNOWN_CELL: u32 = 8;
+/// Smallest unknown mover, as a share of the image (1536 px at 640x480: about the size
+/// below which the acceptance of the masks issue stops counting walkers).
+pub const UNKNOWN_MIN_AREA_SHARE: f64 = 0.005;
+/// Largest unknown mover: above this share of the image, a "mover" is the camera-motion
+/// estimate failing, not an object.
+pub const UNKNOWN_MAX_AREA_SHARE: f64 = 0.3;
+/// Cells of a component over the cells of its bounding box: objects are compact,
+/// occlusion boundaries and flow streaks are not.
+pub const UNKNOWN_MIN_FILL: f32 = 0.45;
+/// A cell votes moving when this share of its known pixels moves.
+pub const UNKNOWN_CELL_MOVING: f32 = 0.5;
+/// A cell counts only when this share of its pixels has a known residual (depth holes).
+pub const UNKNOWN_CELL_KNOWN: f32 = 0.8;
+/// Share of a component's pixels with an image gradient of at least
+/// [`TEXTURE_GRADIENT`]: on a texture-less wall DIS's flow is a guess.
+pub const UNKNOWN_MIN_TEXTURED: f32 = 0.15;
+/// Central-difference gradient (grey levels per pixel, |dx| + |dy|) of a textured pixel.
+pub const TEXTURE_GRADIENT: i32 = 16;
+/// Consecutive frames an unknown mover must persist before it is masked.
+pub const UNKNOWN_CONFIRM_FRAMES: u16 = 3;
+
+/// How the tracks decide.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrackConfig {
+    /// Seconds of sustained static flow after which a track that moved is released
+    /// (0: the paper's per-frame decision only).
+    pub release_s: f64,
+    /// Frames a moving track the detector misses is carried by the flow (0: off).
+    pub max_carry_frames: u16,
+    /// Find movers of unknown class in the moving cluster.
+    pub unknown_movers: bool,
+}
+
+impl Default for TrackConfig {
+    fn default() -> Self {
+        Self {
+            release_s: DEFAULT_RELEASE_S,
+            max_carry_frames: DEFAULT_MAX_CARRY_FRAMES,
+            unknown_movers: true,
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+struct Track {
+    id: u32,
+    class: String,
+    log_odds: f32,
+    /// Consecutive frames without a detection (or, for unknown movers, a component).
+    missed: u16,
+    /// Consecutive frames with one.
+    seen: u16,
+    /// Detections are real objects from the start; unknown movers once they persisted.
+    confirmed: bool,
+}
+
+impl Track {
+    /// Masked on its history alone.
+    fn latched(&self) -> bool {
+        self.confirmed && self.log_odds > 0.0
+    }
+
+    fn p_moving(&self) -> f32 {
+        1.0 / (1.0 + (-self.log_odds).exp())
+    }
+
+    /// One frame's evidence: r_q against r_th, static evidence per second.
+    fn observe(&mut self, ratio: f32, r_th: f32, dt: f64, release_s: f64) {
+        let step = if ratio >= r_th {
+            LOG_ODDS_MOVING_STEP
+        } else if release_s > 0.0 {
+            -(LOG_ODDS_MAX as f64 * dt / release_s) as f32
+        } else {
+            LOG_ODDS_MIN
+        };
+        self.log_odds = (self.log_odds + step).clamp(LOG_ODDS_MIN, LOG_ODDS_MAX);
+    }
+}
+
+/// What the image and the flow say about this frame, for [`Tracker::apply`].
+pub struct FrameEvidence<'a> {
+    pub gray: &'a GrayImage,
+    /// The flow of this frame's pair and the factor that turns it into the displacement
+    /// to the previous frame (1 / gap backward, -1 / gap forward).
+    pub flow: Option<(&'a FlowField, f32)>,
+    pub flow_mask: Option<&'a FlowMask>,
+    /// Seconds since the previous frame.
+    pub dt: f64,
+}
+
+/// The tracks of a sequence.
+#[derive(Debug, Clone, Default)]
+pub struct Tracker {
+    config: TrackConfig,
+    tracks: Vec<Track>,
+    /// The previous frame's track masks: slot + 1 per pixel (0 none); slot i is tracks[i].
+    labels: Vec<u16>,
+    next_id: u32,
+}
+
+impl Tracker {
+    pub fn new(config: TrackConfig) -> Self {
+        Self {
+            config,
+            ..Self::default()
+        }
+    }
+
+    pub fn config(&self) -> &TrackConfig {
+        &self.config
+    }
+
+    /// Decides on tracks: marks held instances moving in `decisions`, appends carried and
+    /// unknown movers, and sets their pixels in `mask`.
+    pub fn apply(
+        &mut self,
+        instances: Option<&InstanceMap>,
+        decisions: &mut Vec<InstanceDecision>,
+        mask: &mut [bool],
+        evidence: &FrameEvidence,
+        config: &MaskConfig,
+    ) {
+        let (w, h) = evidence.gray.dimensions();
+        let len = (w * h) as usize;
+        if mask.len() != len {
+            return;
+        }
+        if self.labels.len() != len {
+            self.labels = vec![0; len];
+            self.tracks.clear();
+        }
+        let warped = self.warp(w, h, evidence.flow);
+        let n_slots = self.tracks.len();
+        let mut warped_area = vec![0usize; n_slots];
+        for &l in warped.iter().filter(|&&l| l > 0) {
+            warped_area[l as usize - 1] += 1;
+        }
+        let mut last_area = vec![0usize; n_slots];
+        for &l in self.labels.iter().filter(|&&l| l > 0) {
+            last_area[l as usize - 1] += 1;
+        }
+
+        // Association of this frame's movable instances with the tracks, warped by the
+        // flow (movers) or where they were (a still object whose pixels lie in a
+        // passer-by's halo gets dragged along by the warp).
+        let empty = InstanceMap::empty(w, h);
+        let inst = instances.filter(|i| i.ids.len() == len).unwrap_or(&empty);
+        let movable: BTreeMap<u16, usize> = decisions
+            .iter()
+            .enumerate()
+            .filter(|(_, d)| config.is_movable(&d.class))
+            .map(|(i, d)| (d.id, i))
+            .collect();
+        let mut pairs: Vec<(f32, u16, usize)> = Vec::new();
+        for (labels, area) in [(&warped, &warped_area), (&self.labels, &last_area)] {
+            let mut inter: BTreeMap<(u16, u16), usize> = BTreeMap::new();
+            for (&id, &l) in inst.ids.iter().zip(labels) {
+                if id > 0 && l > 0 && movable.contains_key(&id) {
+                    *inter.entry((id, l)).or_insert(0) += 1;
+                }
+            }
+            pairs.extend(inter.iter().filter_map(|(&(id, l), &n)| {
+                let slot = l as usize - 1;
+                let d = &decisions[movable[&id]];
+                let t = &self.tracks[slot];
+                let compatible = t.class == d.class || t.class == UNKNOWN_CLASS;
+                (compatible)
+                    .then(|| association_score(n, d.pixels, area[slot]))
+                    .flatten()
+                    .map(|score| (score, id, slot))
+            }));
+        }
+        pairs.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let mut slot_of_inst: BTreeMap<u16, usize> = BTreeMap::new();
+        let mut matched = vec![false; n_slots];
+        for (_, id, slot) in pairs {
+            if !matched[slot] && !slot_of_inst.contains_key(&id) {
+                matched[slot] = true;
+                slot_of_inst.insert(id, slot);
+            }
+        }
+
+        let r_th = config.ratio_threshold;
+        let release = self.config.release_s;
+        let mut tracks: Vec<Track> = Vec::new();
+        // Per new track index: where its pixels come from.
+        let mut new_of_inst: BTreeMap<u16, usize> = BTreeMap::new();
+        let mut new_of_old: Vec<Option<usize>> = vec![None; n_slots];
+        let mut carried = vec![false; n_slots];
+        let mut masked: Vec<bool> = Vec::new();
+        for (&id, &di) in &movable {
+            let d = &mut decisions[di];
+            let mut track = match slot_of_inst.get(&id) {
+                Some(&slot) => {
+                    let mut t = self.tracks[slot].clone();
+                    t.class.clone_from(&d.class);
+                    t.confirmed = true;
+                    t
+                }
+                None => self.new_track(&d.class, true),
+            };
+            track.missed = 0;
+            track.seen = track.seen.saturating_add(1);
+            if d.contested && release > 0.0 {
+                // A neighbour's halo is no evidence: the track's history decides (a
+                // seated person half hidden by a passer-by stays static, a walker
+                // beside another stays moving).
+                d.moving = false;
+            } else if let Some(r) = d.ratio {
+                track.observe(r, r_th, evidence.dt, release);
+            }
+            let on = d.moving || (release > 0.0 && track.latched());
+            if on && !d.moving {
+                d.moving = true;
+                d.source = Source::Held;
+            }
+            d.track = Some(track.id);
+            d.p_moving = Some(track.p_moving());
+            new_of_inst.insert(id, tracks.len());
+            masked.push(on);
+            tracks.push(track);
+        }
+
+        // Tracks the detector did not report this frame: unknown movers first look for
+        // their component in the moving cluster; the others may be carried.
+        let mut covered = vec![false; len];
+        for (i, (&id, &l)) in inst.ids.iter().zip(&warped).enumerate() {
+            covered[i] = movable.contains_key(&id)
+                || (l > 0
+                    && !matched[l as usize - 1]
+                    && self.tracks[l as usize - 1].class != UNKNOWN_CLASS);
+        }
+        let mut comp_labels: Vec<u16> = Vec::new();
+        let mut new_of_comp: Vec<usize> = Vec::new();
+        if let (true, Some(fm)) = (
+            self.config.unknown_movers && config.unknown_movers,
+            evidence.flow_mask,
+        ) {
+            // No unknown mover starts within the flow's halo around movable instances and
+            // tracks: the flow carries their motion that far into the background.
+            let covered = dilate(&covered, w, h, fm.halo_px);
+            let (labels, comps) = unknown_components(evidence.gray, fm, &covered);
+            // Match each component with an unknown track by warped IoU.
+            let mut inter: BTreeMap<(u16, u16), usize> = BTreeMap::new();
+            for (&c, &l) in labels.iter().zip(&warped) {
+                if c > 0 && l > 0 && !matched[l as usize - 1] {
+                    *inter.entry((c, l)).or_insert(0) += 1;
+                }
+            }
+            let mut pairs: Vec<(f32, u16, usize)> = inter
+                .iter()
+                .filter_map(|(&(c, l), &n)| {
+                    let slot = l as usize - 1;
+                    let union = (comps[c as usize - 1] + warped_area[slot])
+                        .saturating_sub(n)
+                        .max(1);
+                    let iou = n as f32 / union as f32;
+                    (self.tracks[slot].class == UNKNOWN_CLASS && iou >= TRACK_MIN_IOU)
+                        .then_some((iou, c, slot))
+                })
+                .collect();
+            pairs.sort_by(|a, b| b.0.total_cmp(&a.0));
+            let mut slot_of_comp: BTreeMap<u16, usize> = BTreeMap::new();
+            for (_, c, slot) in pairs {
+                if !matched[slot] && !slot_of_comp.contains_key(&c) {
+                    matched[slot] = true;
+                    slot_of_comp.insert(c, slot);
+                }
+            }
+            for (ci, &pixels) in comps.iter().enumerate() {
+                let c = ci as u16 + 1;
+                let mut track = match slot_of_comp.get(&c) {
+                    Some(&slot) => self.tracks[slot].clone(),
+                    None => self.new_track(UNKNOWN_CLASS, false),
+                };
+                track.missed = 0;
+                track.seen = track.seen.saturating_add(1);
+                track.observe(1.0, r_th, evidence.dt, release);
+                track.confirmed |= track.seen >= UNKNOWN_CONFIRM_FRAMES;
+                let on = track.latched();
+                if on {
+                    decisions.push(InstanceDecision {
+                        id: 0,
+                        class: UNKNOWN_CLASS.to_string(),
+                        pixels,
+                        ratio: Some(1.0),
+                        moving: true,
+                        source: Source::Unknown,
+                        contested: false,
+                        track: Some(track.id),
+                        p_moving: Some(track.p_moving()),
+                    });
+                }
+                new_of_comp.push(tracks.len());
+                masked.push(on);
+                tracks.push(track);
+            }
+            comp_labels = labels;
+        }
+
+        // Unmatched tracks: carried while moving, else kept unmasked for a while so that
+        // a redetection finds its history.
+        if let Some(fm) = evidence.flow_mask {
+            let mut known = vec![0usize; n_slots];
+            let mut moving = vec![0usize; n_slots];
+            for (i, &l) in warped.iter().enumerate() {
+                if l > 0 && fm.known[i] {
+                    known[l as usize - 1] += 1;
+                    moving[l as usize - 1] += usize::from(fm.moving[i]);
+                }
+            }
+            for slot in 0..n_slots {
+                if matched[slot] {
+                    continue;
+                }
+                let mut track = self.tracks[slot].clone();
+                track.missed = track.missed.saturating_add(1);
+                track.seen = 0;
+                if track.missed > self.config.max_carry_frames.max(1) || warped_area[slot] == 0 {
+                    continue;
+                }
+                let ratio = (known[slot] > 0).then(|| moving[slot] as f32 / known[slot] as f32);
+                let carry = self.config.max_carry_frames > 0
+                    && track.latched()
+                    && ratio.is_some_and(|r| r >= CARRY_MIN_RATIO);
+                if carry {
+                    // The residual still says moving: evidence as if detected.
+                    track.observe(1.0, r_th, evidence.dt, release);
+                    decisions.push(InstanceDecision {
+                        id: 0,
+                        class: track.class.clone(),
+                        pixels: warped_area[slot],
+                        ratio,
+                        moving: true,
+                        source: Source::Carried,
+                        contested: false,
+                        track: Some(track.id),
+                        p_moving: Some(track.p_moving()),
+                    });
+                } else if track.class == UNKNOWN_CLASS {
+                    continue;
+                } else if let Some(r) = ratio {
+                    track.observe(r, r_th, evidence.dt, release);
+                }
+                new_of_old[slot] = Some(tracks.len());
+                carried[slot] = carry;
+                masked.push(carry);
+                tracks.push(track);
+            }
+        }
+
+        // This frame's track masks: detections, then unknown components, then carried
+        // and remembered tracks' warped masks.
+        let near_moving = match evidence.flow_mask {
+            Some(fm) if carried.iter().any(|&c| c) => {
+                Some(dilate(&fm.moving, w, h, CARRY_CLEARANCE_PX))
+            }
+            _ => None,
+        };
+        let mut labels = vec![0u16; len];
+        for i in 0..len {
+            let id = inst.ids[i];
+            let new = new_of_inst
+                .get(&id)
+                .copied()
+                .or_else(|| {
+                    comp_labels
+                        .get(i)
+                        .filter(|&&c| c > 0)
+                        .map(|&c| new_of_comp[c as usize - 1])
+                })
+                .or_else(|| {
+                    let slot = (warped[i] as usize).checked_sub(1)?;
+                    let near = near_moving.as_ref().is_none_or(|n| n[i]);
+                    new_of_old[slot].filter(|_| !carried[slot] || near)
+                });
+            if let Some(t) = new {
+                labels[i] = t as u16 + 1;
+                mask[i] |= masked[t];
+            }
+        }
+        // u16 labels bound the track count; a frame with more objects forgets the rest.
+        tracks.truncate(u16::MAX as usize - 1);
+        self.tracks = tracks;
+        self.labels = labels;
+    }
+
+    fn new_track(&mut self, class: &str, confirmed: bool) -> Track {
+        self.next_id += 1;
+        Track {
+            id: self.next_id,
+            class: class.to_string(),
+            log_odds: LOG_ODDS_PRIOR,
+            missed: 0,
+            seen: 0,
+            confirmed,
+        }
+    }
+
+    /// The previous frame's labels pulled into this frame along the flow.
+    fn warp(&self, w: u32, h: u32, flow: Option<(&FlowField, f32)>) -> Vec<u16> {
+        let Some((flow, scale)) = flow.filter(|(f, _)| f.width == w && f.height == h) else {
+            return self.labels.clone();
+        };
+        let (wi, hi) = (w as i64, h as i64);
+        let mut out = vec![0u16; self.labels.len()];
+        for (i, o) in out.iter_mut().enumerate() {
+            let (x, y) = ((i as i64) % wi, (i as i64) / wi);
+            let (dx, dy) = (flow.data[2 * i] * scale, flow.data[2 * i + 1] * scale);
+            if !(dx.is_finite() && dy.is_finite()) {
+                continue;
+            }
+            let (px, py) = (x + dx.round() as i64, y + dy.round() as i64);
+            if px >= 0 && py >= 0 && px < wi && py < hi {
+                *o = self.labels[(py * wi + px) as usize];
+            }
+        }
+        out
+    }
+}
+
+/// How well an instance of `a` pixels and a warped track of `b` pixels with `inter` in
+/// common match, `None` when they do not: IoU matches (scores above 1) come before
+/// containment matches ([`TRACK_MIN_CONTAINMENT`], scores up to 1).
+fn association_score(inter: usize, a: usize, b: usize) -> Option<f32> {
+    let union = (a + b).saturating_sub(inter).max(1);
+    let iou = inter as f32 / union as f32;
+    let contained = inter as f32 / a.min(b).max(1) as f32;
+    if iou >= TRACK_MIN_IOU {
+        Some(1.0 + iou)
+    } else {
+        (contained >= TRACK_MIN_CONTAINMENT).then_some(contained)
+    }
+}
+
+/// Candidate movers of unknown class: per-pixel component labels (0 none, c = comps[c-1])
+/// and each component's pixel count.
+fn unknown_components(gray: &GrayImage, fm: &FlowMask, covered: &[bool]) -> (Vec<u16>, Vec<usize>) {
+    let (w, h) = gray.dimensions();
+    let len = (w * h) as usize;
+    let cell = UNKNOWN_CELL;
+    let (gw, gh) = (w / cell, h / cell);
+    let mut on = vec![false; (gw * gh) as usize];
+    let cell_px = (cell * cell) as f32;
+    for gy in 0..gh {
+        for gx in 0..gw {
+            let (mut known, mut moving) = (0usize, 0usize);
+            for y in gy * cell..(gy + 1) * cell {
+                for x in gx * cell..(gx + 1) * cell {
+                    let i = (y * w + x) as usize;
+                    if fm.known[i] {
+                        known += 1;
+                        moving += usize::from(fm.moving[i] && !covered[i]);
+                    }
+                }
+            }
+            on[(gy * gw + gx) as usize] = known as f32 >= UNKNOWN_CELL_KNOWN * cell_px
+                && moving as f32 >= UNKNOWN_CELL_MOVING * known as f32;
+        }
+    }
+    // Opening by one cell: thin strips (occlusion boundaries, flow streaks) vanish.
+    let on = grid_dilate(&grid_erode(&on, gw, gh), gw, gh);
+    let grid = super::instances::components(gw, gh, &on);
+    let img_area = f64::from(w) * f64::from(h);
+    let (min_px, max_px) = (
+        UNKNOWN_MIN_AREA_SHARE * img_area,
+        UNKNOWN_MAX_AREA_SHARE * img_area,
+    );
+    let mut stats: BTreeMap<u16, (usize, [u32; 4])> = BTreeMap::new();
+    for (i, &c) in grid.ids.iter().enumerate() {
+        if c == 0 {
+            continue;
+        }
+        let (x, y) = (i as u32 % gw, i as u32 / gw);
+        let e = stats.entry(c).or_insert((0, [x, y, x, y]));
+        e.0 += 1;
+        e.1 = [e.1[0].min(x), e.1[1].min(y), e.1[2].max(x), e.1[3].max(y)];
+    }
+    let mut keep: BTreeMap<u16, u16> = BTreeMap::new();
+    let mut comps = Vec::new();
+    for (&c, &(cells, [x0, y0, x1, y1])) in &stats {
+        let px = cells as f64 * f64::from(cell * cell);
+        let fill = cells as f32 / ((x1 - x0 + 1) * (y1 - y0 + 1)) as f32;
+        if px < min_px || px > max_px || fill < UNKNOWN_MIN_FILL {
+            continue;
+        }
+        let textured = textured_share(gray, &grid.ids, gw, c, [x0, y0, x1, y1]);
+        if textured < UNKNOWN_MIN_TEXTURED {
+            continue;
+        }
+        comps.push(px as usize);
+        keep.insert(c, comps.len() as u16);
+    }
+    let mut labels = vec![0u16; len];
+    if keep.is_empty() {
+        return (labels, comps);
+    }
+    for (i, l) in labels.iter_mut().enumerate() {
+        let (x, y) = (i as u32 % w / cell, i as u32 / w / cell);
+        if x < gw && y < gh {
+            if let Some(&k) = keep.get(&grid.ids[(y * gw + x) as usize]) {
+                *l = k;
+            }
+        }
+    }
+    (labels, comps)
+}
+
+/// Share of the pixels in component `c`'s cells whose gradient reaches
+/// [`TEXTURE_GRADIENT`].
+fn textured_share(gray: &GrayImage, cells: &[u16], gw: u32, c: u16, bbox: [u32; 4]) -> f32 {
+    let (w, h) = gray.dimensions();
+    let px = |x: u32, y: u32| i32::from(gray.as_raw()[(y * w + x) as usize]);
+    let (mut n, mut textured) = (0usize, 0usize);
+    for gy in bbox[1]..=bbox[3] {
+        for gx in bbox[0]..=bbox[2] {
+            if cells[(gy * gw + gx) as usize] != c {
+                continue;
+            }
+            for y in gy * UNKNOWN_CELL..(gy + 1) * UNKNOWN_CELL {
+                for x in gx * UNKNOWN_CELL..(gx + 1) * UNKNOWN_CELL {
+                    if x == 0 || y == 0 || x + 1 >= w || y + 1 >= h {
+                        continue;
+                    }
+                    let g =
+                        (px(x + 1, y) - px(x - 1, y)).abs() + (px(x, y + 1) - px(x, y - 1)).abs();
+                    n += 1;
+                    textured += usize::from(g >= 2 * TEXTURE_GRADIENT);
+                }
+            }
+        }
+    }
+    if n == 0 {
+        0.0
+    } else {
+        textured as f32 / n as f32
+    }
+}
+
+fn grid_erode(on: &[bool], w: u32, h: u32) -> Vec<bool> {
+    let inv: Vec<bool> = on.iter().map(|&v| !v).collect();
+    grid_dilate(&inv, w, h).iter().map(|&v| !v).collect()
+}
+
+fn grid_dilate(on: &[bool], w: u32, h: u32) -> Vec<bool> {
+    dilate(on, w, h, 1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::motion::fusion::fuse;
+
+    const W: u32 = 160;
+    const H: u32 = 120;
+    const FPS: f64 = 30.0;
+
+    /// A textured image (a checkerboard of 4 px cells).
+    fn textured() -> GrayImage {
+        GrayImage::from_fn(W, H, |x, y| {
+            image::Luma([if (x / 4 + y / 4) % 2 == 0 { 40 } else { 200 }])
+        })
+    }
+
+    /// A 20x40 walker at column `x`, a seated person at columns 120-139 (rows 60-99).
+    fn scene(walker_x: Option<u32>) -> InstanceMap {
+        let mut m = InstanceMap::empty(W, H);
+        if let Some(x0) = walker_x {
+            m.add(
+                "person",
+                |x, y| (x0..x0 + 20).contains(&x) && (40..80).contains(&y),
+                [0, 0, W, H],
+            );
+        }
+        m.add(
+            "person",
+            |x, y| (120..140).contains(&x) && (60..100).contains(&y),
+            [0, 0, W, H],
+        );
+        m
+    }
+
+    fn flow_mask(moving: impl Fn(u32, u32) -> bool) -> FlowMask {
+        FlowMask {
+            moving: (0..W * H).map(|i| moving(i % W, i / W)).collect(),
+            known: vec![true; (W * H) as usize],
+            threshold: 0.5,
+            max_residual_px: 5.0,
+            clusters: None,
+            cut_px: 1.0,
+            halo_px: crate::motion::fusion::FLOW_HALO_PX,
+        }
+    }
+
+    /// Flow of a frame pair: `dx` px per frame on the block at `x0..x0 + 20` (backward:
+    /// to where it was), zero elsewhere.
+    fn flow(block: Option<(u32, f32)>) -> FlowField {
+        let mut f = FlowField::zeros(W, H);
+        if let Some((x0, dx)) = block {
+            for y in 40..80 {
+                for x in x0..(x0 + 20).min(W) {
+                    f.data[2 * (y * W + x) as usize] = dx;
+                }
+            }
+        }
+        f
+    }
+
+    struct Run {
+        tracker: Tracker,
+        gray: GrayImage,
+    }
+
+    impl Run {
+        fn new(config: TrackConfig) -> Self {
+            Self {
+                tracker: Tracker::new(config),
+                gray: textured(),
+            }
+        }
+
+        /// One frame; returns the final mask and decisions.
+        fn frame(
+            &mut self,
+            inst: &InstanceMap,
+            fm: &FlowMask,
+            flow: &FlowField,
+        ) -> (Vec<bool>, Vec<InstanceDecision>) {
+            let cfg = MaskConfig::default();
+            let (mut mask, mut dec) = fuse(Some(inst), Some(fm), &cfg, (W * H) as usize);
+            let ev = FrameEvidence {
+                gray: &self.gray,
+                flow: Some((flow, 1.0)),
+                flow_mask: Some(fm),
+                dt: 1.0 / FPS,
+            };
+            self.tracker
+                .apply(Some(inst), &mut dec, &mut mask, &ev, &cfg);
+            (mask, dec)
+        }
+    }
+
+    fn masked_share(mask: &[bool], x0: u32) -> f32 {
+        let n = (40..80)
+            .flat_map(|y| (x0..x0 + 20).map(move |x| (x, y)))
+            .filter(|&(x, y)| mask[(y * W + x) as usize])
+            .count();
+        n as f32 / 800.0
+    }
+
+    /// A walker walks 20 frames (2 px a frame), stands still for `pause` frames, walks on.
+    fn walker_who_pauses(config: TrackConfig, pause: usize) -> Vec<f32> {
+        let mut run = Run::new(config);
+        let mut x = 10u32;
+        let mut shares = Vec::new();
+        for f in 0..20 + pause + 5 {
+            let walking = !(20..20 + pause).contains(&f);
+            if walking {
+                x += 2;
+            }
+            let inst = scene(Some(x));
+            let fm =
+                flow_mask(|px, py| walking && (x..x + 20).contains(&px) && (40..80).contains(&py));
+            let fl = flow(walking.then_some((x, -2.0)));
+            let (mask, _) = run.frame(&inst, &fm, &fl);
+            shares.push(masked_share(&mask, x));
+            // The seated person is never masked.
+            assert!(
+                !mask[(80 * W + 130) as usize],
+                "frame {f}: seated person masked"
+            );
+        }
+        shares
+    }
+
+    #[test]
+    fn a_walker_who_stops_for_half_a_second_stays_masked() {
+        let pause = (0.5 * FPS) as usize;
+        let shares = walker_who_pauses(TrackConfig::default(), pause);
+        assert!(shares.iter().all(|&s| s == 1.0), "{shares:?}");
+        // The paper's per-frame decision unmasks the paused walker at once.
+        let per_frame = TrackConfig {
+            release_s: 0.0,
+            ..TrackConfig::default()
+        };
+        let shares = walker_who_pauses(per_frame, pause);
+        assert!(
+            shares[20..20 + pause].iter().all(|&s| s == 0.0),
+            "{shares:?}"
+        );
+    }
+
+    #[test]
+    fn a_walker_who_stays_still_is_released_after_the_release_time() {
+        let pause = (2.0 * FPS) as usize;
+        let shares = walker_who_pauses(TrackConfig::default(), pause);
+        let still = &shares[20..20 + pause];
+        let released_at = still.iter().position(|&s| s == 0.0).unwrap_or(pause);
+        let release_frames = (DEFAULT_RELEASE_S * FPS) as usize;
+        assert!(
+            released_at.abs_diff(release_frames) <= 2,
+            "released after {released_at} frames still"
+        );
+        assert!(still[released_at..].iter().all(|&s| s == 0.0));
+        assert_eq!(shares.last(), Some(&1.0), "walking again: masked again");
+    }
+
+    /// The walker walks at 3 px a frame; the detector misses it in frames 10..10+gap.
+    fn dropout(config: TrackConfig, gap: usize, still_in_gap: bool) -> Vec<f32> {
+        let mut run = Run::new(config);
+        let mut x = 5u32;
+        let mut shares = Vec::new();
+        for f in 0..10 + gap + 3 {
+            let missed = (10..10 + gap).contains(&f);
+            let walking = !(missed && still_in_gap);
+            if walking {
+                x += 3;
+            }
+            let inst = scene((!missed).then_some(x));
+            let fm =
+                flow_mask(|px, py| walking && (x..x + 20).contains(&px) && (40..80).contains(&py));
+            let fl = flow(walking.then_some((x, -3.0)));
+            let (mask, dec) = run.frame(&inst, &fm, &fl);
+            let carried = dec.iter().any(|d| d.source == Source::Carried && d.moving);
+            assert_eq!(carried, mask.iter().any(|&m| m) && missed, "frame {f}");
+            shares.push(masked_share(&mask, x));
+        }
+        shares
+    }
+
+    #[test]
+    fn a_detector_dropout_of_ten_frames_is_carried_by_the_flow() {
+        let shares = dropout(TrackConfig::default(), 10, false);
+        // The carried mask lags the walker by at most a pixel a frame (rounding).
+        assert!(shares[10..20].iter().all(|&s| s >= 0.8), "{shares:?}");
+        let off = TrackConfig {
+            max_carry_frames: 0,
+            ..TrackConfig::default()
+        };
+        let shares = dropout(off, 10, false);
+        assert!(shares[10..20].iter().all(|&s| s == 0.0), "{shares:?}");
+        // Carried only while the residual still says moving.
+        let shares = dropout(TrackConfig::default(), 10, true);
+        assert!(shares[10..20].iter().all(|&s| s == 0.0), "{shares:?}");
+        // Bounded: a dropout longer than the bound ends the carry.
+        let shares = dropout(TrackConfig::default(), 25, false);
+        let bound = DEFAULT_MAX_CARRY_FRAMES as usize;
+        assert!(
+            shares[10..10 + bound].iter().all(|&s| s >= 0.5),
+            "{shares:?}"
+        );
+        assert!(
+            shares[10 + bound + 1..35].iter().all(|&s| s == 0.0),
+            "{shares:?}"
+        );
+    }
+
+    /// A 40x40 region of no instance moving by 2 px a frame, over `gray`.
+    fn pushed_box(gray: GrayImage, frames: usize, thin: bool) -> Vec<Vec<InstanceDecision>> {
+        let mut run = Run::new(TrackConfig::default());
+        run.gray = gray;
+        let (w, hgt) = if thin { (60, 6) } else { (40, 40) };
+        (0..frames)
+            .map(|f| {
+                let x0 = 10 + 2 * f as u32;
+                let inst = scene(None);
+                let fm = flow_mask(|x, y| (x0..x0 + w).contains(&x) && (30..30 + hgt).contains(&y));
+                run.frame(&inst, &fm, &FlowField::zeros(W, H)).1
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_pushed_box_of_no_known_class_is_masked_once_it_persists() {
+        let decisions = pushed_box(textured(), 6, false);
+        let unknown = |d: &Vec<InstanceDecision>| {
+            d.iter()
+                .any(|d| d.source == Source::Unknown && d.class == UNKNOWN_CLASS && d.moving)
+        };
+        let confirm = UNKNOWN_CONFIRM_FRAMES as usize;
+        assert!(
+            decisions[..confirm - 1].iter().all(|d| !unknown(d)),
+            "not before it persisted"
+        );
+        assert!(
+            decisions[confirm - 1..].iter().all(unknown),
+            "masked once it has"
+        );
+        // Guards: a texture-less region (flow there is a guess) and a thin strip (an
+        // occlusion boundary) are never movers.
+        let flat = GrayImage::from_pixel(W, H, image::Luma([128]));
+        assert!(pushed_box(flat, 6, false).iter().all(|d| !unknown(d)));
+        assert!(pushed_box(textured(), 6, true).iter().all(|d| !unknown(d)));
+    }
+}
