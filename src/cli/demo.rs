@@ -2,7 +2,10 @@
 //!
 //! Renders a small dynamic sequence (`sfgslam synth tum --preset walking_xyz`), runs the
 //! ORB-SLAM2 baseline and semantic flow-guided motion removal side by side on it, prints
-//! the paper's figures for both and writes a plot of the trajectories.
+//! the paper's figures for both and writes a plot of the trajectories. The headline row
+//! is what a user's own run gets: semantic-flow with the embedded models. The run with
+//! the sequence's ground-truth instances is kept as a labelled oracle row (`--no-oracle`
+//! leaves it out): the gap between the two is the detector's share of the error.
 
 use std::path::PathBuf;
 
@@ -28,10 +31,9 @@ pub struct DemoArgs {
     /// Where the sequence, the runs and the plot go.
     #[arg(long, default_value = "demo_out")]
     pub out: PathBuf,
-    /// Also run semantic-flow with the embedded detector (NanoDet + person
-    /// segmentation) instead of the sequence's ground-truth instance masks.
+    /// Leave out the oracle row (semantic-flow on the sequence's ground-truth instances).
     #[arg(long)]
-    pub embedded: bool,
+    pub no_oracle: bool,
 }
 
 struct Column {
@@ -57,18 +59,18 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
             },
         },
         Column {
-            name: "semantic-flow",
+            name: "semantic-flow (embedded models)",
+            motion: MotionArgs::default(),
+        },
+    ];
+    if !args.no_oracle {
+        columns.push(Column {
+            name: "oracle: semantic-flow on ground-truth instances",
             motion: MotionArgs {
                 variant: Variant::SemanticFlow,
                 instances: Some(instances),
                 ..MotionArgs::default()
             },
-        },
-    ];
-    if args.embedded {
-        columns.push(Column {
-            name: "semantic-flow (NanoDet)",
-            motion: MotionArgs::default(),
         });
     }
     let assoc = synth.sequence_dir.join("associations.txt");

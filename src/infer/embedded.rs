@@ -23,19 +23,31 @@ pub const PERSON_THRESHOLD: f32 = 0.5;
 pub const DEPTH_BAND_SHARE: f32 = 0.15;
 pub const DEPTH_BAND_MIN_M: f32 = 0.3;
 
+/// Detections scoring between this and the detector's threshold are kept as
+/// tentative instances: they only continue an existing instance track (ByteTrack's low
+/// threshold, 0.1 there; higher here, where a tentative silhouette is masked whole).
+pub const TENTATIVE_SCORE: f32 = 0.2;
+
 pub struct EmbeddedSegmenter {
     detector: NanoDet,
     person: PersonSegmenter,
     movable: Vec<String>,
+    /// Scores at or above this are confident; between [`TENTATIVE_SCORE`] and it,
+    /// tentative.
+    confident: f32,
 }
 
 impl EmbeddedSegmenter {
     /// The shipped models; `movable` are the classes whose instances are reported.
     pub fn shipped(threads: usize, movable: &[String]) -> Result<Self, InferError> {
+        let mut detector = NanoDet::shipped(threads)?;
+        let confident = detector.score_threshold;
+        detector.score_threshold = confident.min(TENTATIVE_SCORE);
         Ok(Self {
-            detector: NanoDet::shipped(threads)?,
+            detector,
             person: PersonSegmenter::shipped(1)?,
             movable: movable.to_vec(),
+            confident,
         })
     }
 
@@ -63,7 +75,7 @@ impl EmbeddedSegmenter {
             if bx1 <= bx0 + 1 || by1 <= by0 + 1 {
                 continue;
             }
-            if d.class == "person" {
+            let id = if d.class == "person" {
                 let gx = ((x1 - x0) * PERSON_BOX_GROWTH).max(2.0);
                 let gy = ((y1 - y0) * PERSON_BOX_GROWTH).max(2.0);
                 let (cx0, cy0, cx1, cy1) = (
@@ -79,7 +91,7 @@ impl EmbeddedSegmenter {
                     "person",
                     |x, y| prob.get(x - cx0, y - cy0) >= PERSON_THRESHOLD,
                     [cx0, cy0, cx1, cy1],
-                );
+                )
             } else {
                 let band = depth.and_then(|dm| box_depth_band(dm, [bx0, by0, bx1, by1]));
                 map.add(
@@ -92,7 +104,10 @@ impl EmbeddedSegmenter {
                         _ => true,
                     },
                     [bx0, by0, bx1, by1],
-                );
+                )
+            };
+            if d.score < self.confident {
+                map.tentative.insert(id);
             }
         }
         Ok((map, dets))

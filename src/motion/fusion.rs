@@ -268,6 +268,8 @@ pub struct InstanceDecision {
     pub ratio: Option<f32>,
     pub moving: bool,
     pub source: Source,
+    /// A low-confidence detection (see `InstanceMap::tentative`).
+    pub tentative: bool,
     /// `ratio` comes from pixels in the halo band where the instance touches another
     /// movable one ([`FlowMask::halo_px`]): too few of its own to judge it by.
     pub contested: bool,
@@ -302,7 +304,7 @@ pub fn fuse(
             vec![0usize; n_ids],
             vec![0usize; n_ids],
         );
-        let contested = flow.and_then(|_| contact_band(inst, config, FLOW_HALO_PX));
+        let contested = flow.and_then(|f| contact_band(inst, config, f.halo_px));
         for (i, &id) in inst.ids.iter().enumerate() {
             let id = id as usize;
             if id == 0 || id >= n_ids {
@@ -327,7 +329,8 @@ pub fn fuse(
             if area[i] == 0 {
                 continue;
             }
-            let movable = config.is_movable(class);
+            // A tentative detection decides nothing alone (the tracks may take it up).
+            let movable = config.is_movable(class) && !inst.tentative.contains(&id);
             let clean = (clean_known[i] > 0
                 && clean_known[i] as f32 >= MIN_CLEAN_SHARE * known[i] as f32)
                 .then(|| clean_moving[i] as f32 / clean_known[i] as f32);
@@ -349,6 +352,7 @@ pub fn fuse(
                 ratio,
                 moving: decided,
                 source: Source::Detected,
+                tentative: inst.tentative.contains(&id),
                 contested,
                 track: None,
                 p_moving: None,

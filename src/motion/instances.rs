@@ -33,6 +33,10 @@ pub struct InstanceMap {
     pub height: u32,
     pub ids: Vec<u16>,
     pub classes: BTreeMap<u16, String>,
+    /// Ids of low-confidence detections: they may continue an instance track (a person
+    /// the detector sees only faintly in this frame) but never start one or decide
+    /// alone (ByteTrack's two-threshold association; see `motion::tracks`).
+    pub tentative: std::collections::BTreeSet<u16>,
 }
 
 impl InstanceMap {
@@ -42,6 +46,7 @@ impl InstanceMap {
             height,
             ids: vec![0; (width * height) as usize],
             classes: BTreeMap::new(),
+            tentative: Default::default(),
         }
     }
 
@@ -155,6 +160,7 @@ pub fn read_folder(
                 height,
                 ids,
                 classes,
+                tentative: Default::default(),
             })
         }
         FolderFormat::Binary | FolderFormat::DynaSlam => {

@@ -393,16 +393,16 @@ impl MotionRemoval {
             let est = estimate_motion(flow, &depth, &self.k, self.last_motion)?;
             self.last_motion = est.t_other_from_this;
             let mut residual = rigid_residual(flow, &depth, &self.k, &est.t_other_from_this);
-            if let (DepthSource::Given, Some(other_depth)) = (self.depth_source, other_depth) {
-                mask_occluded(
-                    &mut residual,
-                    flow,
-                    &depth,
-                    other_depth,
-                    &self.k,
-                    &est.t_other_from_this,
-                );
-            }
+            // The partner's depth is the sensor's (given); SGBM or a network on the
+            // partner would double the depth cost, so only the view test runs there.
+            let other_depth = other_depth.filter(|_| self.depth_source == DepthSource::Given);
+            mask_occluded(
+                &mut residual,
+                &depth,
+                other_depth,
+                &self.k,
+                &est.t_other_from_this,
+            );
             return Ok((residual, Some(est)));
         }
         let DepthSource::Monocular(kind) = self.depth_source else {

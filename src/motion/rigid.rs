@@ -91,30 +91,31 @@ pub fn rigid_residual(
     }
 }
 
-/// A pixel is hidden in the other frame when the other frame's depth at its flow target
+/// A pixel is hidden in the other frame when the other frame's depth at its rigid target
 /// is nearer than its own predicted depth there by more than this (metres) ...
 pub const OCCLUSION_MARGIN_M: f64 = 0.1;
 /// ... plus this share of that depth (Kinect noise grows with depth; a walker steps
 /// ~8 cm in depth over a 0.1 s flow pair, well inside the margin at 1-4 m).
 pub const OCCLUSION_MARGIN_SHARE: f64 = 0.1;
 
-/// Marks unknown (NaN) the pixels that were hidden in the other frame: the other frame's
-/// depth at the flow target is much nearer than where the camera motion puts the pixel.
+/// Marks unknown (NaN) the pixels that the other frame did not see: out of its view, or
+/// (with its depth) hidden: its depth where the camera motion puts the pixel is much
+/// nearer than the pixel would be.
 /// Why: backward flow pairs t with t-gap, and a static pixel that a passer-by covered
 /// at t-gap has no correspondence there; DIS fills in the passer-by's motion, and the
 /// pixel (a seated person's sliver beside the passer-by) would read as moving.
 pub fn mask_occluded(
     residual: &mut Residual,
-    flow: &FlowField,
     depth: &DepthImage,
-    other_depth: &DepthImage,
+    other_depth: Option<&DepthImage>,
     k: &Intrinsics,
     t_other_from_this: &Isometry3<f64>,
 ) {
-    let (w, h) = (flow.width, flow.height);
-    if depth.dimensions() != (w, h) || other_depth.dimensions() != (w, h) {
+    let (w, h) = (residual.width, residual.height);
+    if depth.dimensions() != (w, h) {
         return;
     }
+    let other_depth = other_depth.filter(|d| d.dimensions() == (w, h));
     for y in 0..h {
         for x in 0..w {
             let i = (y * w + x) as usize;
@@ -127,15 +128,25 @@ pub fn mask_occluded(
                 (f64::from(y) - k.cy) / k.fy * f64::from(z),
                 f64::from(z),
             );
-            let predicted = (t_other_from_this * p).z;
-            let (fx, fy) = flow.at(x, y);
-            let (u, v) = (
-                (x as f32 + fx).round() as i64,
-                (y as f32 + fy).round() as i64,
-            );
-            if u < 0 || v < 0 || u >= i64::from(w) || v >= i64::from(h) {
+            let q = t_other_from_this * p;
+            let predicted = q.z;
+            if predicted <= 1e-6 {
                 continue;
             }
+            // Where the pixel was if static (its rigid target), not where the flow says:
+            // the flow of a pixel that was hidden is a guess.
+            let (u, v) = (
+                (k.fx * q.x / q.z + k.cx).round() as i64,
+                (k.fy * q.y / q.z + k.cy).round() as i64,
+            );
+            if u < 0 || v < 0 || u >= i64::from(w) || v >= i64::from(h) {
+                // Out of the other frame's view: DIS extrapolates the flow there.
+                residual.data[i] = f32::NAN;
+                continue;
+            }
+            let Some(other_depth) = other_depth else {
+                continue;
+            };
             let seen = f64::from(other_depth.get_pixel(u as u32, v as u32).0[0]);
             let margin = OCCLUSION_MARGIN_M + OCCLUSION_MARGIN_SHARE * predicted;
             if seen > 0.0 && seen.is_finite() && seen < predicted - margin {

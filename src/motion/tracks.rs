@@ -56,6 +56,10 @@ pub const LOG_ODDS_MOVING_STEP: f32 = 2.0;
 /// latch it (one frame still masks it in that frame, by the paper's rule), so that one
 /// noisy frame of a seated person does not mask them for a second.
 pub const LOG_ODDS_PRIOR: f32 = -1.5 * LOG_ODDS_MOVING_STEP;
+/// Frames of its own evidence after which a track's contested frames (see
+/// [`super::fusion::MIN_CLEAN_SHARE`]) are decided by its history; before, by the
+/// paper's rule. Contested ratios never enter the moving probability.
+pub const MIN_CLEAN_HISTORY: u16 = 3;
 /// Clamp of the log-odds: the memory of a long walk. Static evidence arrives at
 /// `LOG_ODDS_MAX / release_s` per second, so a saturated track is released after
 /// `release_s` seconds of sustained static flow.
@@ -130,6 +134,8 @@ struct Track {
     seen: u16,
     /// Detections are real objects from the start; unknown movers once they persisted.
     confirmed: bool,
+    /// Frames with evidence of its own (not contested by a neighbour's halo).
+    clean_frames: u16,
 }
 
 impl Track {
@@ -268,6 +274,10 @@ impl Tracker {
         let mut masked: Vec<bool> = Vec::new();
         for (&id, &di) in &movable {
             let d = &mut decisions[di];
+            let tentative = inst.tentative.contains(&id);
+            if tentative && !slot_of_inst.contains_key(&id) {
+                continue; // a faint detection never starts a track
+            }
             let mut track = match slot_of_inst.get(&id) {
                 Some(&slot) => {
                     let mut t = self.tracks[slot].clone();
@@ -279,13 +289,18 @@ impl Tracker {
             };
             track.missed = 0;
             track.seen = track.seen.saturating_add(1);
-            if d.contested && release > 0.0 {
-                // A neighbour's halo is no evidence: the track's history decides (a
-                // seated person half hidden by a passer-by stays static, a walker
-                // beside another stays moving).
-                d.moving = false;
+            if d.contested {
+                // A neighbour's halo is no evidence: a history of the track's own decides
+                // (a seated person half hidden by a passer-by stays static, a walker
+                // beside another stays moving); without one, the paper's rule alone.
+                if track.clean_frames >= MIN_CLEAN_HISTORY && release > 0.0 {
+                    d.moving = false;
+                }
             } else if let Some(r) = d.ratio {
                 track.observe(r, r_th, evidence.dt, release);
+                track.clean_frames = track.clean_frames.saturating_add(1);
+                // A faint detection of a known track decides as a confident one would.
+                d.moving |= tentative && r >= r_th;
             }
             let on = d.moving || (release > 0.0 && track.latched());
             if on && !d.moving {
@@ -364,6 +379,7 @@ impl Tracker {
                         ratio: Some(1.0),
                         moving: true,
                         source: Source::Unknown,
+                        tentative: false,
                         contested: false,
                         track: Some(track.id),
                         p_moving: Some(track.p_moving()),
@@ -411,6 +427,7 @@ impl Tracker {
                         ratio,
                         moving: true,
                         source: Source::Carried,
+                        tentative: false,
                         contested: false,
                         track: Some(track.id),
                         p_moving: Some(track.p_moving()),
@@ -438,15 +455,16 @@ impl Tracker {
         let mut labels = vec![0u16; len];
         for i in 0..len {
             let id = inst.ids[i];
-            let new = new_of_inst
-                .get(&id)
-                .copied()
-                .or_else(|| {
-                    comp_labels
-                        .get(i)
-                        .filter(|&&c| c > 0)
-                        .map(|&c| new_of_comp[c as usize - 1])
-                })
+            if let Some(&t) = new_of_inst.get(&id) {
+                // The track's decision replaces the frame's own (fuse painted it).
+                labels[i] = t as u16 + 1;
+                mask[i] = masked[t];
+                continue;
+            }
+            let new = comp_labels
+                .get(i)
+                .filter(|&&c| c > 0)
+                .map(|&c| new_of_comp[c as usize - 1])
                 .or_else(|| {
                     let slot = (warped[i] as usize).checked_sub(1)?;
                     let near = near_moving.as_ref().is_none_or(|n| n[i]);
@@ -472,6 +490,7 @@ impl Tracker {
             missed: 0,
             seen: 0,
             confirmed,
+            clean_frames: 0,
         }
     }
 
