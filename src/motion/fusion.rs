@@ -380,19 +380,23 @@ pub fn contact_band(inst: &InstanceMap, config: &MaskConfig, r: u32) -> Option<V
     if inst.ids.len() != w * h {
         return None;
     }
-    let movable: std::collections::BTreeSet<u16> = inst
+    let n_ids = inst
         .classes
-        .iter()
-        .filter(|(_, c)| config.is_movable(c))
-        .map(|(&id, _)| id)
-        .collect();
-    if movable.len() < 2 {
+        .keys()
+        .next_back()
+        .map_or(0, |&k| k as usize + 1);
+    let mut movable = vec![false; n_ids];
+    for (&id, c) in &inst.classes {
+        movable[id as usize] = config.is_movable(c);
+    }
+    if movable.iter().filter(|&&m| m).count() < 2 {
         return None;
     }
+    let is_movable = |id: u16| movable.get(id as usize).copied().unwrap_or(false);
     // Bounding box of each movable instance.
     let mut boxes: std::collections::BTreeMap<u16, [usize; 4]> = Default::default();
     for (i, &id) in inst.ids.iter().enumerate() {
-        if movable.contains(&id) {
+        if is_movable(id) {
             let (x, y) = (i % w, i / w);
             let b = boxes.entry(id).or_insert([x, y, x, y]);
             *b = [b[0].min(x), b[1].min(y), b[2].max(x), b[3].max(y)];
@@ -412,7 +416,7 @@ pub fn contact_band(inst: &InstanceMap, config: &MaskConfig, r: u32) -> Option<V
         for (j, _) in grown.iter().enumerate().filter(|(_, &g)| g) {
             let i = (y0 + j / bw) * w + x0 + j % bw;
             let other = inst.ids[i];
-            if other != id && movable.contains(&other) {
+            if other != id && is_movable(other) {
                 band[i] = true;
             }
         }

@@ -136,8 +136,8 @@ pub fn mask_occluded(
             // Where the pixel was if static (its rigid target), not where the flow says:
             // the flow of a pixel that was hidden is a guess.
             let (u, v) = (
-                (k.fx * q.x / q.z + k.cx).round() as i64,
-                (k.fy * q.y / q.z + k.cy).round() as i64,
+                (k.fx * q.x / q.z + k.cx + 0.5) as i64,
+                (k.fy * q.y / q.z + k.cy + 0.5) as i64,
             );
             if u < 0 || v < 0 || u >= i64::from(w) || v >= i64::from(h) {
                 // Out of the other frame's view: DIS extrapolates the flow there.

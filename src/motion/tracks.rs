@@ -235,14 +235,28 @@ impl Tracker {
             .filter(|(_, d)| config.is_movable(&d.class))
             .map(|(i, d)| (d.id, i))
             .collect();
+        // Per-pixel lookups by id into dense tables: these loops run over every pixel.
+        let n_ids = inst.ids.iter().copied().max().map_or(0, |m| m as usize + 1);
+        let mut is_movable = vec![false; n_ids];
+        for &id in movable.keys() {
+            if let Some(m) = is_movable.get_mut(id as usize) {
+                *m = true;
+            }
+        }
         let mut pairs: Vec<(f32, u16, usize)> = Vec::new();
         for (labels, area) in [(&warped, &warped_area), (&self.labels, &last_area)] {
-            let mut inter: BTreeMap<(u16, u16), usize> = BTreeMap::new();
+            let mut dense = vec![0usize; n_ids * (n_slots + 1)];
             for (&id, &l) in inst.ids.iter().zip(labels) {
-                if id > 0 && l > 0 && movable.contains_key(&id) {
-                    *inter.entry((id, l)).or_insert(0) += 1;
+                if l > 0 && is_movable[id as usize] {
+                    dense[id as usize * (n_slots + 1) + l as usize] += 1;
                 }
             }
+            let inter: BTreeMap<(u16, u16), usize> = dense
+                .iter()
+                .enumerate()
+                .filter(|(_, &n)| n > 0)
+                .map(|(k, &n)| (((k / (n_slots + 1)) as u16, (k % (n_slots + 1)) as u16), n))
+                .collect();
             pairs.extend(inter.iter().filter_map(|(&(id, l), &n)| {
                 let slot = l as usize - 1;
                 let d = &decisions[movable[&id]];
@@ -318,7 +332,7 @@ impl Tracker {
         // their component in the moving cluster; the others may be carried.
         let mut covered = vec![false; len];
         for (i, (&id, &l)) in inst.ids.iter().zip(&warped).enumerate() {
-            covered[i] = movable.contains_key(&id)
+            covered[i] = is_movable[id as usize]
                 || (l > 0
                     && !matched[l as usize - 1]
                     && self.tracks[l as usize - 1].class != UNKNOWN_CLASS);
@@ -507,7 +521,9 @@ impl Tracker {
             if !(dx.is_finite() && dy.is_finite()) {
                 continue;
             }
-            let (px, py) = (x + dx.round() as i64, y + dy.round() as i64);
+            // Nearest pixel (a cast is far cheaper than `round` per pixel; it is off by
+            // one only for targets left of or above the image, which are dropped anyway).
+            let (px, py) = ((x as f32 + dx + 0.5) as i64, (y as f32 + dy + 0.5) as i64);
             if px >= 0 && py >= 0 && px < wi && py < hi {
                 *o = self.labels[(py * wi + px) as usize];
             }

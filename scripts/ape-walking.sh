@@ -1,0 +1,76 @@
+#!/usr/bin/env bash
+# RGB-D APE on synthetic walking rooms: `off`, semantic-flow with the ground-truth
+# instances (the oracle), semantic-flow with the embedded models, and the same camera
+# path with the movers left out (`synth --no-movers`, the reference the masks issue's
+# acceptance compares with). Lockstep runs (--deterministic), so one run per cell.
+#
+# Usage: scripts/ape-walking.sh [OUT]
+#   PRESETS="walking_xyz ..." SEEDS="204 205" FRAMES=150 JOBS=2 (defaults below)
+# Writes OUT/table.md (APE RMSE in cm) and prints it.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+out="$(realpath -m "${1:-ape_walking}")"
+presets="${PRESETS:-walking_xyz walking_static walking_rpy walking_halfsphere}"
+seeds="${SEEDS:-204 205 206 207}"
+frames="${FRAMES:-150}"
+jobs="${JOBS:-2}"
+cargo build --release --bin sfgslam >/dev/null
+bin="$PWD/target/release/sfgslam"
+mkdir -p "$out"
+
+render() {
+  local dir=$1; shift
+  [ -f "$dir/associations.txt" ] || "$bin" synth tum "$@" --frames "$frames" --out "$dir" >/dev/null
+}
+
+one() {
+  local preset=$1 seed=$2 variant=$3
+  local seq="$out/data/${preset}_s$seed" run="$out/runs/${preset}_s${seed}_$variant"
+  local args=()
+  case "$variant" in
+    off) args=(--motion-removal off) ;;
+    oracle) args=(--instances "$seq/gt/instances") ;;
+    embedded) args=() ;;
+    still) seq="$out/data/${preset}_s${seed}_still"; args=(--motion-removal off) ;;
+  esac
+  [ -f "$run/ape.json" ] && return 0
+  "$bin" run rgbd --settings "$seq/settings.yaml" --sequence "$seq" \
+    --associations "$seq/associations.txt" --deterministic "${args[@]}" --out "$run" >/dev/null 2>&1 || true
+  "$bin" eval ape tum "$seq/groundtruth.txt" "$run/CameraTrajectory.txt" -a --json > "$run/ape.json" 2>/dev/null ||
+    echo '{"rmse": null}' > "$run/ape.json"
+}
+
+for preset in $presets; do
+  for seed in $seeds; do
+    render "$out/data/${preset}_s$seed" --preset "$preset" --seed "$seed" &
+    render "$out/data/${preset}_s${seed}_still" --preset "$preset" --seed "$seed" --no-movers &
+    wait
+  done
+done
+n=0
+for preset in $presets; do
+  for seed in $seeds; do
+    for variant in off oracle embedded still; do
+      mkdir -p "$out/runs"
+      one "$preset" "$seed" "$variant" &
+      n=$((n + 1))
+      if [ "$n" -ge "$jobs" ]; then wait -n; n=$((n - 1)); fi
+    done
+  done
+done
+wait
+
+cm() { sed -E 's/.*"rmse": *([0-9.eE+-]+|null).*/\1/' "$1" | awk '{ if ($1 == "null") print "-"; else printf "%.2f", $1 * 100 }'; }
+{
+  echo "| sequence | off | semantic-flow, embedded | oracle (ground-truth instances) | no movers | embedded / no movers | oracle / no movers |"
+  echo "|---|---:|---:|---:|---:|---:|---:|"
+  for preset in $presets; do
+    for seed in $seeds; do
+      r="$out/runs/${preset}_s${seed}"
+      off=$(cm "${r}_off/ape.json"); emb=$(cm "${r}_embedded/ape.json")
+      ora=$(cm "${r}_oracle/ape.json"); still=$(cm "${r}_still/ape.json")
+      ratio() { awk -v a="$1" -v b="$2" 'BEGIN { if (a == "-" || b == "-" || b == 0) print "-"; else printf "%.2f", a / b }'; }
+      echo "| $preset s$seed | $off | $emb | $ora | $still | $(ratio "$emb" "$still") | $(ratio "$ora" "$still") |"
+    done
+  done
+} | tee "$out/table.md"
