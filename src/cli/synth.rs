@@ -35,6 +35,10 @@ pub struct TumArgs {
     /// Also write a PNG of the middle frame beside its colourised instance mask.
     #[arg(long)]
     pub preview: Option<PathBuf>,
+    /// Leave out the objects that move (same room, camera path and noise): the static
+    /// reference of a dynamic run.
+    #[arg(long)]
+    pub no_movers: bool,
 }
 
 #[derive(Debug, clap::Args)]
@@ -70,10 +74,13 @@ pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
     let started = Instant::now();
     match &args.family {
         Family::Tum(a) => {
-            let summary = synth::render_tum(a.preset, a.frames, a.seed, &a.out)?;
+            let mut scene = TumScene::new(a.preset, a.frames, a.seed)?;
+            if a.no_movers {
+                scene = scene.without_movers();
+            }
+            let summary = synth::render_tum_scene(&scene, &a.out)?;
             report(&summary, started);
             if let Some(path) = &a.preview {
-                let scene = TumScene::new(a.preset, a.frames, a.seed)?;
                 let f = scene.render(a.frames / 2)?;
                 let k = scene.intrinsics();
                 synth::preview(&f.rgb, 3, &f.instances, k.width, k.height)

@@ -179,7 +179,7 @@ pub fn noise_anchor(residual: &Residual, exclude: Option<&[bool]>, sigmas: f32) 
         .iter()
         .enumerate()
         .step_by(NOISE_SAMPLE_STEP)
-        .filter(|&(i, r)| r.is_finite() && !exclude.is_some_and(|e| e.get(i) == Some(&true)))
+        .filter(|&(i, r)| r.is_finite() && exclude.is_none_or(|e| e.get(i) != Some(&true)))
         .map(|(_, &r)| r)
         .collect();
     if v.len() < 2 {

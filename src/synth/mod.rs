@@ -55,7 +55,7 @@ pub use camera::{
 };
 pub use kitti::{render_kitti, KittiFrame, KittiScene};
 pub use output::preview;
-pub use tum::{render_tum, TumFrame, TumScene, TUM_DEPTH_FACTOR};
+pub use tum::{render_tum, render_tum_scene, TumFrame, TumScene, TUM_DEPTH_FACTOR};
 
 use crate::trajectory::{Trajectory, TrajectoryError};
 

@@ -74,6 +74,14 @@ impl TumScene {
         })
     }
 
+    /// The same scene, camera path and image noise without the objects that move: the
+    /// reference a dynamic run is compared with (`sfgslam synth tum --no-movers`).
+    pub fn without_movers(mut self) -> Self {
+        self.world.objects.retain(|o| !o.moving);
+        self.objects = object_infos(&self.world);
+        self
+    }
+
     pub fn preset(&self) -> TumPreset {
         self.preset
     }
@@ -165,7 +173,12 @@ pub fn render_tum(
     seed: u64,
     out: &Path,
 ) -> Result<SynthSummary, SynthError> {
-    let scene = TumScene::new(preset, frames, seed)?;
+    render_tum_scene(&TumScene::new(preset, frames, seed)?, out)
+}
+
+/// Renders `scene` into `out` in the TUM RGB-D layout (see [`render_tum`]).
+pub fn render_tum_scene(scene: &TumScene, out: &Path) -> Result<SynthSummary, SynthError> {
+    let (preset, frames) = (scene.preset, scene.frames);
     let gt = out.join("gt");
     output::create_dirs(out, &["rgb", "depth", "gt/instances", "gt/dynamic"])?;
     let (w, h) = (TUM_INTRINSICS.width, TUM_INTRINSICS.height);
