@@ -343,3 +343,376 @@ fn bad_requests_are_clear_errors() {
         .to_string();
     assert!(err.contains("file"), "{err}");
 }
+
+// ---- walking_varied: seed-drawn motion, measured from the rendered frames ----
+
+/// What one frame shows of one object.
+#[derive(Debug, Clone, Default)]
+struct Seen {
+    pixels: usize,
+    /// Pixels on the image's left or right border (the object runs out of view).
+    on_border: usize,
+    /// Median depth of its pixels (m).
+    depth: f64,
+    /// Mean world position of its surface points (from depth and pose).
+    centre: Vector3<f64>,
+    /// Its pixels next to a pixel of something else at least `STEP_IN_FRONT` nearer: where
+    /// something in front hides part of it.
+    hidden_edge: usize,
+}
+
+/// Depth step (m) that counts as something in front (well above the depth noise).
+const STEP_IN_FRONT: f64 = 0.3;
+
+fn seen(f: &TumFrame, id: u16) -> Seen {
+    let k = TUM_INTRINSICS;
+    let mut s = Seen::default();
+    let mut depths = Vec::new();
+    let mut sum = Vector3::zeros();
+    let z_at = |i: usize| f.depth[i] as f64 / TUM_DEPTH_FACTOR;
+    for v in 0..H {
+        for u in 0..W {
+            let i = v * W + u;
+            if f.instances[i] != id {
+                continue;
+            }
+            s.pixels += 1;
+            s.on_border += usize::from(u == 0 || u == W - 1);
+            if f.depth[i] == 0 {
+                continue;
+            }
+            let z = z_at(i);
+            depths.push(z as f32);
+            let p = Point3::new(
+                (u as f64 - k.cx) / k.fx * z,
+                (v as f64 - k.cy) / k.fy * z,
+                z,
+            );
+            sum += (f.pose * p).coords;
+            let neighbours = [(u > 0, i.wrapping_sub(1)), (u + 1 < W, i + 1)]
+                .into_iter()
+                .chain([(v > 0, i.wrapping_sub(W)), (v + 1 < H, i + W)]);
+            if neighbours.into_iter().any(|(inside, j)| {
+                inside && f.instances[j] != id && f.depth[j] != 0 && z_at(j) < z - STEP_IN_FRONT
+            }) {
+                s.hidden_edge += 1;
+            }
+        }
+    }
+    if !depths.is_empty() {
+        s.centre = sum / depths.len() as f64;
+        s.depth = median(depths) as f64;
+    }
+    s
+}
+
+/// Median photometric error of object `id`'s pixels of frame `a` seen again in frame `b`
+/// through `a`'s depth and the two poses, over the pixels that land on the same object at
+/// the depth they should (a still object: sensor noise; a moving one: its texture has
+/// moved). `None` when too few land on it to tell.
+fn still_error(a: &TumFrame, b: &TumFrame, id: u16) -> Option<f32> {
+    let k = TUM_INTRINSICS;
+    let (ga, gb) = (grey(&a.rgb), grey(&b.rgb));
+    let b_from_a = b.pose.inverse() * a.pose;
+    let mut errors = Vec::new();
+    for v in (4..H - 4).step_by(2) {
+        for u in (4..W - 4).step_by(2) {
+            let i = v * W + u;
+            if a.instances[i] != id || a.depth[i] == 0 {
+                continue;
+            }
+            let z = a.depth[i] as f64 / TUM_DEPTH_FACTOR;
+            let p = Point3::new(
+                (u as f64 - k.cx) / k.fx * z,
+                (v as f64 - k.cy) / k.fy * z,
+                z,
+            );
+            let q = b_from_a * p;
+            let (ub, vb) = (k.cx + k.fx * q.x / q.z, k.cy + k.fy * q.y / q.z);
+            let Some(value) = bilinear(&gb, ub, vb) else {
+                continue;
+            };
+            let j = vb.round() as usize * W + ub.round() as usize;
+            let zb = b.depth[j] as f64 / TUM_DEPTH_FACTOR;
+            if b.instances[j] == id && (zb - q.z).abs() < 0.03 * q.z {
+                errors.push((ga[i] - value).abs());
+            }
+        }
+    }
+    (errors.len() >= 40).then(|| median(errors))
+}
+
+/// Below this median error an object is still between two frames, above `MOVED` it moved
+/// (sensor noise gives ~1-2 grey levels, see the reprojection tests above).
+const STILL: f32 = 4.0;
+const MOVED: f32 = 8.0;
+/// Sampling of the scan: every 6th frame (0.2 s), over a 300-frame (10 s) sequence.
+const SCAN_STEP: usize = 6;
+const SCAN_FRAMES: usize = 300;
+/// The seed the motion test scans (its walkers pause in view, pass each other, ...: the
+/// preset checks this for every seed's draw, the test measures it on one).
+const VARIED_SEED: u64 = 0;
+
+struct Scan {
+    objects: Vec<ObjectInfo>,
+    times: Vec<f64>,
+    /// Per sample, per object (by position in `objects`).
+    seen: Vec<Vec<Seen>>,
+    /// Per pair of consecutive samples, per object.
+    still: Vec<Vec<Option<f32>>>,
+    /// Per sample, per object: pixels marked in `gt/dynamic`.
+    dynamic: Vec<Vec<usize>>,
+}
+
+fn scan(seed: u64) -> Scan {
+    let scene = TumScene::new(TumPreset::WalkingVaried, SCAN_FRAMES, seed).unwrap();
+    let objects = scene.objects().to_vec();
+    let (mut times, mut seen_all, mut still, mut dynamic) = (vec![], vec![], vec![], vec![]);
+    let mut last: Option<TumFrame> = None;
+    for index in (0..SCAN_FRAMES).step_by(SCAN_STEP) {
+        let f = scene.render(index).unwrap();
+        times.push(index as f64 / 30.0);
+        seen_all.push(objects.iter().map(|o| seen(&f, o.id)).collect());
+        dynamic.push(
+            objects
+                .iter()
+                .map(|o| {
+                    f.instances
+                        .iter()
+                        .zip(&f.dynamic)
+                        .filter(|(&i, &d)| i == o.id && d != 0)
+                        .count()
+                })
+                .collect(),
+        );
+        if let Some(prev) = &last {
+            still.push(
+                objects
+                    .iter()
+                    .map(|o| still_error(prev, &f, o.id))
+                    .collect(),
+            );
+        }
+        last = Some(f);
+    }
+    Scan {
+        objects,
+        times,
+        seen: seen_all,
+        still,
+        dynamic,
+    }
+}
+
+fn is_still(e: Option<f32>) -> bool {
+    e.is_some_and(|e| e < STILL)
+}
+
+fn moved(e: Option<f32>) -> bool {
+    e.is_some_and(|e| e > MOVED)
+}
+
+#[test]
+fn walking_varied_is_deterministic_and_its_seed_draws_the_motion() {
+    let a = TumScene::new(TumPreset::WalkingVaried, 300, 1).unwrap();
+    let again = TumScene::new(TumPreset::WalkingVaried, 300, 1).unwrap();
+    let b = TumScene::new(TumPreset::WalkingVaried, 300, 2).unwrap();
+    assert_eq!(a.objects(), again.objects());
+    let fa = a.render(100).unwrap();
+    let fa2 = again.render(100).unwrap();
+    assert!(
+        fa.rgb == fa2.rgb && fa.depth == fa2.depth,
+        "same seed, other frame"
+    );
+    assert!(fa.instances == fa2.instances && fa.dynamic == fa2.dynamic);
+
+    // Another seed: the walkers (and the box) are elsewhere, not only differently textured.
+    let walkers: Vec<u16> = a
+        .objects()
+        .iter()
+        .filter(|o| o.class == "person" && o.moving && o.moving_from.is_none())
+        .map(|o| o.id)
+        .collect();
+    assert!(walkers.len() >= 2, "{:?}", a.objects());
+    let box_id = |s: &TumScene| s.objects().iter().find(|o| o.class == "box").unwrap().id;
+    let (mut walkers_apart, mut box_apart) = (0.0f64, 0.0f64);
+    for index in [40, 150, 260] {
+        let (fa, fb) = (a.render(index).unwrap(), b.render(index).unwrap());
+        let apart = |ia: u16, ib: u16| -> f64 {
+            let (sa, sb) = (seen(&fa, ia), seen(&fb, ib));
+            match (sa.pixels > 500, sb.pixels > 500) {
+                (true, true) => (sa.centre - sb.centre).norm(),
+                (false, false) => 0.0,
+                _ => f64::INFINITY, // in view with one seed only
+            }
+        };
+        for &id in &walkers {
+            walkers_apart = walkers_apart.max(apart(id, id));
+        }
+        box_apart = box_apart.max(apart(box_id(&a), box_id(&b)));
+    }
+    assert!(walkers_apart > 0.3, "walkers within {walkers_apart:.2} m");
+    assert!(box_apart > 0.05, "box within {box_apart:.2} m");
+}
+
+#[test]
+fn walking_varied_shows_every_kind_of_motion() {
+    let s = scan(VARIED_SEED);
+    let classes: Vec<(usize, &ObjectInfo)> = s.objects.iter().enumerate().collect();
+    let of = |f: &dyn Fn(&ObjectInfo) -> bool| -> Vec<usize> {
+        classes
+            .iter()
+            .filter(|(_, o)| f(o))
+            .map(|(i, _)| *i)
+            .collect()
+    };
+    let walkers = of(&|o| o.class == "person" && o.moving && o.moving_from.is_none());
+    let risers = of(&|o| o.class == "person" && o.moving_from.is_some());
+    let boxes = of(&|o| o.class == "box");
+    let fixed = of(&|o| !o.moving);
+    assert!((2..=3).contains(&walkers.len()), "{:?}", s.objects);
+    assert_eq!((risers.len(), boxes.len()), (1, 1));
+    assert!(fixed.iter().any(|&i| s.objects[i].class == "person"));
+    assert!(
+        fixed
+            .iter()
+            .filter(|&&i| s.objects[i].class == "chair")
+            .count()
+            >= 2
+    );
+    let n = s.times.len();
+    let visible = |k: usize, i: usize| s.seen[k][i].pixels > 1500;
+
+    // A pause: a walker in view stands still for 0.4 s or more (three samples), and moves
+    // again later.
+    let paused = walkers.iter().any(|&w| {
+        (0..n - 2).any(|k| {
+            (k..k + 3).all(|j| visible(j, w))
+                && is_still(s.still[k][w])
+                && is_still(s.still[k + 1][w])
+                && (k + 2..n - 1).any(|j| moved(s.still[j][w]))
+        })
+    });
+    assert!(paused, "no walker pauses in view for 0.4 s");
+
+    // Towards or away from the camera: a walker's distance changes by half within 5 s and
+    // its image area by twice or more (the near one is cut by the image edges).
+    let window = (5.0 / (SCAN_STEP as f64 / 30.0)) as usize;
+    let radial = walkers.iter().any(|&w| {
+        (0..n).any(|a| {
+            (a + 1..n.min(a + window)).any(|b| {
+                let (sa, sb) = (&s.seen[a][w], &s.seen[b][w]);
+                let (near, far) = if sa.depth < sb.depth {
+                    (sa, sb)
+                } else {
+                    (sb, sa)
+                };
+                visible(a, w)
+                    && visible(b, w)
+                    && far.depth >= 1.5 * near.depth
+                    && near.pixels >= 2 * far.pixels
+            })
+        })
+    });
+    assert!(
+        radial,
+        "no walker comes towards or goes away from the camera"
+    );
+
+    // The box: still, pushed, still again; `gt/dynamic` marks it only while it slides.
+    let b = boxes[0];
+    let first = (0..n - 1).find(|&k| moved(s.still[k][b]));
+    let last = (0..n - 1).rev().find(|&k| moved(s.still[k][b]));
+    let (Some(first), Some(last)) = (first, last) else {
+        panic!(
+            "the box never moves: {:?}",
+            s.still.iter().map(|e| e[b]).collect::<Vec<_>>()
+        );
+    };
+    assert!(
+        (0..first).any(|k| is_still(s.still[k][b])),
+        "box not still before"
+    );
+    assert!(
+        (last + 1..n - 1).any(|k| is_still(s.still[k][b])),
+        "box not still after"
+    );
+    let slid = (s.seen[last + 1][b].centre - s.seen[first][b].centre).norm();
+    assert!(slid > 0.3, "box slid {slid:.2} m");
+    let info = &s.objects[b];
+    let (from, until) = (info.moving_from.unwrap(), info.moving_until.unwrap());
+    for k in 0..n {
+        let t = s.times[k];
+        let marked = s.dynamic[k][b] > 0;
+        assert_eq!(
+            marked,
+            s.seen[k][b].pixels > 0 && t >= from && t <= until,
+            "box at {t:.1} s"
+        );
+        // Measured motion agrees with the interval (a pair that moved overlaps it).
+        if k + 1 < n && moved(s.still[k][b]) {
+            assert!(
+                s.times[k + 1] >= from && t <= until,
+                "box moves at {t:.1} s"
+            );
+        }
+    }
+
+    // The person who stands up: still, then moving; marked only from standing up on.
+    let r = risers[0];
+    let from = s.objects[r].moving_from.unwrap();
+    assert!(s.objects[r].moving_until.is_none());
+    let mut still_before = 0;
+    for k in 0..n - 1 {
+        if s.times[k + 1] < from {
+            // (Measured where enough of it is in view: a walker may pass in front.)
+            let e = s.still[k][r];
+            assert!(
+                e.is_none_or(|e| e < STILL),
+                "riser moves at {:.1} s",
+                s.times[k]
+            );
+            still_before += usize::from(e.is_some());
+        }
+    }
+    assert!(still_before >= 2, "riser seen still {still_before} times");
+    assert!(
+        (0..n - 1).any(|k| s.times[k] >= from && moved(s.still[k][r])),
+        "riser never moves"
+    );
+    for k in 0..n {
+        let visible_r = s.seen[k][r].pixels > 0;
+        assert_eq!(s.dynamic[k][r] > 0, visible_r && s.times[k] >= from);
+    }
+
+    // The seated person and the chairs never move, and are never marked.
+    for &i in &fixed {
+        for k in 0..n - 1 {
+            if let Some(e) = s.still[k][i] {
+                assert!(
+                    e < STILL,
+                    "{} {} moves at {:.1} s",
+                    s.objects[i].class,
+                    s.objects[i].id,
+                    s.times[k]
+                );
+            }
+        }
+        assert!(s.dynamic.iter().all(|d| d[i] == 0));
+    }
+
+    // A walker partly hidden: something at least `STEP_IN_FRONT` nearer borders part of
+    // it, and its visible area is 80% or less of what it shows within 0.4 s, while it stays
+    // in view (off the image's sides).
+    let hidden = walkers.iter().any(|&w| {
+        (2..n - 2).any(|k| {
+            let c = &s.seen[k][w];
+            let around = (k - 2..=k + 2)
+                .map(|j| s.seen[j][w].pixels)
+                .max()
+                .unwrap_or(0);
+            c.pixels > 500 && c.on_border == 0 && c.hidden_edge >= 30 && 5 * c.pixels <= 4 * around
+        })
+    });
+    assert!(hidden, "no walker is partly hidden");
+}

@@ -105,7 +105,7 @@ pub fn tum_pose(preset: TumPreset, t: f64, duration: f64) -> Pose {
             let look = target + Vector3::new(wave(0.4, 11.0, 0.3, t), 0.0, wave(0.15, 6.5, 0.0, t));
             look_at(pos, look, Vector3::z(), wave(0.04, 8.0, 0.0, t))
         }
-        TumPreset::WalkingXyz | TumPreset::SittingXyz => {
+        TumPreset::WalkingXyz | TumPreset::SittingXyz | TumPreset::WalkingVaried => {
             let offset = Vector3::new(
                 wave(0.35, 7.0, 0.0, t),
                 wave(0.3, 9.0, 0.7, t),

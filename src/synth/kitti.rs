@@ -136,7 +136,7 @@ impl KittiScene {
             pose,
             left: noisy_grey(&left, noise(0), frame),
             right: noisy_grey(&right, noise(1), frame),
-            dynamic: dynamic_mask(&left.instance, &self.objects),
+            dynamic: dynamic_mask(&left.instance, &self.objects, Self::time(index)),
             depth: left.depth,
             instances: left.instance,
         })

@@ -19,8 +19,10 @@
 //! Both write per-frame ground truth under `gt/`: `instances/<stem>.png` (16-bit ids,
 //! 0 = background), `instances/<stem>.json` (`{"1": "person", ...}` for the ids visible in
 //! that frame), `dynamic/<stem>.png` (255 where a moving object is visible) and
-//! `objects.json` (`{"objects": [{"id", "class", "moving"}]}`). Instance ids are stable
-//! over the sequence. The same (preset, frames, seed) gives the same bytes.
+//! `objects.json` (`{"objects": [{"id", "class", "moving"}]}`, plus `moving_from` /
+//! `moving_until` in seconds for an object that moves only for a stretch, see
+//! [`ObjectInfo`]). Instance ids are stable over the sequence. The same (preset, frames,
+//! seed) gives the same bytes.
 //!
 //! Library use (what tests call, no CLI round trip):
 //! ```no_run
@@ -45,6 +47,7 @@ mod scene;
 mod street;
 mod texture;
 mod tum;
+mod varied;
 
 use std::fmt;
 use std::path::PathBuf;
@@ -77,10 +80,17 @@ pub enum TumPreset {
     WalkingHalfsphere,
     /// Static scene; the camera goes round a closed loop and ends at its start pose.
     Loop,
+    /// Two walkers on seed-drawn paths (pauses, turns on the spot and on the way, legs
+    /// towards, away from and across the view, near and far, one hiding the other), a
+    /// seated person who stands up at a seed-drawn time and walks off, and a box of a class
+    /// no detector knows pushed for a seed-drawn stretch; camera as in `walking_xyz`.
+    /// (Last in the enum: the image noise is seeded by the variant's index, so the other
+    /// presets keep their bytes.)
+    WalkingVaried,
 }
 
 impl TumPreset {
-    pub const ALL: [TumPreset; 7] = [
+    pub const ALL: [TumPreset; 8] = [
         TumPreset::Static,
         TumPreset::SittingXyz,
         TumPreset::WalkingXyz,
@@ -88,6 +98,7 @@ impl TumPreset {
         TumPreset::WalkingRpy,
         TumPreset::WalkingHalfsphere,
         TumPreset::Loop,
+        TumPreset::WalkingVaried,
     ];
 
     pub fn name(self) -> &'static str {
@@ -99,6 +110,7 @@ impl TumPreset {
             TumPreset::WalkingRpy => "walking_rpy",
             TumPreset::WalkingHalfsphere => "walking_halfsphere",
             TumPreset::Loop => "loop",
+            TumPreset::WalkingVaried => "walking_varied",
         }
     }
 
@@ -181,11 +193,32 @@ impl fmt::Display for KittiPreset {
 }
 
 /// One object of a scene, as listed in `gt/objects.json`.
-#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+///
+/// `moving` says whether the object moves at all; where it moves only for a stretch of
+/// the sequence (a person who stands up, a pushed box), `moving_from` / `moving_until`
+/// bound that stretch in seconds of sequence time (frame `i` is at `i / 30` s for TUM,
+/// `i / 10` s for KITTI), and `gt/dynamic/` marks the object only inside it. `None` is
+/// an open end: an object with neither moves (or may move) the whole time; a walker who
+/// pauses still counts as moving, since a mask must keep it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ObjectInfo {
     pub id: u16,
     pub class: String,
     pub moving: bool,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub moving_from: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub moving_until: Option<f64>,
+}
+
+impl ObjectInfo {
+    /// Whether the object is moving at sequence time `t` (seconds), as `gt/dynamic/` marks
+    /// it.
+    pub fn moving_at(&self, t: f64) -> bool {
+        self.moving
+            && self.moving_from.is_none_or(|from| t >= from)
+            && self.moving_until.is_none_or(|until| t <= until)
+    }
 }
 
 /// What [`render_tum`] / [`render_kitti`] wrote.
@@ -254,15 +287,17 @@ fn object_infos(world: &scene::World) -> Vec<ObjectInfo> {
             id: o.id,
             class: o.class.to_string(),
             moving: o.moving,
+            moving_from: o.moving_from,
+            moving_until: o.moving_until,
         })
         .collect()
 }
 
-/// 255 where the pixel shows a moving object.
-fn dynamic_mask(instances: &[u16], objects: &[ObjectInfo]) -> Vec<u8> {
+/// 255 where the pixel shows an object that is moving at time `t` (seconds).
+fn dynamic_mask(instances: &[u16], objects: &[ObjectInfo], t: f64) -> Vec<u8> {
     let max = objects.iter().map(|o| usize::from(o.id)).max().unwrap_or(0);
     let mut moving = vec![false; max + 1];
-    for o in objects.iter().filter(|o| o.moving) {
+    for o in objects.iter().filter(|o| o.moving_at(t)) {
         moving[usize::from(o.id)] = true;
     }
     instances
@@ -275,4 +310,49 @@ fn dynamic_mask(instances: &[u16], objects: &[ObjectInfo]) -> Vec<u8> {
             }
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn object_info_writes_a_moving_interval_only_where_there_is_one() {
+        let walker = ObjectInfo {
+            id: 1,
+            class: "person".into(),
+            moving: true,
+            moving_from: None,
+            moving_until: None,
+        };
+        // The other presets' objects.json keeps its bytes: no new keys.
+        let text = serde_json::to_string(&walker).unwrap();
+        assert_eq!(text, r#"{"id":1,"class":"person","moving":true}"#);
+        let back: ObjectInfo = serde_json::from_str(&text).unwrap();
+        assert_eq!(back, walker);
+        assert!(walker.moving_at(0.0) && walker.moving_at(1e6));
+
+        let pushed = ObjectInfo {
+            id: 2,
+            class: "box".into(),
+            moving: true,
+            moving_from: Some(1.5),
+            moving_until: Some(4.0),
+        };
+        let text = serde_json::to_string(&pushed).unwrap();
+        assert!(text.contains(r#""moving_from":1.5"#) && text.contains(r#""moving_until":4.0"#));
+        assert_eq!(serde_json::from_str::<ObjectInfo>(&text).unwrap(), pushed);
+        assert!(!pushed.moving_at(1.4) && pushed.moving_at(1.5) && pushed.moving_at(4.0));
+        assert!(!pushed.moving_at(4.1));
+
+        // The mask marks it only inside the interval; a still object never.
+        let still = ObjectInfo {
+            moving: false,
+            moving_from: None,
+            ..walker.clone()
+        };
+        let objects = [pushed, ObjectInfo { id: 3, ..still }];
+        assert_eq!(dynamic_mask(&[0, 2, 3], &objects, 1.0), vec![0, 0, 0]);
+        assert_eq!(dynamic_mask(&[0, 2, 3], &objects, 2.0), vec![0, 255, 0]);
+    }
 }

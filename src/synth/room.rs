@@ -5,7 +5,9 @@
 //! the far wall, a shelf on the left wall, a cabinet on the right, posters everywhere so
 //! that every view direction (the `loop` and `walking_rpy` presets turn a lot) has texture.
 //! Walking persons go round an ellipse in the open middle of the room, so they cross the
-//! view at 1.4 to 3 m from the camera; a seated person and chairs never move.
+//! view at 1.4 to 3 m from the camera; a seated person and chairs never move. The
+//! `walking_varied` preset's occupants (seed-drawn routes, a person standing up, a pushed
+//! box) are drawn in [`super::varied`].
 
 use std::f64::consts::PI;
 use std::sync::Arc;
@@ -16,15 +18,16 @@ use rand_chacha::ChaCha8Rng;
 
 use super::scene::{Iso, Motion, Object, Part, Placement, Shape, Sky, World};
 use super::texture::Material;
+use super::varied::Occupants;
 use super::TumPreset;
 
 /// Walking speed of the persons (m/s; a slow indoor walk as in TUM's walking sequences).
 const WALK_SPEED: f64 = 0.8;
 /// Length of one gait cycle (two steps), metres.
-const STRIDE: f64 = 1.3;
+pub(super) const STRIDE: f64 = 1.3;
 /// Leg and arm swing amplitudes (radians).
-const LEG_SWING: f64 = 0.4;
-const ARM_SWING: f64 = 0.3;
+pub(super) const LEG_SWING: f64 = 0.4;
+pub(super) const ARM_SWING: f64 = 0.3;
 /// The walking ellipse: centre (x, y) and semi-axes (m).
 const WALK_CENTRE: [f64; 2] = [0.0, 0.35];
 const WALK_AXES: [f64; 2] = [1.05, 0.8];
@@ -33,14 +36,14 @@ const WALK_AXES: [f64; 2] = [1.05, 0.8];
 const WALK_START: [f64; 2] = [-PI / 2.0 + 0.2, -PI / 2.0 + 2.2];
 
 /// Builds materials; the seed varies their patterns (not their colours: see [`look`]).
-struct Materials {
+pub(super) struct Materials {
     list: Vec<Material>,
     rng: ChaCha8Rng,
     seed: u64,
 }
 
 impl Materials {
-    fn add(&mut self, dark: [f32; 3], light: [f32; 3], cell: f64) -> u16 {
+    pub(super) fn add(&mut self, dark: [f32; 3], light: [f32; 3], cell: f64) -> u16 {
         let index = self.list.len() as u16;
         self.list.push(Material::new(
             dark,
@@ -52,42 +55,42 @@ impl Materials {
     }
 }
 
-fn at(x: f64, y: f64, z: f64) -> Iso {
+pub(super) fn at(x: f64, y: f64, z: f64) -> Iso {
     Iso::translation(x, y, z)
 }
 
-fn yawed(x: f64, y: f64, z: f64, yaw: f64) -> Iso {
+pub(super) fn yawed(x: f64, y: f64, z: f64, yaw: f64) -> Iso {
     Iso::from_parts(
         Translation3::new(x, y, z),
         UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw),
     )
 }
 
-fn cuboid(hx: f64, hy: f64, hz: f64) -> Shape {
+pub(super) fn cuboid(hx: f64, hy: f64, hz: f64) -> Shape {
     Shape::Cuboid(Vector3::new(hx, hy, hz))
 }
 
-fn ellipsoid(rx: f64, ry: f64, rz: f64) -> Shape {
+pub(super) fn ellipsoid(rx: f64, ry: f64, rz: f64) -> Shape {
     Shape::Ellipsoid(Vector3::new(rx, ry, rz))
 }
 
-fn pitch(angle: f64) -> Iso {
+pub(super) fn pitch(angle: f64) -> Iso {
     Iso::rotation(Vector3::x() * angle)
 }
 
 /// Materials of one person.
 #[derive(Clone, Copy)]
-struct Look {
-    shirt: u16,
-    trousers: u16,
-    skin: u16,
+pub(super) struct Look {
+    pub(super) shirt: u16,
+    pub(super) trousers: u16,
+    pub(super) skin: u16,
 }
 
 /// The clothes of person number `index`. Colours are fixed per index and of one
 /// brightness (luma ~175) so that, whatever the seed, persons offer ORB the same contrast
 /// (OpenCV keeps the strongest corners image-wide, so a brighter shirt would take a larger
 /// share of the keypoints).
-fn look(m: &mut Materials, index: usize) -> Look {
+pub(super) fn look(m: &mut Materials, index: usize) -> Look {
     let shirts = [
         [210.0, 180.0, 70.0],
         [130.0, 180.0, 250.0],
@@ -129,6 +132,8 @@ fn walking_person(id: u16, start: f64, look: Look) -> Object {
         id,
         class: "person",
         moving: true,
+        moving_from: None,
+        moving_until: None,
         placement: Placement::Animated(body),
         parts: vec![
             Part::new(ellipsoid(0.22, 0.15, 0.32), look.shirt, at(0.0, 0.0, 1.2)),
@@ -185,6 +190,8 @@ fn seated_person(id: u16, pose: Iso, look: Look, gesture: f64, seed: u64) -> Obj
         id,
         class: "person",
         moving: gesture > 0.0,
+        moving_from: None,
+        moving_until: None,
         placement: Placement::Fixed(pose),
         parts: vec![
             part(
@@ -232,7 +239,7 @@ fn seated_person(id: u16, pose: Iso, look: Look, gesture: f64, seed: u64) -> Obj
 }
 
 /// A chair at `pose` (origin on the floor under the seat, the back towards local -y).
-fn chair(id: u16, pose: Iso, material: u16) -> Object {
+pub(super) fn chair(id: u16, pose: Iso, material: u16) -> Object {
     let mut parts = vec![
         Part::new(cuboid(0.22, 0.22, 0.025), material, at(0.0, 0.0, 0.45)),
         Part::new(cuboid(0.22, 0.025, 0.25), material, at(0.0, -0.21, 0.73)),
@@ -248,6 +255,8 @@ fn chair(id: u16, pose: Iso, material: u16) -> Object {
         id,
         class: "chair",
         moving: false,
+        moving_from: None,
+        moving_until: None,
         placement: Placement::Fixed(pose),
         parts,
     }
@@ -343,6 +352,8 @@ fn room(m: &mut Materials) -> Object {
         id: 0,
         class: "background",
         moving: false,
+        moving_from: None,
+        moving_until: None,
         placement: Placement::Fixed(Iso::identity()),
         parts,
     }
@@ -387,6 +398,10 @@ pub fn build(preset: TumPreset, seed: u64) -> World {
                 let person_look = look(&mut m, i);
                 objects.push(walking_person(id(), start, person_look));
             }
+        }
+        TumPreset::WalkingVaried => {
+            let occupants = Occupants::draw(seed);
+            objects.extend(occupants.objects(&mut m, chair_material, &mut id));
         }
     }
     // The static movable-class objects every preset has: a seated person on a chair by

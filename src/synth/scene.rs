@@ -95,6 +95,10 @@ pub struct Object {
     pub id: u16,
     pub class: &'static str,
     pub moving: bool,
+    /// The stretch of time (seconds) in which a `moving` object really moves, where it
+    /// moves only for a while; `None` is an open end (see [`super::ObjectInfo`]).
+    pub moving_from: Option<f64>,
+    pub moving_until: Option<f64>,
     pub placement: Placement,
     pub parts: Vec<Part>,
 }
@@ -285,6 +289,8 @@ mod tests {
             id: 3,
             class: "person",
             moving: true,
+            moving_from: None,
+            moving_until: None,
             placement: Placement::Animated(motion),
             parts: vec![Part::new(
                 Shape::Ellipsoid(Vector3::new(0.1, 0.1, 0.1)),

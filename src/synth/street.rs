@@ -145,6 +145,8 @@ impl Builder {
             id,
             class,
             moving,
+            moving_from: None,
+            moving_until: None,
             placement,
             parts,
         });

@@ -136,7 +136,7 @@ impl TumScene {
         let image = render(&self.world, &posed, &pose, TUM_INTRINSICS);
         let noise_seed = mix(self.seed, NOISE_SALT, self.preset as u64, 0);
         let frame = index as u64;
-        let dynamic = dynamic_mask(&image.instance, &self.objects);
+        let dynamic = dynamic_mask(&image.instance, &self.objects, Self::time(index));
         Ok(TumFrame {
             index,
             stamp: Self::stamp(index),
