@@ -15,7 +15,8 @@ use sfgslam::infer::EmbeddedSegmenter;
 use sfgslam::motion::flow::{DisFlow, DisPreset, FlowEstimator};
 use sfgslam::motion::fusion::{dilate, flow_mask, fuse, MaskConfig};
 use sfgslam::motion::pose::estimate_motion;
-use sfgslam::motion::rigid::rigid_residual;
+use sfgslam::motion::rigid::{mask_occluded, rigid_residual};
+use sfgslam::motion::tracks::{FrameEvidence, TrackConfig, Tracker};
 use sfgslam::motion::Intrinsics;
 
 const VIDEO: &str = "/usr/share/doc/opencv-doc/examples/data/vtest.avi";
@@ -56,21 +57,30 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let config = MaskConfig::default();
     for preset in [DisPreset::Ultrafast, DisPreset::Fast, DisPreset::Medium] {
         let mut dis = DisFlow::new(preset)?;
+        let mut tracker = Tracker::new(TrackConfig::default());
         let (mut t_flow, mut t_rest) = (Vec::new(), Vec::new());
         for i in 1..gray.len() {
             let t0 = Instant::now();
             let flow = dis.flow(&gray[i], &gray[i - 1])?;
             let t1 = Instant::now();
             let est = estimate_motion(&flow, &depth, &k, Isometry3::identity())?;
-            let res = rigid_residual(&flow, &depth, &k, &est.t_other_from_this);
-            let fm = flow_mask(&res, &config);
-            let (mask, _) = fuse(None, Some(&fm), &config, (W * H) as usize);
+            let mut res = rigid_residual(&flow, &depth, &k, &est.t_other_from_this);
+            mask_occluded(&mut res, &depth, Some(&depth), &k, &est.t_other_from_this);
+            let fm = flow_mask(&res, &config, None);
+            let (mut mask, mut dec) = fuse(None, Some(&fm), &config, (W * H) as usize);
+            let evidence = FrameEvidence {
+                gray: &gray[i],
+                flow: Some((&flow, 1.0)),
+                flow_mask: Some(&fm),
+                dt: 1.0 / 30.0,
+            };
+            tracker.apply(None, &mut dec, &mut mask, &evidence, &config);
             let _ = dilate(&mask, W, H, config.dilation_px);
             t_flow.push((t1 - t0).as_secs_f64() * 1e3);
             t_rest.push(t1.elapsed().as_secs_f64() * 1e3);
         }
         let (f, r) = (median(t_flow), median(t_rest));
-        println!("flow path, DIS {preset:?}: DIS {f:.1} ms + pose/rigid/2-means/fusion {r:.1} ms = {:.1} ms", f + r);
+        println!("flow path, DIS {preset:?}: DIS {f:.1} ms + pose/rigid/occlusion/2-means/fusion/tracks {r:.1} ms = {:.1} ms", f + r);
     }
     for threads in [1, 2] {
         let mut det = sfgslam::infer::nanodet::NanoDet::shipped(threads)?;

@@ -44,31 +44,8 @@ fn file_err(path: &Path, message: impl ToString) -> MaskEvalError {
     }
 }
 
-/// One object of `gt/objects.json`.
-#[derive(Debug, Clone, PartialEq, serde::Deserialize)]
-pub struct ObjectTruth {
-    pub id: u16,
-    pub class: String,
-    pub moving: bool,
-    #[serde(default)]
-    pub moving_from: Option<f64>,
-    #[serde(default)]
-    pub moving_until: Option<f64>,
-}
-
-impl ObjectTruth {
-    /// Moving at sequence time `t` (seconds).
-    pub fn moves_at(&self, t: f64) -> bool {
-        self.moving
-            && self.moving_from.is_none_or(|a| t >= a)
-            && self.moving_until.is_none_or(|b| t <= b)
-    }
-
-    /// Still for the whole sequence.
-    pub fn is_static(&self) -> bool {
-        !self.moving
-    }
-}
+/// One object of `gt/objects.json`, as `sfgslam synth` writes it.
+pub use crate::synth::ObjectInfo as ObjectTruth;
 
 /// One object's record.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
@@ -128,7 +105,7 @@ impl MaskScorer {
         let movers: Vec<u16> = self
             .objects
             .iter()
-            .filter(|o| o.moves_at(t))
+            .filter(|o| o.moving_at(t))
             .map(|o| o.id)
             .collect();
         let mover_px: Vec<bool> = ids.iter().map(|id| movers.contains(id)).collect();
@@ -143,9 +120,9 @@ impl MaskScorer {
             }
         }
         for o in &self.objects {
-            let kind = if o.moves_at(t) {
+            let kind = if o.moving_at(t) {
                 "mover"
-            } else if o.is_static() {
+            } else if !o.moving {
                 "static"
             } else {
                 continue;
