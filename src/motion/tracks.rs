@@ -48,8 +48,11 @@ pub const TRACK_MIN_IOU: f32 = 0.3;
 /// passer-by (a sliver of 20 px) and the same object uncovered again (2000 px).
 pub const TRACK_MIN_CONTAINMENT: f32 = 0.8;
 /// Default time a track that has moved stays masked while the flow shows it static: a
-/// person who pauses (to look, to turn) for up to about a second is still a walker.
-pub const DEFAULT_RELEASE_S: f64 = 1.0;
+/// person who pauses (to look, to turn, to wait) for a second or two is still a walker.
+/// Holding a paused person costs the map a few static points; releasing a walker too
+/// early puts points on them into it (on `walking_varied`, pauses of 0.5-1.5 s: 1 s
+/// left runs of up to 35 unmasked frames, 2 s none).
+pub const DEFAULT_RELEASE_S: f64 = 2.0;
 /// Log-odds added by a frame with r_q >= r_th.
 pub const LOG_ODDS_MOVING_STEP: f32 = 2.0;
 /// Log-odds of a new track: two frames at r_q >= r_th within a short time are needed to
@@ -805,7 +808,7 @@ mod tests {
 
     #[test]
     fn a_walker_who_stays_still_is_released_after_the_release_time() {
-        let pause = (2.0 * FPS) as usize;
+        let pause = (1.5 * DEFAULT_RELEASE_S * FPS) as usize;
         let shares = walker_who_pauses(TrackConfig::default(), pause);
         let still = &shares[20..20 + pause];
         let released_at = still.iter().position(|&s| s == 0.0).unwrap_or(pause);
