@@ -271,15 +271,8 @@ impl Tracker {
                     .map(|score| (score, id, slot))
             }));
         }
-        pairs.sort_by(|a, b| b.0.total_cmp(&a.0));
-        let mut slot_of_inst: BTreeMap<u16, usize> = BTreeMap::new();
         let mut matched = vec![false; n_slots];
-        for (_, id, slot) in pairs {
-            if !matched[slot] && !slot_of_inst.contains_key(&id) {
-                matched[slot] = true;
-                slot_of_inst.insert(id, slot);
-            }
-        }
+        let slot_of_inst = greedy_match(pairs, &mut matched);
 
         let r_th = config.ratio_threshold;
         let release = self.config.release_s;
@@ -333,19 +326,23 @@ impl Tracker {
 
         // Tracks the detector did not report this frame: unknown movers first look for
         // their component in the moving cluster; the others may be carried.
-        let mut covered = vec![false; len];
-        for (i, (&id, &l)) in inst.ids.iter().zip(&warped).enumerate() {
-            covered[i] = is_movable[id as usize]
-                || (l > 0
-                    && !matched[l as usize - 1]
-                    && self.tracks[l as usize - 1].class != UNKNOWN_CLASS);
-        }
         let mut comp_labels: Vec<u16> = Vec::new();
         let mut new_of_comp: Vec<usize> = Vec::new();
         if let (true, Some(fm)) = (
             self.config.unknown_movers && config.unknown_movers,
             evidence.flow_mask,
         ) {
+            let covered: Vec<bool> = inst
+                .ids
+                .iter()
+                .zip(&warped)
+                .map(|(&id, &l)| {
+                    is_movable[id as usize]
+                        || (l > 0
+                            && !matched[l as usize - 1]
+                            && self.tracks[l as usize - 1].class != UNKNOWN_CLASS)
+                })
+                .collect();
             // No unknown mover starts within the flow's halo around movable instances and
             // tracks: the flow carries their motion that far into the background.
             let covered = dilate(&covered, w, h, fm.halo_px);
@@ -357,7 +354,7 @@ impl Tracker {
                     *inter.entry((c, l)).or_insert(0) += 1;
                 }
             }
-            let mut pairs: Vec<(f32, u16, usize)> = inter
+            let pairs: Vec<(f32, u16, usize)> = inter
                 .iter()
                 .filter_map(|(&(c, l), &n)| {
                     let slot = l as usize - 1;
@@ -369,14 +366,7 @@ impl Tracker {
                         .then_some((iou, c, slot))
                 })
                 .collect();
-            pairs.sort_by(|a, b| b.0.total_cmp(&a.0));
-            let mut slot_of_comp: BTreeMap<u16, usize> = BTreeMap::new();
-            for (_, c, slot) in pairs {
-                if !matched[slot] && !slot_of_comp.contains_key(&c) {
-                    matched[slot] = true;
-                    slot_of_comp.insert(c, slot);
-                }
-            }
+            let slot_of_comp = greedy_match(pairs, &mut matched);
             for (ci, &pixels) in comps.iter().enumerate() {
                 let c = ci as u16 + 1;
                 let mut track = match slot_of_comp.get(&c) {
@@ -533,6 +523,20 @@ impl Tracker {
         }
         out
     }
+}
+
+/// One-to-one matches of (score, object, track slot) candidates, best score first;
+/// `matched` marks the slots taken (and is left marked for later rounds).
+fn greedy_match(mut pairs: Vec<(f32, u16, usize)>, matched: &mut [bool]) -> BTreeMap<u16, usize> {
+    pairs.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let mut slot_of: BTreeMap<u16, usize> = BTreeMap::new();
+    for (_, id, slot) in pairs {
+        if !matched[slot] && !slot_of.contains_key(&id) {
+            matched[slot] = true;
+            slot_of.insert(id, slot);
+        }
+    }
+    slot_of
 }
 
 /// How well an instance of `a` pixels and a warped track of `b` pixels with `inter` in
