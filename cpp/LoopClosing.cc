@@ -30,11 +30,10 @@ constexpr double kSim3Probability = 0.99;
 constexpr int kSim3MinInliers = 20;
 constexpr int kSim3MaxIterations = 300;
 constexpr int kSim3IterationsPerRound = 5;
-// Guided matching with the similarity (radius 7.5), then refinement: chi2 10 (ORB-SLAM2's
-// OptimizeSim3 threshold), >= 20 inliers.
+// Guided matching with the similarity (radius 7.5), then ORB-SLAM2's OptimizeSim3 on
+// the reprojection errors: chi2 10, >= 20 inliers.
 constexpr float kSim3SearchRadius = 7.5f;
 constexpr double kSim3RefineChi2 = 10.0;
-constexpr int kSim3RefineRounds = 2;
 constexpr int kMinRefinedInliers = 20;
 // The loop's map points projected at radius 10: the loop is accepted with >= 40 matches.
 constexpr float kLoopProjectionRadius = 10.0f;
@@ -53,14 +52,6 @@ Eigen::Matrix3d CameraMatrix(const KeyFrame* kf) {
   return K;
 }
 
-// Squared reprojection error of a camera-frame point against keypoint `kp`.
-double ReprojectionError2(const KeyFrame* kf, const Eigen::Vector3d& Xc, const cv::KeyPoint& kp) {
-  if (Xc.z() <= 0) return std::numeric_limits<double>::infinity();
-  const double u = kf->mCam.fx * Xc.x() / Xc.z() + kf->mCam.cx;
-  const double v = kf->mCam.fy * Xc.y() / Xc.z() + kf->mCam.cy;
-  const double du = u - kp.pt.x, dv = v - kp.pt.y;
-  return du * du + dv * dv;
-}
 }  // namespace
 
 LoopClosing::LoopClosing(Map* map, KeyFrameDatabase* db, bool fixScale, bool enabled,
@@ -290,7 +281,9 @@ bool LoopClosing::ComputeSim3() {
         if (inliers[k++]) refined[j] = matches[i][j];
       }
       matcher.SearchBySim3(cur, kf, refined, S12, kSim3SearchRadius);
-      if (RefineSim3(cur, kf, refined, S12) < kMinRefinedInliers) continue;
+      if (Optimizer::OptimizeSim3(cur, kf, refined, S12, kSim3RefineChi2, mbFixScale) <
+          kMinRefinedInliers)
+        continue;
       found = true;
       mpMatchedKF = kf;
       mScw = S12 * Sim3Solver::Sim3::FromPose(kf->GetPose());
@@ -327,61 +320,6 @@ bool LoopClosing::ComputeSim3() {
   }
   releaseCandidates(mpMatchedKF);
   return true;
-}
-
-int LoopClosing::RefineSim3(KeyFrame* kf1, KeyFrame* kf2, std::vector<MapPoint*>& matches,
-                            Sim3Solver::Sim3& S12) {
-  const Eigen::Matrix4d T1w = kf1->GetPose(), T2w = kf2->GetPose();
-  const std::vector<MapPoint*> own = kf1->GetMapPointMatches();
-  struct Pair {
-    size_t i1;
-    int i2;
-    Eigen::Vector3d X1, X2;
-  };
-  std::vector<Pair> pairs;
-  for (size_t j = 0; j < matches.size(); j++) {
-    MapPoint* mp2 = matches[j];
-    MapPoint* mp1 = own[j];
-    if (!mp2 || !mp1 || mp1->isBad() || mp2->isBad()) {
-      matches[j] = nullptr;
-      continue;
-    }
-    const int i2 = mp2->GetIndexInKeyFrame(kf2);
-    if (i2 < 0) {
-      matches[j] = nullptr;
-      continue;
-    }
-    pairs.push_back({j, i2, T1w.block<3, 3>(0, 0) * mp1->GetWorldPos() + T1w.block<3, 1>(0, 3),
-                     T2w.block<3, 3>(0, 0) * mp2->GetWorldPos() + T2w.block<3, 1>(0, 3)});
-  }
-  // Reprojection in both images under the current estimate: the residual ORB-SLAM2's
-  // OptimizeSim3 minimises, used here to reject matches before a closed-form refit.
-  std::vector<bool> inlier(pairs.size(), true);
-  int nInliers = 0;
-  for (int round = 0; round <= kSim3RefineRounds; round++) {
-    const Sim3Solver::Sim3 S21 = S12.Inverse();
-    nInliers = 0;
-    for (size_t k = 0; k < pairs.size(); k++) {
-      const Pair& p = pairs[k];
-      const cv::KeyPoint& kp1 = kf1->mvKeysUn[p.i1];
-      const cv::KeyPoint& kp2 = kf2->mvKeysUn[p.i2];
-      const double e1 = ReprojectionError2(kf1, S12.Map(p.X2), kp1) * kf1->mvInvLevelSigma2[kp1.octave];
-      const double e2 = ReprojectionError2(kf2, S21.Map(p.X1), kp2) * kf2->mvInvLevelSigma2[kp2.octave];
-      inlier[k] = e1 < kSim3RefineChi2 && e2 < kSim3RefineChi2;
-      nInliers += inlier[k];
-    }
-    if (round == kSim3RefineRounds || nInliers < kMinRefinedInliers) break;
-    std::vector<Eigen::Vector3d> X1, X2;
-    for (size_t k = 0; k < pairs.size(); k++)
-      if (inlier[k]) {
-        X1.push_back(pairs[k].X1);
-        X2.push_back(pairs[k].X2);
-      }
-    S12 = Sim3Solver::ComputeSim3(X1, X2, mbFixScale);
-  }
-  for (size_t k = 0; k < pairs.size(); k++)
-    if (!inlier[k]) matches[pairs[k].i1] = nullptr;
-  return nInliers;
 }
 
 void LoopClosing::CorrectLoop() {

@@ -64,10 +64,6 @@ class LoopClosing {
   void ProcessKeyFrame();
   bool DetectLoop();
   bool ComputeSim3();
-  // Refines S12 on the matches (closed form on the inliers, chi2 test in both images);
-  // drops the outliers from `matches` and returns the inlier count.
-  int RefineSim3(KeyFrame* kf1, KeyFrame* kf2, std::vector<MapPoint*>& matches,
-                 Sim3Solver::Sim3& S12);
   void CorrectLoop();
   void SearchAndFuse(const KeyFrameAndPose& correctedPoses);
   void StartGlobalBA(long loopKF);

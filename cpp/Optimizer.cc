@@ -241,6 +241,44 @@ bool Optimizer::GlobalBundleAdjustment(Map* map, int iterations, const bool* sto
   return true;
 }
 
+int Optimizer::OptimizeSim3(KeyFrame* kf1, KeyFrame* kf2, std::vector<MapPoint*>& matches,
+                            Sim3Solver::Sim3& S12, double chi2, bool fixScale) {
+  const Eigen::Matrix4d T1w = kf1->GetPose(), T2w = kf2->GetPose();
+  const std::vector<MapPoint*> own = kf1->GetMapPointMatches();
+  std::vector<optimize::Sim3Match> pairs;
+  std::vector<size_t> at;
+  for (size_t j = 0; j < matches.size(); j++) {
+    MapPoint* mp2 = matches[j];
+    MapPoint* mp1 = j < own.size() ? own[j] : nullptr;
+    const int i2 = mp2 && !mp2->isBad() ? mp2->GetIndexInKeyFrame(kf2) : -1;
+    if (!mp1 || mp1->isBad() || i2 < 0) {
+      matches[j] = nullptr;
+      continue;
+    }
+    const cv::KeyPoint& kp1 = kf1->mvKeysUn[j];
+    const cv::KeyPoint& kp2 = kf2->mvKeysUn[i2];
+    optimize::Sim3Match m;
+    m.X1 = T1w.block<3, 3>(0, 0) * mp1->GetWorldPos() + T1w.block<3, 1>(0, 3);
+    m.X2 = T2w.block<3, 3>(0, 0) * mp2->GetWorldPos() + T2w.block<3, 1>(0, 3);
+    m.uv1 = Eigen::Vector2d(kp1.pt.x, kp1.pt.y);
+    m.uv2 = Eigen::Vector2d(kp2.pt.x, kp2.pt.y);
+    m.invSigma2_1 = kf1->mvInvLevelSigma2[kp1.octave];
+    m.invSigma2_2 = kf2->mvInvLevelSigma2[kp2.octave];
+    pairs.push_back(m);
+    at.push_back(j);
+  }
+  int inliers = 0;
+  try {
+    inliers = optimize::OptimizeSim3(ToPinhole(kf1->mCam), ToPinhole(kf2->mCam), S12.s, S12.R,
+                                     S12.t, pairs, fixScale, chi2);
+  } catch (const std::exception&) {
+    inliers = 0;  // a degenerate similarity or match: no loop
+  }
+  for (size_t k = 0; k < pairs.size(); k++)
+    if (inliers == 0 || pairs[k].outlier) matches[at[k]] = nullptr;
+  return inliers;
+}
+
 void Optimizer::OptimizeEssentialGraph(Map* map, KeyFrame* loopKF, KeyFrame* curKF,
                                        const KeyFrameMap<Sim3Solver::Sim3>& nonCorrected,
                                        const KeyFrameMap<Sim3Solver::Sim3>& corrected,

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <map>
+#include <vector>
 
 #include "Ordering.h"
 #include "Sim3Solver.h"
@@ -42,6 +43,12 @@ class Optimizer {
                                      const KeyFrameMap<Sim3Solver::Sim3>& corrected,
                                      const std::map<KeyFrame*, KeyFrameSet, ById>& loopConnections,
                                      bool fixScale);
+  // ORB-SLAM2's OptimizeSim3: S12 (kf2's camera frame to kf1's) refined on the
+  // reprojection errors of the matched map points in both keyframes; matches[i] pairs
+  // kf1's keypoint i with kf2's point. Outliers are cleared from `matches`; returns the
+  // inlier count (0 when the input is degenerate).
+  static int OptimizeSim3(KeyFrame* kf1, KeyFrame* kf2, std::vector<MapPoint*>& matches,
+                          Sim3Solver::Sim3& S12, double chi2, bool fixScale);
 };
 
 }  // namespace sfgslam

@@ -109,6 +109,31 @@ void optimize_essential_graph(rust::Slice<BaPose> poses, rust::Slice<const Graph
   for (double v : s) scales.push_back(v);
 }
 
+int32_t optimize_sim3(const Camera& cam1, const Camera& cam2, Similarity& s12,
+                      rust::Slice<Sim3Match> matches, bool fix_scale, double chi2) {
+  std::vector<opt::Sim3Match> m(matches.size());
+  for (std::size_t k = 0; k < matches.size(); ++k) {
+    const Sim3Match& in = matches[k];
+    m[k].X1 = Eigen::Vector3d(in.x1[0], in.x1[1], in.x1[2]);
+    m[k].X2 = Eigen::Vector3d(in.x2[0], in.x2[1], in.x2[2]);
+    m[k].uv1 = Eigen::Vector2d(in.uv1[0], in.uv1[1]);
+    m[k].uv2 = Eigen::Vector2d(in.uv2[0], in.uv2[1]);
+    m[k].invSigma2_1 = in.inv_sigma2_1;
+    m[k].invSigma2_2 = in.inv_sigma2_2;
+  }
+  Eigen::Matrix3d R;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) R(r, c) = s12.r[3 * r + c];
+  Eigen::Vector3d t(s12.t[0], s12.t[1], s12.t[2]);
+  const int inliers =
+      opt::OptimizeSim3(ToPinhole(cam1), ToPinhole(cam2), s12.s, R, t, m, fix_scale, chi2);
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) s12.r[3 * r + c] = R(r, c);
+  for (int r = 0; r < 3; ++r) s12.t[r] = t[r];
+  for (std::size_t k = 0; k < matches.size(); ++k) matches[k].outlier = m[k].outlier;
+  return inliers;
+}
+
 double max_jacobian_error(uint32_t seed, int32_t trials) {
   return opt::MaxJacobianRelativeError(seed, trials);
 }

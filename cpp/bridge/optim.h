@@ -15,6 +15,8 @@ struct BaPoint;
 struct BaObservation;
 struct BaOptions;
 struct GraphEdge;
+struct Sim3Match;
+struct Similarity;
 
 int32_t optimize_pose(const Camera& cam, rust::Slice<double> tcw,
                       rust::Slice<PoseObservation> obs);
@@ -22,6 +24,8 @@ bool bundle_adjust(const Camera& cam, rust::Slice<BaPose> poses, rust::Slice<BaP
                    rust::Slice<BaObservation> obs, const BaOptions& options);
 void optimize_essential_graph(rust::Slice<BaPose> poses, rust::Slice<const GraphEdge> edges,
                               bool fix_scale, rust::Vec<double>& scales, int32_t iterations);
+int32_t optimize_sim3(const Camera& cam1, const Camera& cam2, Similarity& s12,
+                      rust::Slice<Sim3Match> matches, bool fix_scale, double chi2);
 double max_jacobian_error(uint32_t seed, int32_t trials);
 
 }  // namespace sfgslam::bridge::optim

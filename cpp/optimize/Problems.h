@@ -95,4 +95,22 @@ struct GraphEdge {
 void OptimizeEssentialGraph(std::vector<BAPose>& poses, const std::vector<GraphEdge>& edges,
                             bool fixScale, std::vector<double>* scales, int iterations = 20);
 
+// One match of loop closing's similarity refinement: a map point of each keyframe in
+// that keyframe's camera frame (held fixed) and the keypoints that observe them.
+struct Sim3Match {
+  Eigen::Vector3d X1, X2;
+  Eigen::Vector2d uv1, uv2;
+  double invSigma2_1 = 1, invSigma2_2 = 1;
+  bool outlier = false;  // out: above chi2 in either image after the last pass
+};
+
+// ORB-SLAM2's OptimizeSim3: the similarity S12 (x1 = s R x2 + t) refined on the
+// reprojection errors in both keyframes (S12 X2 in image 1, S12^-1 X1 in image 2), Huber
+// with delta = sqrt(chi2); 5 iterations, matches above chi2 in either image dropped, then
+// 10 more (5 when none was dropped). s stays as given when fixScale. Returns the number
+// of inliers. Throws std::invalid_argument on non-finite input.
+int OptimizeSim3(const Pinhole& cam1, const Pinhole& cam2, double& s, Eigen::Matrix3d& R,
+                 Eigen::Vector3d& t, std::vector<Sim3Match>& matches, bool fixScale,
+                 double chi2);
+
 }  // namespace sfgslam::optimize

@@ -67,6 +67,27 @@ pub mod ffi {
         weight: f64,
     }
 
+    /// One match of loop closing's similarity refinement: each keyframe's map point in
+    /// its own camera frame and the keypoints observing them; `outlier` is written.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    struct Sim3Match {
+        x1: [f64; 3],
+        x2: [f64; 3],
+        uv1: [f64; 2],
+        uv2: [f64; 2],
+        inv_sigma2_1: f64,
+        inv_sigma2_2: f64,
+        outlier: bool,
+    }
+
+    /// A similarity `x1 = s R x2 + t`; `r` row-major.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    struct Similarity {
+        s: f64,
+        r: [f64; 9],
+        t: [f64; 3],
+    }
+
     unsafe extern "C++" {
         include!("sfgslam/cpp/bridge/optim.h");
 
@@ -93,6 +114,17 @@ pub mod ffi {
             scales: &mut Vec<f64>,
             iterations: i32,
         ) -> Result<()>;
+
+        /// ORB-SLAM2's OptimizeSim3 (loop closing): `s12` refined on the reprojection
+        /// errors in both images; returns the inliers.
+        fn optimize_sim3(
+            cam1: &Camera,
+            cam2: &Camera,
+            s12: &mut Similarity,
+            matches: &mut [Sim3Match],
+            fix_scale: bool,
+            chi2: f64,
+        ) -> Result<i32>;
 
         /// Largest relative error of the analytic reprojection Jacobians against finite
         /// differences over `trials` random configurations.
