@@ -159,14 +159,7 @@ void LocalMapping::ResetIfRequested() {
 void LocalMapping::Run() {
   for (;;) {
     SetAcceptKeyFrames(false);
-    if (CheckNewKeyFrames()) {
-      // An exception must not leave the thread (it would terminate the process): the
-      // keyframe stays in the map as far as it was processed.
-      try {
-        ProcessKeyFrame();
-      } catch (const std::exception&) {
-      }
-    }
+    if (CheckNewKeyFrames()) ProcessKeyFrameGuarded();
     ResetIfRequested();
     SetAcceptKeyFrames(true);
     std::unique_lock<std::mutex> lock(mMutexNewKFs);
@@ -185,7 +178,15 @@ void LocalMapping::Run() {
 }
 
 void LocalMapping::RunOnce() {
-  while (CheckNewKeyFrames()) ProcessKeyFrame();
+  while (CheckNewKeyFrames()) ProcessKeyFrameGuarded();
+}
+
+void LocalMapping::ProcessKeyFrameGuarded() {
+  try {
+    ProcessKeyFrame();
+  } catch (const std::exception& e) {
+    mErrors.Record("keyframe", e.what());
+  }
 }
 
 void LocalMapping::ProcessKeyFrame() {

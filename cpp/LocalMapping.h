@@ -7,8 +7,12 @@
 #include <deque>
 #include <list>
 #include <mutex>
+#include <string>
+#include <vector>
 
 #include <Eigen/Core>
+
+#include "WorkerErrors.h"
 
 namespace sfgslam {
 
@@ -54,9 +58,15 @@ class LocalMapping {
   // Drops queued keyframes and recent points (the map is being cleared); waits for the
   // thread to reach a safe point when it runs.
   void RequestReset(bool threaded);
+  // What the worker caught (see WorkerErrors.h).
+  std::vector<std::string> Errors() const { return mErrors.Messages(); }
 
  private:
   bool CheckNewKeyFrames();
+  // ProcessKeyFrame with an exception recorded, not thrown: it must not leave the thread
+  // (it would terminate the process), and lockstep keeps the same behaviour. The
+  // keyframe stays in the map as far as it was processed.
+  void ProcessKeyFrameGuarded();
   void ProcessKeyFrame();
   void ProcessNewKeyFrame();
   void MapPointCulling();
@@ -70,6 +80,7 @@ class LocalMapping {
   Map* mpMap;
   LoopClosing* mpLoopCloser = nullptr;
   std::mutex mMutexProcessing;  // held while one keyframe is processed
+  WorkerErrors mErrors{"local mapping"};
   bool mbStopRequested = false;  // under mMutexNewKFs
   const bool mbMonocular;
   KeyFrame* mpCurrentKeyFrame = nullptr;

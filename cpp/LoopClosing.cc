@@ -85,16 +85,20 @@ void LoopClosing::Run() {
       mCondQueue.wait(lock, [&] { return !mlpLoopKeyFrameQueue.empty() || mbFinishRequested; });
       if (mbFinishRequested) break;
     }
-    // An exception must not leave the thread: this keyframe just closes no loop.
-    try {
-      ProcessKeyFrame();
-    } catch (const std::exception&) {
-    }
+    ProcessKeyFrameGuarded();
   }
 }
 
 void LoopClosing::RunOnce() {
-  while (CheckNewKeyFrames()) ProcessKeyFrame();
+  while (CheckNewKeyFrames()) ProcessKeyFrameGuarded();
+}
+
+void LoopClosing::ProcessKeyFrameGuarded() {
+  try {
+    ProcessKeyFrame();
+  } catch (const std::exception& e) {
+    mErrors.Record("keyframe", e.what());
+  }
 }
 
 void LoopClosing::RequestFinish() {
@@ -417,16 +421,19 @@ void LoopClosing::SearchAndFuse(const KeyFrameAndPose& correctedPoses) {
 void LoopClosing::StartGlobalBA(long loopKF) {
   std::lock_guard<std::mutex> lock(mMutexGBA);
   mbStopGBA = false;
-  if (!mbThreaded) {
-    RunGlobalBundleAdjustment(loopKF);
-    return;
-  }
-  mThreadGBA = std::thread([this, loopKF] {
+  // The map keeps its loop-corrected state when the BA fails.
+  auto run = [this, loopKF] {
     try {
       RunGlobalBundleAdjustment(loopKF);
-    } catch (const std::exception&) {
+    } catch (const std::exception& e) {
+      mErrors.Record("global BA", e.what());
     }
-  });
+  };
+  if (!mbThreaded) {
+    run();
+    return;
+  }
+  mThreadGBA = std::thread(run);
 }
 
 void LoopClosing::StopGlobalBA() {

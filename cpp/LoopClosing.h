@@ -12,11 +12,13 @@
 #include <condition_variable>
 #include <deque>
 #include <mutex>
+#include <string>
 #include <thread>
 #include <vector>
 
 #include "Ordering.h"
 #include "Sim3Solver.h"
+#include "WorkerErrors.h"
 
 namespace sfgslam {
 
@@ -58,9 +60,14 @@ class LoopClosing {
   void WaitGlobalBA();
 
   std::vector<LoopEvent> GetLoops();
+  // What the worker and its global BA caught (see WorkerErrors.h).
+  std::vector<std::string> Errors() const { return mErrors.Messages(); }
 
  private:
   bool CheckNewKeyFrames();
+  // ProcessKeyFrame with an exception recorded, not thrown (threaded and lockstep
+  // alike): that keyframe just closes no loop.
+  void ProcessKeyFrameGuarded();
   void ProcessKeyFrame();
   bool DetectLoop();
   bool ComputeSim3();
@@ -81,6 +88,7 @@ class LoopClosing {
   std::deque<KeyFrame*> mlpLoopKeyFrameQueue;
   bool mbFinishRequested = false;
   std::mutex mMutexProcessing;  // held while one keyframe is processed
+  WorkerErrors mErrors{"loop closing"};
 
   // The keyframe being processed and what DetectLoop / ComputeSim3 found for it.
   KeyFrame* mpCurrentKF = nullptr;

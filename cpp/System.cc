@@ -134,6 +134,12 @@ std::vector<StampedPose> System::GetCameraTrajectory() {
 
 std::vector<LoopEvent> System::GetLoops() { return mpLoopCloser->GetLoops(); }
 
+std::vector<std::string> System::GetWorkerErrors() const {
+  std::vector<std::string> out = mpLocalMapper->Errors();
+  for (std::string& e : mpLoopCloser->Errors()) out.push_back(std::move(e));
+  return out;
+}
+
 std::vector<StampedPose> System::GetKeyFrameTrajectory() {
   std::vector<StampedPose> out;
   for (KeyFrame* kf : mpMap->GetAllKeyFrames()) {

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <memory>
+#include <string>
 #include <thread>
 #include <vector>
 
@@ -53,6 +54,8 @@ class System {
   TrackOutput TrackMonocular(const cv::Mat& gray, const cv::Mat& mask, double stamp);
   // Stops local mapping (idempotent); call before reading trajectories for final results.
   void Shutdown();
+  // Exceptions the worker threads caught, "worker: step: message" (empty on a clean run).
+  std::vector<std::string> GetWorkerErrors() const;
 
   // Every input frame, through its reference keyframe (walking the spanning tree for
   // culled ones); lost frames repeat the last pose and are flagged.

@@ -315,9 +315,16 @@ impl System {
         &self.stats
     }
 
-    /// Stops local mapping (idempotent). Trajectories read afterwards are final.
-    pub fn shutdown(&mut self) {
-        self.inner.pin_mut().shutdown();
+    /// Stops local mapping and loop closing (idempotent). Trajectories read afterwards
+    /// are final.
+    pub fn shutdown(&mut self) -> Result<(), SlamError> {
+        Ok(self.inner.pin_mut().shutdown()?)
+    }
+
+    /// Exceptions the core's worker threads caught and survived ("worker: step:
+    /// message"); empty on a clean run. `stats.json` holds them too.
+    pub fn worker_errors(&mut self) -> Vec<String> {
+        self.inner.pin_mut().worker_errors()
     }
 
     /// Tracked frames only, through their reference keyframes (TUM semantics).
@@ -376,16 +383,19 @@ impl System {
             .collect()
     }
 
-    /// `stats.json`: `{"frames": [one object per frame], "loops": [one per closed loop]}`.
+    /// `stats.json`: `{"frames": [one object per frame], "loops": [one per closed loop],
+    /// "worker_errors": [what the worker threads caught]}`.
     pub fn save_stats(&mut self, path: &Path) -> Result<(), SlamError> {
         let io = |source| SlamError::Io {
             path: path.to_path_buf(),
             source,
         };
         let loops = self.loop_closures();
+        let worker_errors = self.worker_errors();
         let stats = RunStats {
             frames: &self.stats,
             loops,
+            worker_errors,
         };
         let text = serde_json::to_string_pretty(&stats).map_err(|e| io(e.into()))?;
         std::fs::write(path, text + "\n").map_err(io)
@@ -395,7 +405,8 @@ impl System {
     /// for RGB-D and monocular, KITTI for stereo), `KeyFrameTrajectory.txt` (TUM, what
     /// ORB-SLAM2's monocular examples write) and `stats.json`.
     pub fn save_all(&mut self, dir: &Path) -> Result<(), SlamError> {
-        self.shutdown();
+        // A failed shutdown still leaves a map to write out; its error comes after.
+        let shutdown = self.shutdown();
         std::fs::create_dir_all(dir).map_err(|source| SlamError::Io {
             path: dir.to_path_buf(),
             source,
@@ -406,7 +417,8 @@ impl System {
             Sensor::Stereo => self.save_trajectory_kitti(&camera)?,
         }
         self.save_keyframe_trajectory_tum(&dir.join(KEYFRAME_TRAJECTORY))?;
-        self.save_stats(&dir.join(STATS))
+        self.save_stats(&dir.join(STATS))?;
+        shutdown
     }
 }
 
@@ -425,6 +437,7 @@ pub struct LoopClosure {
 struct RunStats<'a> {
     frames: &'a [FrameStats],
     loops: Vec<LoopClosure>,
+    worker_errors: Vec<String>,
 }
 
 /// ORB-SLAM2's output file names.

@@ -157,7 +157,7 @@ fn a_monocular_system_rejects_other_input_and_wrong_sizes() {
     // A blank image has no keypoints: not initialised, no error.
     let r = system.track_mono(&gray, &[], 0.0).unwrap();
     assert_eq!(r.state, TrackingState::NotInitialized);
-    system.shutdown();
+    system.shutdown().unwrap();
     assert!(system.keyframe_trajectory().is_empty());
     // Stereo and RGB-D still need the baseline.
     let err = System::new(

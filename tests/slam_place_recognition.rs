@@ -124,7 +124,15 @@ fn loop_closing_detects_the_loop_and_removes_drift() {
             },
         )
         .unwrap();
-        let loops = stats(&out)["loops"].as_array().unwrap().clone();
+        let st = stats(&out);
+        // The worker threads (local mapping, loop closing, global BA) caught nothing.
+        assert_eq!(
+            st["worker_errors"],
+            serde_json::json!([]),
+            "{}",
+            st["worker_errors"]
+        );
+        let loops = st["loops"].as_array().unwrap().clone();
         if loop_closing {
             assert!(!loops.is_empty(), "no loop detected");
             // The loop joins the end of the circuit to its start.

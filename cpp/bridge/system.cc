@@ -81,6 +81,12 @@ TrackOutput SlamSystem::track_mono(rust::Slice<const uint8_t> gray, rust::Slice<
 
 void SlamSystem::shutdown() { system.Shutdown(); }
 
+rust::Vec<rust::String> SlamSystem::worker_errors() {
+  rust::Vec<rust::String> out;
+  for (const std::string& e : system.GetWorkerErrors()) out.push_back(rust::String::lossy(e));
+  return out;
+}
+
 rust::Vec<StampedPose> SlamSystem::camera_trajectory() { return Convert(system.GetCameraTrajectory()); }
 
 rust::Vec<LoopClosure> SlamSystem::loop_closures() {

@@ -28,6 +28,7 @@ class SlamSystem {
   TrackOutput track_mono(rust::Slice<const uint8_t> gray, rust::Slice<const uint8_t> mask,
                          double stamp);
   void shutdown();
+  rust::Vec<rust::String> worker_errors();
   rust::Vec<StampedPose> camera_trajectory();
   rust::Vec<StampedPose> keyframe_trajectory();
   rust::Vec<LoopClosure> loop_closures();

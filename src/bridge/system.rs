@@ -95,8 +95,11 @@ pub mod ffi {
             mask: &[u8],
             stamp: f64,
         ) -> Result<TrackOutput>;
-        /// Stops local mapping; idempotent.
-        fn shutdown(self: Pin<&mut SlamSystem>);
+        /// Stops local mapping and loop closing (lockstep: runs what is queued);
+        /// idempotent.
+        fn shutdown(self: Pin<&mut SlamSystem>) -> Result<()>;
+        /// Exceptions the worker threads caught ("worker: step: message").
+        fn worker_errors(self: Pin<&mut SlamSystem>) -> Vec<String>;
         /// One pose per input frame (lost frames repeat the last pose, flagged).
         fn camera_trajectory(self: Pin<&mut SlamSystem>) -> Vec<StampedPose>;
         /// The keyframes in the map, by id.

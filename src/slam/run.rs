@@ -98,6 +98,8 @@ pub struct RunSummary {
     /// Mean share of keypoints under the mask.
     pub masked_share: f64,
     pub out: PathBuf,
+    /// Exceptions the core's worker threads caught and survived (also in stats.json).
+    pub worker_errors: Vec<String>,
 }
 
 impl RunSummary {
@@ -112,7 +114,11 @@ impl RunSummary {
             self.mean_ms,
             100.0 * self.masked_share,
             self.out.display()
-        )
+        ) + &self
+            .worker_errors
+            .iter()
+            .map(|e| format!("\nwarning: {e}"))
+            .collect::<String>()
     }
 }
 
@@ -449,6 +455,7 @@ fn run_sequence(
             0.0
         },
         out: opts.out.clone(),
+        worker_errors: runner.system.worker_errors(),
     })
 }
 
