@@ -9,7 +9,7 @@ use sfgslam::synth::{
     render_tum, ObjectInfo, SynthError, TumFrame, TumPreset, TumScene, TUM_DEPTH_FACTOR,
     TUM_INTRINSICS,
 };
-use sfgslam::trajectory::Trajectory;
+use sfgslam::trajectory::{Pose, Trajectory};
 
 const W: usize = 640;
 const H: usize = 480;
@@ -41,35 +41,49 @@ fn median(mut v: Vec<f32>) -> f32 {
     v[v.len() / 2]
 }
 
+/// Pixel (u, v) of frame `a` carried into frame `b` through `a`'s depth and the
+/// ground-truth relative pose `b_from_a`: `b`'s grey value there (bilinear), the pixel index it lands on,
+/// and its depth in `b`'s camera. `None` without depth or when it leaves the image.
+fn reproject(
+    a: &TumFrame,
+    b_from_a: &Pose,
+    gb: &[f32],
+    u: usize,
+    v: usize,
+) -> Option<(f32, usize, f64)> {
+    let k = TUM_INTRINSICS;
+    let i = v * W + u;
+    if a.depth[i] == 0 {
+        return None;
+    }
+    let z = a.depth[i] as f64 / TUM_DEPTH_FACTOR;
+    let p = Point3::new(
+        (u as f64 - k.cx) / k.fx * z,
+        (v as f64 - k.cy) / k.fy * z,
+        z,
+    );
+    let q = b_from_a * p;
+    let (ub, vb) = (k.cx + k.fx * q.x / q.z, k.cy + k.fy * q.y / q.z);
+    let value = bilinear(gb, ub, vb)?;
+    Some((value, vb.round() as usize * W + ub.round() as usize, q.z))
+}
+
 /// Photometric errors of pixels of `a` reprojected into `b` with `a`'s depth and the
 /// ground-truth poses, split by whether the source pixel is on a moving object. Pixels
 /// that land on a surface at another depth (occlusion) are skipped.
 fn reprojection_errors(a: &TumFrame, b: &TumFrame) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
-    let k = TUM_INTRINSICS;
     let (ga, gb) = (grey(&a.rgb), grey(&b.rgb));
     let b_from_a = b.pose.inverse() * a.pose;
     let (mut fixed, mut static_objects, mut moving) = (Vec::new(), Vec::new(), Vec::new());
     for v in (8..H - 8).step_by(3) {
         for u in (8..W - 8).step_by(3) {
             let i = v * W + u;
-            if a.depth[i] == 0 {
-                continue;
-            }
-            let z = a.depth[i] as f64 / TUM_DEPTH_FACTOR;
-            let p = Point3::new(
-                (u as f64 - k.cx) / k.fx * z,
-                (v as f64 - k.cy) / k.fy * z,
-                z,
-            );
-            let q = b_from_a * p;
-            let (ub, vb) = (k.cx + k.fx * q.x / q.z, k.cy + k.fy * q.y / q.z);
-            let Some(value) = bilinear(&gb, ub, vb) else {
+            let Some((value, j, qz)) = reproject(a, &b_from_a, &gb, u, v) else {
                 continue;
             };
-            let j = vb.round() as usize * W + ub.round() as usize;
             let zb = b.depth[j] as f64 / TUM_DEPTH_FACTOR;
             let on_moving = a.dynamic[i] != 0;
-            if !on_moving && (zb == 0.0 || (zb - q.z).abs() > 0.03 * q.z) {
+            if !on_moving && (zb == 0.0 || (zb - qz).abs() > 0.03 * qz) {
                 continue;
             }
             let error = (ga[i] - value).abs();
@@ -411,30 +425,20 @@ fn seen(f: &TumFrame, id: u16) -> Seen {
 /// the depth they should (a still object: sensor noise; a moving one: its texture has
 /// moved). `None` when too few land on it to tell.
 fn still_error(a: &TumFrame, b: &TumFrame, id: u16) -> Option<f32> {
-    let k = TUM_INTRINSICS;
     let (ga, gb) = (grey(&a.rgb), grey(&b.rgb));
     let b_from_a = b.pose.inverse() * a.pose;
     let mut errors = Vec::new();
     for v in (4..H - 4).step_by(2) {
         for u in (4..W - 4).step_by(2) {
             let i = v * W + u;
-            if a.instances[i] != id || a.depth[i] == 0 {
+            if a.instances[i] != id {
                 continue;
             }
-            let z = a.depth[i] as f64 / TUM_DEPTH_FACTOR;
-            let p = Point3::new(
-                (u as f64 - k.cx) / k.fx * z,
-                (v as f64 - k.cy) / k.fy * z,
-                z,
-            );
-            let q = b_from_a * p;
-            let (ub, vb) = (k.cx + k.fx * q.x / q.z, k.cy + k.fy * q.y / q.z);
-            let Some(value) = bilinear(&gb, ub, vb) else {
+            let Some((value, j, qz)) = reproject(a, &b_from_a, &gb, u, v) else {
                 continue;
             };
-            let j = vb.round() as usize * W + ub.round() as usize;
             let zb = b.depth[j] as f64 / TUM_DEPTH_FACTOR;
-            if b.instances[j] == id && (zb - q.z).abs() < 0.03 * q.z {
+            if b.instances[j] == id && (zb - qz).abs() < 0.03 * qz {
                 errors.push((ga[i] - value).abs());
             }
         }
