@@ -20,7 +20,10 @@ lint: setup
 	$(CARGO) fmt --check
 	$(CARGO) clippy --release --all-targets -- -D warnings
 
+# The side-by-side table (off against semantic-flow with the embedded models: accuracy,
+# wall time per frame, tracking time), then the per-stage micro-benchmarks.
 bench: build
+	bash scripts/bench-cost.sh
 	$(CARGO) bench
 
 clean:

@@ -15,7 +15,7 @@ use sfgslam::infer::EmbeddedSegmenter;
 use sfgslam::motion::flow::{DisFlow, DisPreset, FlowEstimator};
 use sfgslam::motion::fusion::{dilate, flow_mask, fuse, MaskConfig};
 use sfgslam::motion::pose::estimate_motion;
-use sfgslam::motion::rigid::{mask_occluded, rigid_residual};
+use sfgslam::motion::rigid::visible_rigid_residual;
 use sfgslam::motion::tracks::{FrameEvidence, TrackConfig, Tracker};
 use sfgslam::motion::Intrinsics;
 
@@ -64,8 +64,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let flow = dis.flow(&gray[i], &gray[i - 1])?;
             let t1 = Instant::now();
             let est = estimate_motion(&flow, &depth, &k, Isometry3::identity())?;
-            let mut res = rigid_residual(&flow, &depth, &k, &est.t_other_from_this);
-            mask_occluded(&mut res, &depth, Some(&depth), &k, &est.t_other_from_this);
+            let res =
+                visible_rigid_residual(&flow, &depth, Some(&depth), &k, &est.t_other_from_this);
             let fm = flow_mask(&res, &config, None);
             let (mut mask, mut dec) = fuse(None, Some(&fm), &config, (W * H) as usize);
             let evidence = FrameEvidence {

@@ -1,5 +1,6 @@
 #include "vision/Vision.h"
 
+#include <algorithm>
 #include <stdexcept>
 #include <string>
 
@@ -8,14 +9,29 @@
 
 namespace sfgslam::vision {
 
-DenseFlow::DenseFlow(int preset) {
+DenseFlow::DenseFlow(int preset, int downscale) : downscale_(downscale) {
   if (preset < cv::DISOpticalFlow::PRESET_ULTRAFAST || preset > cv::DISOpticalFlow::PRESET_MEDIUM)
     throw std::invalid_argument("DIS preset must be 0 (ultrafast), 1 (fast) or 2 (medium)");
+  if (downscale < 1 || downscale > 8)
+    throw std::invalid_argument("flow downscale must be 1 to 8");
   dis_ = cv::DISOpticalFlow::create(preset);
 }
 
 void DenseFlow::Compute(const cv::Mat& from, const cv::Mat& to, cv::Mat& flow) {
-  dis_->calc(from, to, flow);
+  if (downscale_ == 1) {
+    dis_->calc(from, to, flow);
+    return;
+  }
+  const cv::Size small(std::max(1, from.cols / downscale_), std::max(1, from.rows / downscale_));
+  cv::resize(from, smallFrom_, small, 0, 0, cv::INTER_AREA);
+  cv::resize(to, smallTo_, small, 0, 0, cv::INTER_AREA);
+  dis_->calc(smallFrom_, smallTo_, smallFlow_);
+  cv::resize(smallFlow_, upFlow_, from.size(), 0, 0, cv::INTER_LINEAR);
+  // Displacements in full-size pixels.
+  const double sx = static_cast<double>(from.cols) / small.width;
+  const double sy = static_cast<double>(from.rows) / small.height;
+  if (flow.size() != from.size() || flow.type() != CV_32FC2) flow.create(from.size(), CV_32FC2);
+  cv::multiply(upFlow_, cv::Scalar(sx, sy), flow);
 }
 
 cv::Mat StereoDisparity(const cv::Mat& left, const cv::Mat& right, int numDisparities,

@@ -21,13 +21,17 @@ namespace sfgslam::vision {
 class DenseFlow {
  public:
   // preset: cv::DISOpticalFlow::PRESET_ULTRAFAST (0), PRESET_FAST (1), PRESET_MEDIUM (2).
-  explicit DenseFlow(int preset);
+  // downscale > 1: DIS on images that many times smaller, the flow resized back
+  // (bilinear) and its displacements scaled to full-size pixels.
+  DenseFlow(int preset, int downscale);
   // Flow at the pixels of `from` into `to` (both CV_8UC1, same size): `flow` gets
   // CV_32FC2 with from(p) ~ to(p + flow(p)).
   void Compute(const cv::Mat& from, const cv::Mat& to, cv::Mat& flow);
 
  private:
   cv::Ptr<cv::DISOpticalFlow> dis_;
+  int downscale_;
+  cv::Mat smallFrom_, smallTo_, smallFlow_, upFlow_;
 };
 
 // Semi-global block matching on a rectified pair; returns disparity in pixels

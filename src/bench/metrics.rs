@@ -42,7 +42,28 @@ pub struct Metrics {
     pub t_abs_m: Option<f64>,
     /// Share of input frames with a pose.
     pub tracked: Option<f64>,
+    /// Median tracking time per frame (the core's own clock).
     pub median_ms: Option<f64>,
+    /// Frames in `stats.json`.
+    #[serde(default)]
+    pub frames: Option<usize>,
+    /// Wall time of the whole process (reading, masks, tracking, writing), and per frame:
+    /// what a user waits for, where `median_ms` is tracking alone.
+    #[serde(default)]
+    pub wall_s: Option<f64>,
+    #[serde(default)]
+    pub wall_ms_per_frame: Option<f64>,
+}
+
+impl Metrics {
+    /// Records the process's wall time (from the run record).
+    pub fn set_wall(&mut self, seconds: f64) {
+        self.wall_s = Some(seconds);
+        self.wall_ms_per_frame = self
+            .frames
+            .filter(|&n| n > 0)
+            .map(|n| seconds * 1e3 / n as f64);
+    }
 }
 
 /// Evaluates the trajectory in `run_dir` against `groundtruth`.
@@ -139,6 +160,7 @@ fn read_stats(path: &Path, m: &mut Metrics) {
         .count();
     if !frames.is_empty() {
         m.tracked = Some(tracked as f64 / frames.len() as f64);
+        m.frames = Some(frames.len());
     }
 }
 

@@ -33,6 +33,19 @@ struct MetricDef {
     get: fn(&Metrics) -> Option<f64>,
 }
 
+/// Time, next to accuracy in every table family: a change to the pipeline is judged on
+/// both.
+const TIME_METRICS: [MetricDef; 2] = [
+    MetricDef {
+        title: "wall time per frame (ms)",
+        get: |m| m.wall_ms_per_frame,
+    },
+    MetricDef {
+        title: "median tracking time (ms)",
+        get: |m| m.median_ms,
+    },
+];
+
 const TUM_METRICS: [MetricDef; 3] = [
     MetricDef {
         title: "APE RMSE (cm)",
@@ -75,9 +88,13 @@ pub fn collect(runs: &[RunSpec]) -> Vec<RunResult> {
                 ),
                 Some(rec) => {
                     let mono = r.sequence.sensor() == "mono";
+                    let timed = |mut m: Metrics| {
+                        m.set_wall(rec.seconds);
+                        m
+                    };
                     match evaluate(r.sequence.format, mono, &r.sequence.groundtruth, &r.dir) {
-                        Ok(m) if rec.succeeded() => ("ok".to_string(), m),
-                        Ok(m) => (format!("partial (exit {:?})", rec.exit_code), m),
+                        Ok(m) if rec.succeeded() => ("ok".to_string(), timed(m)),
+                        Ok(m) => (format!("partial (exit {:?})", rec.exit_code), timed(m)),
                         Err(e) => (format!("not evaluated: {e}"), Metrics::default()),
                     }
                 }
@@ -140,7 +157,7 @@ pub fn markdown(manifest: &Manifest, results: &[RunResult]) -> String {
         if seqs.is_empty() {
             continue;
         }
-        for def in defs.iter() {
+        for def in defs.iter().chain(TIME_METRICS.iter()) {
             let med = medians(results, def.get);
             let _ = writeln!(
                 out,
@@ -185,12 +202,12 @@ pub fn write_reports(
     manifest: &Manifest,
     results: &[RunResult],
 ) -> Result<String, BenchError> {
-    let mut csv = String::from("sequence,variant,repeat,status,ape_cm,rpe_t_cm,rpe_r_deg,t_rel_percent,r_rel_deg_per_100m,t_abs_m,tracked,median_ms\n");
+    let mut csv = String::from("sequence,variant,repeat,status,ape_cm,rpe_t_cm,rpe_r_deg,t_rel_percent,r_rel_deg_per_100m,t_abs_m,tracked,median_ms,wall_s,wall_ms_per_frame\n");
     for r in results {
         let m = &r.metrics;
         let _ = writeln!(
             csv,
-            "\"{}\",\"{}\",{},\"{}\",{},{},{},{},{},{},{},{}",
+            "\"{}\",\"{}\",{},\"{}\",{},{},{},{},{},{},{},{},{},{}",
             r.sequence.replace('"', "'"),
             r.variant.replace('"', "'"),
             r.repeat,
@@ -203,6 +220,8 @@ pub fn write_reports(
             csv_field(m.t_abs_m),
             csv_field(m.tracked),
             csv_field(m.median_ms),
+            csv_field(m.wall_s),
+            csv_field(m.wall_ms_per_frame),
         );
     }
     let write = |name: &str, text: &str| -> Result<(), BenchError> {

@@ -35,8 +35,9 @@ pub mod ffi {
         type VideoReader;
         type Rectifier;
 
-        /// DIS flow with an OpenCV preset (0 ultrafast, 1 fast, 2 medium).
-        fn new_dense_flow(preset: i32) -> Result<UniquePtr<DenseFlow>>;
+        /// DIS flow with an OpenCV preset (0 ultrafast, 1 fast, 2 medium), on images
+        /// `downscale` times smaller (1 = full size), the flow resized back.
+        fn new_dense_flow(preset: i32, downscale: i32) -> Result<UniquePtr<DenseFlow>>;
         /// Flow at the pixels of `from` into `to`, interleaved (dx, dy), written to `flow`
         /// (2 * width * height values).
         fn compute(

@@ -72,20 +72,31 @@ pub fn run(args: &MasksArgs) -> anyhow::Result<()> {
         None => Intrinsics::guess(source.width, source.height),
     };
     let removal = args.motion.build(k, source.depth, source.fps)?;
-    let mut times = Vec::new();
+    let mut times: Vec<[f64; 5]> = Vec::new();
     let limit = args.max_frames.unwrap_or(usize::MAX);
     let frames = std::iter::from_fn(|| source.next().transpose()).take(limit);
     pipeline::process_stream(removal, frames, |out: MaskOutput| -> anyhow::Result<()> {
-        times.push(out.ms);
+        let st = out.stages;
+        times.push([out.ms, st.segment, st.flow, st.residual, st.decide]);
         write_frame(&args.out, &out, args.overlay)
     })?;
     let written = times.len();
-    times.sort_by(f64::total_cmp);
-    let median = times.get(times.len() / 2).copied().unwrap_or(0.0);
+    let median = |i: usize| {
+        let mut v: Vec<f64> = times.iter().map(|t| t[i]).collect();
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(0.0)
+    };
+    let mean = times.iter().map(|t| t[0]).sum::<f64>() / written.max(1) as f64;
     println!(
-        "{written} masks ({}) written to {}; median {median:.1} ms per frame",
+        "{written} masks ({}) written to {}; median {:.1} ms per frame, mean {mean:.1} \
+         (medians: segment {:.1}, flow {:.1}, residual {:.1}, decide {:.1})",
         args.motion.variant.name(),
-        args.out.display()
+        args.out.display(),
+        median(0),
+        median(1),
+        median(2),
+        median(3),
+        median(4),
     );
     Ok(())
 }
@@ -231,6 +242,8 @@ fn write_frame(dir: &Path, out: &MaskOutput, overlay: bool) -> anyhow::Result<()
         "moving_pixels": out.mask.iter().filter(|&&m| m != 0).count(),
         "motion_source": out.motion.map(|m| m.source),
         "ms": out.ms,
+        "stage_ms": out.stages,
+        "segmented": out.segmented,
     });
     std::fs::write(
         dir.join("frames").join(format!("{stem}.json")),

@@ -7,13 +7,14 @@ use clap::{Args, ValueEnum};
 
 use crate::infer::depth_onnx::{DepthKind, OnnxDepth, OnnxDepthOptions};
 use crate::infer::EmbeddedSegmenter;
-use crate::motion::flow::{DisFlow, DisPreset, FlowEstimator};
+use crate::motion::flow::{DisFlow, DisPreset, FlowEstimator, DEFAULT_FLOW_DOWNSCALE};
 use crate::motion::fusion::{
     DEFAULT_DILATION_PX, DEFAULT_MIN_RESIDUAL_PX, DEFAULT_NOISE_SIGMAS, DEFAULT_RATIO_THRESHOLD,
 };
 use crate::motion::instances::DEFAULT_MOVABLE;
 use crate::motion::pipeline::{
-    default_flow_gap, DepthSource, FlowDirection, MonoResidual, MotionRemoval, FALLBACK_FRAME_DT_S,
+    default_flow_gap, DepthSource, FlowDirection, MonoResidual, MotionRemoval, SegmentSchedule,
+    DEFAULT_SEGMENT_EVERY, FALLBACK_FRAME_DT_S,
 };
 use crate::motion::semantic::{FolderSegmenter, Segmenter};
 use crate::motion::tracks::{TrackConfig, DEFAULT_RELEASE_S};
@@ -118,6 +119,15 @@ pub struct MotionArgs {
     /// 640x480 on 2 cores; the pool sleeps while tracking runs).
     #[arg(long, default_value_t = 2)]
     pub infer_threads: usize,
+    /// Run the instance networks on every K-th frame only; in between the last instances
+    /// are carried along the optical flow, and the networks run at once when the flow
+    /// shows motion no carried instance covers (1: every frame, as the paper). Default:
+    /// 3 for the embedded models; a folder of precomputed masks is read every frame
+    #[arg(long, value_name = "K")]
+    pub segment_every: Option<usize>,
+    /// DIS flow on images this many times smaller (1: full size), the flow resized back
+    #[arg(long, default_value_t = DEFAULT_FLOW_DOWNSCALE, value_parser = clap::value_parser!(u32).range(1..=8))]
+    pub flow_downscale: u32,
 }
 
 impl Default for MotionArgs {
@@ -142,6 +152,8 @@ impl Default for MotionArgs {
             unknown_movers: UnknownMovers::Auto,
             noise_sigmas: DEFAULT_NOISE_SIGMAS,
             infer_threads: 2,
+            segment_every: None,
+            flow_downscale: DEFAULT_FLOW_DOWNSCALE,
         }
     }
 }
@@ -161,6 +173,16 @@ impl MotionArgs {
     }
 
     /// The segmenter these options ask for.
+    /// Frames per run of the instance networks (see `--segment-every`).
+    pub fn segment_every(&self) -> usize {
+        let default = if self.instances.is_some() {
+            1
+        } else {
+            DEFAULT_SEGMENT_EVERY
+        };
+        self.segment_every.unwrap_or(default).max(1)
+    }
+
     pub fn segmenter(&self) -> Result<Box<dyn Segmenter>, MotionError> {
         Ok(match &self.instances {
             Some(dir) => Box::new(FolderSegmenter::new(dir)?),
@@ -187,7 +209,10 @@ impl MotionArgs {
             None
         };
         let flow: Option<Box<dyn FlowEstimator>> = if config.variant.needs_flow() {
-            Some(Box::new(DisFlow::new(self.dis_preset)?))
+            Some(Box::new(DisFlow::downscaled(
+                self.dis_preset,
+                self.flow_downscale,
+            )?))
         } else {
             None
         };
@@ -228,7 +253,8 @@ impl MotionArgs {
         };
         let mut removal =
             MotionRemoval::new(config, k, depth, self.flow_direction, gap, segmenter, flow)?
-                .with_tracks(tracks);
+                .with_tracks(tracks)
+                .with_schedule(SegmentSchedule::every(self.segment_every()));
         if let Some(model) = estimator {
             removal = removal.with_depth_estimator(Box::new(model));
         }

@@ -32,6 +32,33 @@ impl FlowField {
         let i = 2 * (y * self.width + x) as usize;
         (self.data[i], self.data[i + 1])
     }
+
+    /// Labels of the previous frame pulled into this one: pixel p takes the label at
+    /// p + `scale` x flow(p), the nearest pixel (`scale` = 1 / the frames the flow
+    /// spans, negative when it points forward). Labels of another size come back as
+    /// they are.
+    pub fn pull_labels(&self, labels: &[u16], scale: f32) -> Vec<u16> {
+        if labels.len() != (self.width * self.height) as usize {
+            return labels.to_vec();
+        }
+        let (w, h) = (self.width as usize, self.height as usize);
+        let (wf, hf) = (w as f32, h as f32);
+        let mut out = vec![0u16; labels.len()];
+        for y in 0..h {
+            let row = y * w;
+            for x in 0..w {
+                let i = row + x;
+                let px = x as f32 + self.data[2 * i] * scale + 0.5;
+                let py = y as f32 + self.data[2 * i + 1] * scale + 0.5;
+                // Also false for NaN. Truncation after +0.5 is the nearest pixel here,
+                // where both are non-negative (far cheaper than `round` per pixel).
+                if px >= 0.0 && py >= 0.0 && px < wf && py < hf {
+                    out[i] = labels[py as usize * w + px as usize];
+                }
+            }
+        }
+        out
+    }
 }
 
 /// Anything that estimates dense flow from one grey image to another.
@@ -70,15 +97,27 @@ impl DisPreset {
     }
 }
 
+/// How many times smaller than the frame DIS runs by default (see [`DisFlow::downscaled`]).
+pub const DEFAULT_FLOW_DOWNSCALE: u32 = 1;
+
 /// Dense Inverse Search flow through the vision bridge.
 pub struct DisFlow {
     inner: UniquePtr<ffi::DenseFlow>,
 }
 
 impl DisFlow {
+    /// DIS on the full-size images.
     pub fn new(preset: DisPreset) -> Result<Self, MotionError> {
+        Self::downscaled(preset, 1)
+    }
+
+    /// DIS on images `downscale` times smaller, the flow resized back (bilinear) with
+    /// its displacements in full-size pixels: DIS's cost falls with the area.
+    pub fn downscaled(preset: DisPreset, downscale: u32) -> Result<Self, MotionError> {
+        let downscale = i32::try_from(downscale)
+            .map_err(|_| MotionError::Vision(format!("flow downscale {downscale} too large")))?;
         Ok(Self {
-            inner: ffi::new_dense_flow(preset.opencv_id())?,
+            inner: ffi::new_dense_flow(preset.opencv_id(), downscale)?,
         })
     }
 }

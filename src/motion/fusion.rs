@@ -430,37 +430,51 @@ pub fn dilate(mask: &[bool], width: u32, height: u32, r: u32) -> Vec<bool> {
         return mask.to_vec();
     }
     let (w, h, r) = (width as usize, height as usize, r as usize);
-    let run = |src: &[bool],
-               dst: &mut [bool],
-               len: usize,
-               stride: usize,
-               lines: usize,
-               line_stride: usize| {
-        for l in 0..lines {
-            let base = l * line_stride;
-            // Distance to the nearest set pixel to the left, then to the right.
-            let mut last: Option<usize> = None;
-            for i in 0..len {
-                if src[base + i * stride] {
-                    last = Some(i);
-                }
-                dst[base + i * stride] = last.is_some_and(|j| i - j <= r);
+    // Rows: distance to the nearest set pixel to the left, then to the right.
+    let mut tmp = vec![false; w * h];
+    for (src, dst) in mask.chunks_exact(w).zip(tmp.chunks_exact_mut(w)) {
+        let mut last: Option<usize> = None;
+        for i in 0..w {
+            if src[i] {
+                last = Some(i);
             }
-            last = None;
-            for i in (0..len).rev() {
-                if src[base + i * stride] {
-                    last = Some(i);
-                }
-                if last.is_some_and(|j| j - i <= r) {
-                    dst[base + i * stride] = true;
-                }
+            dst[i] = last.is_some_and(|j| i - j <= r);
+        }
+        last = None;
+        for i in (0..w).rev() {
+            if src[i] {
+                last = Some(i);
+            }
+            if last.is_some_and(|j| j - i <= r) {
+                dst[i] = true;
             }
         }
-    };
-    let mut tmp = vec![false; w * h];
-    run(mask, &mut tmp, w, 1, h, w);
+    }
+    // Columns, a row at a time (a strided column walk misses the cache on every pixel):
+    // per column the last set row above, then the next one below.
     let mut out = vec![false; w * h];
-    run(&tmp, &mut out, h, w, w, 1);
+    let mut near = vec![usize::MAX; w];
+    for y in 0..h {
+        let (src, dst) = (&tmp[y * w..(y + 1) * w], &mut out[y * w..(y + 1) * w]);
+        for x in 0..w {
+            if src[x] {
+                near[x] = y;
+            }
+            dst[x] = near[x] != usize::MAX && y - near[x] <= r;
+        }
+    }
+    near.fill(usize::MAX);
+    for y in (0..h).rev() {
+        let (src, dst) = (&tmp[y * w..(y + 1) * w], &mut out[y * w..(y + 1) * w]);
+        for x in 0..w {
+            if src[x] {
+                near[x] = y;
+            }
+            if near[x] != usize::MAX && near[x] - y <= r {
+                dst[x] = true;
+            }
+        }
+    }
     out
 }
 

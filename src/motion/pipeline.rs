@@ -22,8 +22,8 @@ use super::fusion::{dilate, flow_mask, fuse, FlowMask, InstanceDecision, MaskCon
 use super::instances::InstanceMap;
 use super::pose::{estimate_motion, MotionEstimate};
 use super::rigid::{
-    epipolar_distance, epipolar_residual, homography_residual, mask_occluded,
-    oriented_epipolar_residual, rigid_residual, EpipolarMotion, FlowSample, Residual,
+    epipolar_distance, epipolar_residual, homography_residual, oriented_epipolar_residual,
+    visible_rigid_residual, EpipolarMotion, FlowSample, Residual,
 };
 use super::semantic::{SegmentInput, Segmenter};
 use super::tracks::{FrameEvidence, TrackConfig, Tracker};
@@ -118,7 +118,25 @@ pub struct MaskOutput {
     /// The flow-guided mask M^f before fusion, when flow was computed.
     pub flow_mask: Option<Vec<bool>>,
     pub motion: Option<MotionEstimate>,
+    /// Wall time of the whole mask, in milliseconds.
     pub ms: f64,
+    /// Where that time went.
+    pub stages: StageTimes,
+    /// The instance networks ran on this frame (else its instances were carried).
+    pub segmented: bool,
+}
+
+/// Milliseconds per stage of one mask: what a schedule or a thread budget acts on.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct StageTimes {
+    /// Instances (the networks, or reading precomputed masks).
+    pub segment: f64,
+    /// Dense optical flow.
+    pub flow: f64,
+    /// Depth (stereo, network), camera motion and residual.
+    pub residual: f64,
+    /// 2-means, fusion, tracks and dilation.
+    pub decide: f64,
 }
 
 /// Per-frame motion removal with the state it needs across frames.
@@ -144,6 +162,46 @@ pub struct MotionRemoval {
     tracker: Tracker,
     /// Stamp of the last frame whose mask was made.
     last_stamp: Option<f64>,
+    /// When the instance networks run.
+    schedule: SegmentSchedule,
+    /// The last frame's instances (detected or carried), for the frames between.
+    last_instances: Option<InstanceMap>,
+}
+
+/// Frames per run of the embedded instance networks (see [`SegmentSchedule`]). Measured
+/// (embedded models, 150 frames, seeds 321-324 of walking_xyz / rpy / static): the mask
+/// thread's mean 125 -> 81 -> 63 ms per frame for K = 1, 2, 3, and the lowest walker
+/// coverage over the 12 sequences 0.77-0.89 (K = 1), 0.69-0.92 (2), 0.71-0.92 (3): the
+/// flow-carried instances are as good as the detector's own flickering ones.
+pub const DEFAULT_SEGMENT_EVERY: usize = 3;
+
+/// When the instance networks run: every `every`-th frame. Between, the last instances
+/// are pulled along the optical flow (the tracks' own warp), so a walker stays covered
+/// and the flow decision still runs on it every frame; a person coming in is found at
+/// most `every - 1` frames late (67 ms at 3 and 30 Hz), while a track's missed-detection
+/// carry and the unknown-mover components cover them meanwhile. Why not "run when the
+/// flow shows motion no instance covers": on the walking scenes the moving cluster holds
+/// 15-75k pixels outside the people every frame (halos, texture-less walls), so that
+/// trigger fired on 100 of 100 frames.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SegmentSchedule {
+    /// 1 = every frame (the paper).
+    pub every: usize,
+    since_segment: usize,
+}
+
+impl SegmentSchedule {
+    pub fn every(every: usize) -> Self {
+        Self {
+            every: every.max(1),
+            since_segment: 0,
+        }
+    }
+
+    /// This frame can do with carried instances.
+    fn skips(&self) -> bool {
+        self.since_segment + 1 < self.every
+    }
 }
 
 impl MotionRemoval {
@@ -182,12 +240,20 @@ impl MotionRemoval {
             depth_model: None,
             tracker: Tracker::new(TrackConfig::default()),
             last_stamp: None,
+            schedule: SegmentSchedule::every(1),
+            last_instances: None,
         })
     }
 
     /// The depth network of [`DepthSource::Estimated`].
     pub fn with_depth_estimator(mut self, estimator: Box<dyn DepthEstimator>) -> Self {
         self.depth_model = Some(estimator);
+        self
+    }
+
+    /// When the instance networks run (see [`SegmentSchedule`]).
+    pub fn with_schedule(mut self, schedule: SegmentSchedule) -> Self {
+        self.schedule = schedule;
         self
     }
 
@@ -264,30 +330,10 @@ impl MotionRemoval {
         partner: Option<&Frame>,
     ) -> Result<MaskOutput, MotionError> {
         let start = Instant::now();
+        let mut stages = StageTimes::default();
         let (w, h) = frame.gray.dimensions();
-        let instances = match (&mut self.segmenter, self.config.variant.needs_instances()) {
-            (Some(seg), true) => Some(seg.segment(&SegmentInput {
-                stem: &frame.stem,
-                rgb: &frame.rgb,
-                depth: frame.depth.as_ref(),
-            })?),
-            _ => None,
-        };
-        // Pixels that may move: out of the camera-motion fit and of the noise estimate.
-        let movable = instances
-            .as_ref()
-            .filter(|inst| inst.ids.len() == (w * h) as usize)
-            .map(|inst| {
-                inst.ids
-                    .iter()
-                    .map(|id| {
-                        inst.classes
-                            .get(id)
-                            .is_some_and(|c| self.config.is_movable(c))
-                    })
-                    .collect::<Vec<bool>>()
-            });
-        let (flow_m, motion, flow) = match (partner, &mut self.flow) {
+        // The flow first: between the networks' frames it carries the last instances.
+        let flow = match (partner, &mut self.flow) {
             (Some(other), Some(estimator)) if self.config.variant.needs_flow() => {
                 if other.gray.dimensions() != (w, h) {
                     return Err(MotionError::Size(format!(
@@ -295,20 +341,50 @@ impl MotionRemoval {
                         frame.stem
                     )));
                 }
+                let flow_start = Instant::now();
                 let flow = estimator.flow(&frame.gray, &other.gray)?;
-                let (residual, motion) =
-                    self.residual(&frame, other.depth.as_ref(), &flow, movable.as_deref())?;
-                let fm = flow_mask(&residual, &self.config, movable.as_deref());
+                stages.flow = ms_since(flow_start);
                 // Frames between the pair: the flow over one frame is flow / frames.
                 let frames = frame.index as f64 - other.index as f64;
-                (
-                    Some(fm),
-                    motion,
-                    (frames != 0.0).then(|| (flow, (1.0 / frames) as f32)),
-                )
+                let per_frame = (frames != 0.0).then_some((1.0 / frames) as f32);
+                Some((other, flow, per_frame))
             }
-            _ => (None, None, None),
+            _ => None,
         };
+        let per_frame_flow = flow.as_ref().and_then(|(_, f, s)| s.map(|s| (f, s)));
+        let mut instances = None;
+        let mut segmented = false;
+        if self.config.variant.needs_instances() {
+            let carry_start = Instant::now();
+            match self.carried_instances(per_frame_flow) {
+                Some(carried) => {
+                    instances = Some(carried);
+                    stages.segment = ms_since(carry_start);
+                }
+                None => {
+                    instances = Some(self.segment(&frame, &mut stages)?);
+                    segmented = true;
+                }
+            }
+        }
+        let movable = self.movable_pixels(instances.as_ref(), w, h);
+        let mut flow_m = None;
+        let mut motion = None;
+        if let Some((other, field, _)) = &flow {
+            let residual_start = Instant::now();
+            let (residual, m) =
+                self.residual(&frame, other.depth.as_ref(), field, movable.as_deref())?;
+            stages.residual = ms_since(residual_start);
+            motion = m;
+            flow_m = Some(flow_mask(&residual, &self.config, movable.as_deref()));
+        }
+        if segmented {
+            self.schedule.since_segment = 0;
+        } else {
+            self.schedule.since_segment += 1;
+        }
+        self.last_instances = instances.clone();
+        let flow = flow.and_then(|(_, f, s)| s.map(|s| (f, s)));
         let config = if flow_m.is_none() && self.config.variant == Variant::SemanticFlow {
             // No flow partner yet: be conservative (see the module docs).
             MaskConfig {
@@ -346,15 +422,90 @@ impl MotionRemoval {
             );
         }
         let moving = dilate(&moving, w, h, self.config.dilation_px);
+        let ms = ms_since(start);
+        stages.decide = ms - stages.segment - stages.flow - stages.residual;
         Ok(MaskOutput {
             mask: moving.iter().map(|&m| if m { 255 } else { 0 }).collect(),
             instances,
             decisions,
             flow_mask: flow_m.map(|f: FlowMask| f.moving),
             motion,
-            ms: start.elapsed().as_secs_f64() * 1e3,
+            ms,
+            stages,
+            segmented,
             frame,
         })
+    }
+
+    /// The last frame's instances pulled along the flow, when the schedule skips the
+    /// networks this frame.
+    fn carried_instances(&self, flow: Option<(&FlowField, f32)>) -> Option<InstanceMap> {
+        if !self.schedule.skips() {
+            return None;
+        }
+        let (flow, scale) = flow?;
+        let last = self.last_instances.as_ref()?;
+        if (last.width, last.height) != (flow.width, flow.height) {
+            return None;
+        }
+        let ids = flow.pull_labels(&last.ids, scale);
+        let mut seen =
+            vec![false; usize::from(last.classes.keys().next_back().copied().unwrap_or(0)) + 1];
+        for &id in &ids {
+            if let Some(s) = seen.get_mut(usize::from(id)) {
+                *s = true;
+            }
+        }
+        let present: std::collections::BTreeSet<u16> = (0..seen.len())
+            .filter(|&id| seen[id])
+            .filter_map(|id| u16::try_from(id).ok())
+            .collect();
+        Some(InstanceMap {
+            width: last.width,
+            height: last.height,
+            classes: last
+                .classes
+                .iter()
+                .filter(|(id, _)| present.contains(id))
+                .map(|(id, c)| (*id, c.clone()))
+                .collect(),
+            tentative: last.tentative.intersection(&present).copied().collect(),
+            ids,
+        })
+    }
+
+    fn segment(
+        &mut self,
+        frame: &Frame,
+        stages: &mut StageTimes,
+    ) -> Result<InstanceMap, MotionError> {
+        let seg = self
+            .segmenter
+            .as_mut()
+            .ok_or_else(|| MotionError::Pipeline(format!("frame {}: no segmenter", frame.stem)))?;
+        let start = Instant::now();
+        let map = seg.segment(&SegmentInput {
+            stem: &frame.stem,
+            rgb: &frame.rgb,
+            depth: frame.depth.as_ref(),
+        })?;
+        stages.segment += ms_since(start);
+        Ok(map)
+    }
+
+    /// Pixels that may move: out of the camera-motion fit and of the noise estimate.
+    fn movable_pixels(&self, instances: Option<&InstanceMap>, w: u32, h: u32) -> Option<Vec<bool>> {
+        let inst = instances.filter(|inst| inst.ids.len() == (w * h) as usize)?;
+        Some(
+            inst.ids
+                .iter()
+                .map(|id| {
+                    inst.classes
+                        .get(id)
+                        .is_some_and(|c| self.config.is_movable(c))
+                })
+                .collect(),
+        )
     }
 
     fn residual(
@@ -392,17 +543,11 @@ impl MotionRemoval {
             }
             let est = estimate_motion(flow, &depth, &self.k, self.last_motion)?;
             self.last_motion = est.t_other_from_this;
-            let mut residual = rigid_residual(flow, &depth, &self.k, &est.t_other_from_this);
             // The partner's depth is the sensor's (given); SGBM or a network on the
             // partner would double the depth cost, so only the view test runs there.
             let other_depth = other_depth.filter(|_| self.depth_source == DepthSource::Given);
-            mask_occluded(
-                &mut residual,
-                &depth,
-                other_depth,
-                &self.k,
-                &est.t_other_from_this,
-            );
+            let residual =
+                visible_rigid_residual(flow, &depth, other_depth, &self.k, &est.t_other_from_this);
             return Ok((residual, Some(est)));
         }
         let DepthSource::Monocular(kind) = self.depth_source else {
@@ -464,6 +609,10 @@ impl MotionRemoval {
             .next()?;
         (support as f64 >= ORIENTED_MIN_SUPPORT * plain as f64).then_some(motion)
     }
+}
+
+fn ms_since(start: Instant) -> f64 {
+    start.elapsed().as_secs_f64() * 1e3
 }
 
 /// Grid samples of the flow as (from, to) point lists for model fitting, leaving out
@@ -881,6 +1030,99 @@ mod tests {
         m.push(Frame::from_rgb(0, "a".into(), 0.0, rgb.clone()))
             .unwrap();
         assert!(m.push(Frame::from_rgb(1, "b".into(), 0.1, rgb)).is_err());
+    }
+
+    /// A person-sized square that moves `SQUARE_STEP` px right per frame; logs which
+    /// frames it was asked to segment.
+    struct SlidingSquare(std::sync::Arc<std::sync::Mutex<Vec<usize>>>);
+
+    const SQUARE_STEP: u32 = 4;
+    const SQUARE_SIDE: u32 = 20;
+
+    fn square_x(frame: usize) -> u32 {
+        10 + SQUARE_STEP * frame as u32
+    }
+
+    impl Segmenter for SlidingSquare {
+        fn segment(&mut self, input: &SegmentInput<'_>) -> Result<InstanceMap, MotionError> {
+            let frame: usize = input
+                .stem
+                .parse()
+                .map_err(|_| MotionError::Pipeline("stem".into()))?;
+            if let Ok(mut log) = self.0.lock() {
+                log.push(frame);
+            }
+            let (w, h) = input.rgb.dimensions();
+            let mut map = InstanceMap::empty(w, h);
+            let x0 = square_x(frame);
+            map.add(
+                "person",
+                |_, _| true,
+                [x0, 20, x0 + SQUARE_SIDE, 20 + SQUARE_SIDE],
+            );
+            Ok(map)
+        }
+    }
+
+    /// The square's flow back to the previous frame (the background stands still).
+    struct SquareFlow;
+
+    impl FlowEstimator for SquareFlow {
+        fn flow(&mut self, from: &GrayImage, _to: &GrayImage) -> Result<FlowField, MotionError> {
+            let mut flow = FlowField::zeros(from.width(), from.height());
+            let frame = usize::from(from.as_raw()[0]);
+            let x0 = square_x(frame);
+            for y in 20..20 + SQUARE_SIDE {
+                for x in x0..x0 + SQUARE_SIDE {
+                    flow.data[2 * (y * from.width() + x) as usize] = -(SQUARE_STEP as f32);
+                }
+            }
+            Ok(flow)
+        }
+    }
+
+    #[test]
+    fn scheduled_networks_run_every_kth_frame_and_the_flow_carries_instances_between() {
+        let log = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let mut m = MotionRemoval::new(
+            MaskConfig::default(),
+            Intrinsics::guess(120, 80),
+            DepthSource::Monocular(MonoResidual::Homography),
+            FlowDirection::Backward,
+            1,
+            Some(Box::new(SlidingSquare(log.clone()))),
+            Some(Box::new(SquareFlow)),
+        )
+        .unwrap()
+        .with_schedule(SegmentSchedule::every(3));
+        let mut segmented = Vec::new();
+        for i in 0..8 {
+            let rgb = image::RgbImage::from_pixel(120, 80, image::Rgb([i as u8; 3]));
+            let out = m
+                .push(Frame::from_rgb(i, format!("{i}"), i as f64 / 30.0, rgb))
+                .unwrap()
+                .unwrap();
+            segmented.push(out.segmented);
+            // The square where it is in this frame, detected or carried.
+            let inst = out.instances.unwrap();
+            let at = |x: u32, y: u32| inst.ids[(y * 120 + x) as usize];
+            let x0 = square_x(i);
+            assert_ne!(at(x0 + 1, 30), 0, "frame {i}: square's left edge");
+            assert_ne!(at(x0 + SQUARE_SIDE - 2, 30), 0, "frame {i}: right edge");
+            // Behind the square the pulled labels trail by at most a step per carried
+            // frame (the background there has no flow of the square's to pull).
+            assert_eq!(at(x0 - 2 * SQUARE_STEP - 1, 30), 0, "frame {i}: trail");
+            assert_eq!(at(x0 + SQUARE_SIDE + 1, 30), 0, "frame {i}: ahead");
+            assert_eq!(
+                inst.classes.values().next().map(String::as_str),
+                Some("person")
+            );
+        }
+        assert_eq!(*log.lock().unwrap(), vec![0, 3, 6]);
+        assert_eq!(
+            segmented,
+            vec![true, false, false, true, false, false, true, false]
+        );
     }
 
     #[test]

@@ -11,8 +11,14 @@ use super::{Intrinsics, MotionError};
 use crate::bridge::vision::ffi;
 use crate::dataset::DepthImage;
 
-/// Sampling step of the correspondence grid, in pixels (~4800 points at 640x480).
+/// Sampling step of the grid of flow samples for the depth-free model fits, in pixels
+/// (~4800 points at 640x480).
 pub const SAMPLE_STEP: u32 = 8;
+/// About this many flow correspondences go into PnP, whatever the image size: six
+/// degrees of freedom are fixed by far fewer, and RANSAC's cost grows with the count
+/// (4800 samples took 12.8 ms of the 23 ms residual stage at 640x480; 1200, a 16 px
+/// grid there, are still hundreds of inliers with people on 40% of the view).
+pub const PNP_TARGET_SAMPLES: u32 = 1200;
 /// Border left out of sampling: flow is least reliable there.
 pub const SAMPLE_BORDER: u32 = 8;
 /// RANSAC settings: a 2 px reprojection tolerance suits DIS flow accuracy.
@@ -44,6 +50,12 @@ pub struct MotionEstimate {
     pub samples: usize,
 }
 
+/// The grid step giving about [`PNP_TARGET_SAMPLES`] samples on a w x h image.
+pub fn pnp_sample_step(w: u32, h: u32) -> u32 {
+    let area = f64::from(w) * f64::from(h);
+    ((area / f64::from(PNP_TARGET_SAMPLES)).sqrt() as u32).clamp(2, 64)
+}
+
 /// Estimates the motion from flow correspondences with depth; `prediction` is used
 /// when the geometric estimate fails.
 pub fn estimate_motion(
@@ -55,6 +67,7 @@ pub fn estimate_motion(
     let mut object = Vec::new();
     let mut image = Vec::new();
     let (w, h) = (flow.width, flow.height);
+    let step = pnp_sample_step(w, h);
     let mut y = SAMPLE_BORDER;
     while y + SAMPLE_BORDER < h {
         let mut x = SAMPLE_BORDER;
@@ -70,9 +83,9 @@ pub fn estimate_motion(
                 image.push(u2);
                 image.push(v2);
             }
-            x += SAMPLE_STEP;
+            x += step;
         }
-        y += SAMPLE_STEP;
+        y += step;
     }
     let samples = image.len() / 2;
     let fallback = MotionEstimate {

@@ -62,33 +62,7 @@ pub fn rigid_residual(
     k: &Intrinsics,
     t_other_from_this: &Isometry3<f64>,
 ) -> Residual {
-    let (w, h) = (flow.width, flow.height);
-    let mut data = vec![f32::NAN; (w * h) as usize];
-    for y in 0..h {
-        for x in 0..w {
-            let z = depth.get_pixel(x, y).0[0];
-            if z <= 0.0 || !z.is_finite() {
-                continue;
-            }
-            if let Some((tu, tv)) = rigid_target(
-                k,
-                t_other_from_this,
-                f64::from(x),
-                f64::from(y),
-                f64::from(z),
-            ) {
-                let (fx, fy) = flow.at(x, y);
-                let dx = f64::from(x) + f64::from(fx) - tu;
-                let dy = f64::from(y) + f64::from(fy) - tv;
-                data[(y * w + x) as usize] = (dx * dx + dy * dy).sqrt() as f32;
-            }
-        }
-    }
-    Residual {
-        width: w,
-        height: h,
-        data,
-    }
+    residual_pass(flow, depth, k, t_other_from_this, None)
 }
 
 /// A pixel is hidden in the other frame when the other frame's depth at its rigid target
@@ -98,61 +72,94 @@ pub const OCCLUSION_MARGIN_M: f64 = 0.1;
 /// ~8 cm in depth over a 0.1 s flow pair, well inside the margin at 1-4 m).
 pub const OCCLUSION_MARGIN_SHARE: f64 = 0.1;
 
-/// Marks unknown (NaN) the pixels that the other frame did not see: out of its view, or
-/// (with its depth) hidden: its depth where the camera motion puts the pixel is much
-/// nearer than the pixel would be.
+/// [`rigid_residual`] left unknown (NaN) on the pixels that the other frame did not
+/// see: out of its view, or (with its depth) hidden: its depth where the camera motion
+/// puts the pixel is much nearer than the pixel would be.
 /// Why: backward flow pairs t with t-gap, and a static pixel that a passer-by covered
 /// at t-gap has no correspondence there; DIS fills in the passer-by's motion, and the
 /// pixel (a seated person's sliver beside the passer-by) would read as moving.
-pub fn mask_occluded(
-    residual: &mut Residual,
+/// One pass for both: the back-projection and the motion are shared.
+pub fn visible_rigid_residual(
+    flow: &FlowField,
     depth: &DepthImage,
     other_depth: Option<&DepthImage>,
     k: &Intrinsics,
     t_other_from_this: &Isometry3<f64>,
-) {
-    let (w, h) = (residual.width, residual.height);
+) -> Residual {
+    let (w, h) = depth.dimensions();
+    let other = other_depth
+        .filter(|d| d.dimensions() == (w, h))
+        .map(|d| d.as_raw().as_slice());
+    residual_pass(flow, depth, k, t_other_from_this, Some(other))
+}
+
+/// The residual of every pixel with depth; with `view`, also NaN where the other frame
+/// did not see the pixel (`view` = `Some(other frame's depth, if known)`).
+fn residual_pass(
+    flow: &FlowField,
+    depth: &DepthImage,
+    k: &Intrinsics,
+    t_other_from_this: &Isometry3<f64>,
+    view: Option<Option<&[f32]>>,
+) -> Residual {
+    let (w, h) = (flow.width, flow.height);
+    let mut data = vec![f32::NAN; (w * h) as usize];
     if depth.dimensions() != (w, h) {
-        return;
+        return Residual {
+            width: w,
+            height: h,
+            data,
+        };
     }
-    let other_depth = other_depth.filter(|d| d.dimensions() == (w, h));
+    // q = R p + t with R as a matrix: far cheaper per pixel than a quaternion.
+    let r = t_other_from_this.rotation.to_rotation_matrix().into_inner();
+    let t = t_other_from_this.translation.vector;
+    let z_raw = depth.as_raw();
+    let (wi, hi) = (i64::from(w), i64::from(h));
     for y in 0..h {
+        let ry = (f64::from(y) - k.cy) / k.fy;
+        let row = (y * w) as usize;
         for x in 0..w {
-            let i = (y * w + x) as usize;
-            let z = depth.get_pixel(x, y).0[0];
-            if !residual.data[i].is_finite() || z <= 0.0 || !z.is_finite() {
+            let i = row + x as usize;
+            let z = z_raw[i];
+            if z <= 0.0 || !z.is_finite() {
                 continue;
             }
-            let p = Point3::new(
-                (f64::from(x) - k.cx) / k.fx * f64::from(z),
-                (f64::from(y) - k.cy) / k.fy * f64::from(z),
-                f64::from(z),
-            );
-            let q = t_other_from_this * p;
-            let predicted = q.z;
-            if predicted <= 1e-6 {
+            let z = f64::from(z);
+            let rx = (f64::from(x) - k.cx) / k.fx;
+            let p = Vector3::new(rx * z, ry * z, z);
+            let q = r * p + t;
+            if q.z <= 1e-6 {
                 continue;
             }
-            // Where the pixel was if static (its rigid target), not where the flow says:
-            // the flow of a pixel that was hidden is a guess.
-            let (u, v) = (
-                (k.fx * q.x / q.z + k.cx + 0.5) as i64,
-                (k.fy * q.y / q.z + k.cy + 0.5) as i64,
-            );
-            if u < 0 || v < 0 || u >= i64::from(w) || v >= i64::from(h) {
-                // Out of the other frame's view: DIS extrapolates the flow there.
-                residual.data[i] = f32::NAN;
-                continue;
+            let inv_z = 1.0 / q.z;
+            let (tu, tv) = (k.fx * q.x * inv_z + k.cx, k.fy * q.y * inv_z + k.cy);
+            if let Some(other) = view {
+                // Where the pixel was if static (its rigid target), not where the flow
+                // says: the flow of a pixel that was hidden is a guess.
+                let (u, v) = ((tu + 0.5) as i64, (tv + 0.5) as i64);
+                if tu + 0.5 < 0.0 || tv + 0.5 < 0.0 || u >= wi || v >= hi {
+                    // Out of the other frame's view: DIS extrapolates the flow there.
+                    continue;
+                }
+                if let Some(other) = other {
+                    let seen = f64::from(other[(v * wi + u) as usize]);
+                    let margin = OCCLUSION_MARGIN_M + OCCLUSION_MARGIN_SHARE * q.z;
+                    if seen > 0.0 && seen.is_finite() && seen < q.z - margin {
+                        continue;
+                    }
+                }
             }
-            let Some(other_depth) = other_depth else {
-                continue;
-            };
-            let seen = f64::from(other_depth.get_pixel(u as u32, v as u32).0[0]);
-            let margin = OCCLUSION_MARGIN_M + OCCLUSION_MARGIN_SHARE * predicted;
-            if seen > 0.0 && seen.is_finite() && seen < predicted - margin {
-                residual.data[i] = f32::NAN;
-            }
+            let (fx, fy) = (flow.data[2 * i], flow.data[2 * i + 1]);
+            let dx = f64::from(x) + f64::from(fx) - tu;
+            let dy = f64::from(y) + f64::from(fy) - tv;
+            data[i] = (dx * dx + dy * dy).sqrt() as f32;
         }
+    }
+    Residual {
+        width: w,
+        height: h,
+        data,
     }
 }
 

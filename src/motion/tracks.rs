@@ -503,25 +503,10 @@ impl Tracker {
 
     /// The previous frame's labels pulled into this frame along the flow.
     fn warp(&self, w: u32, h: u32, flow: Option<(&FlowField, f32)>) -> Vec<u16> {
-        let Some((flow, scale)) = flow.filter(|(f, _)| f.width == w && f.height == h) else {
-            return self.labels.clone();
-        };
-        let (wi, hi) = (w as i64, h as i64);
-        let mut out = vec![0u16; self.labels.len()];
-        for (i, o) in out.iter_mut().enumerate() {
-            let (x, y) = ((i as i64) % wi, (i as i64) / wi);
-            let (dx, dy) = (flow.data[2 * i] * scale, flow.data[2 * i + 1] * scale);
-            if !(dx.is_finite() && dy.is_finite()) {
-                continue;
-            }
-            // Nearest pixel (a cast is far cheaper than `round` per pixel; it is off by
-            // one only for targets left of or above the image, which are dropped anyway).
-            let (px, py) = ((x as f32 + dx + 0.5) as i64, (y as f32 + dy + 0.5) as i64);
-            if px >= 0 && py >= 0 && px < wi && py < hi {
-                *o = self.labels[(py * wi + px) as usize];
-            }
+        match flow.filter(|(f, _)| f.width == w && f.height == h) {
+            Some((flow, scale)) => flow.pull_labels(&self.labels, scale),
+            None => self.labels.clone(),
         }
-        out
     }
 }
 
