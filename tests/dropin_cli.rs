@@ -86,3 +86,49 @@ fn orbslam2_command_line_and_its_failures() {
     let saved = std::fs::read_to_string(broken.join("CameraTrajectory.txt")).unwrap();
     assert_eq!(saved.lines().count(), FRAMES / 2);
 }
+
+#[test]
+fn repeated_and_decreasing_time_stamps_warn_and_keep_every_pose() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = dir.path().join("seq");
+    let s = render_tum(TumPreset::Static, FRAMES, 6, &seq).unwrap();
+    let assoc_path = seq.join("associations.txt");
+    let mut lines: Vec<String> = std::fs::read_to_string(&assoc_path)
+        .unwrap()
+        .lines()
+        .map(str::to_string)
+        .collect();
+    // Line 9 takes line 8's stamps (a repeat); lines 15 and 16 trade places (a step back).
+    let stamps_of = |l: &str| -> (String, String) {
+        let f: Vec<&str> = l.split_whitespace().collect();
+        (f[0].to_string(), f[2].to_string())
+    };
+    let (rgb_t, depth_t) = stamps_of(&lines[8]);
+    let f: Vec<String> = lines[9].split_whitespace().map(str::to_string).collect();
+    lines[9] = format!("{rgb_t} {} {depth_t} {}", f[1], f[3]);
+    lines.swap(15, 16);
+    std::fs::write(&assoc_path, lines.join("\n") + "\n").unwrap();
+    let cwd = dir.path().join("run");
+    std::fs::create_dir_all(&cwd).unwrap();
+    let (ok, text) = rgbd_tum(
+        &cwd,
+        &[
+            "-",
+            &s.settings.to_string_lossy(),
+            &seq.to_string_lossy(),
+            &assoc_path.to_string_lossy(),
+        ],
+    );
+    assert!(ok, "{text}");
+    assert!(
+        text.contains("warning: the previous frame's time stamp repeated in 1 frame")
+            && text.contains(&format!("at {rgb_t}")),
+        "{text}"
+    );
+    assert!(
+        text.contains("warning: a time stamp earlier than the frame before in 1 frame"),
+        "{text}"
+    );
+    let traj = std::fs::read_to_string(cwd.join("CameraTrajectory.txt")).unwrap();
+    assert_eq!(traj.lines().count(), FRAMES, "every frame keeps its pose");
+}

@@ -4,7 +4,7 @@ fn main() -> std::process::ExitCode {
     match sfgslam::cli::main() {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", sfgslam::cli::error_line(&e));
             std::process::ExitCode::FAILURE
         }
     }

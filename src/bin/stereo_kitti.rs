@@ -8,7 +8,7 @@ fn main() -> std::process::ExitCode {
     match sfgslam::cli::run::run_stereo(&args) {
         Ok(_) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", sfgslam::cli::error_line(&e));
             std::process::ExitCode::FAILURE
         }
     }

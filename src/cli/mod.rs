@@ -52,3 +52,43 @@ pub fn main() -> anyhow::Result<()> {
         Command::Vocab(args) => vocab::run(&args),
     }
 }
+
+/// An error and its causes on one line, as `{:#}` prints them but without repeats: many
+/// of our errors already hold their cause's text ("{path}: {source}"), and `{:#}` would
+/// print it a second time.
+pub fn error_line(e: &anyhow::Error) -> String {
+    let mut line = e.to_string();
+    for cause in e.chain().skip(1) {
+        let text = cause.to_string();
+        if !line.contains(&text) {
+            line.push_str(": ");
+            line.push_str(&text);
+        }
+    }
+    line
+}
+
+#[cfg(test)]
+mod tests {
+    #[derive(Debug, thiserror::Error)]
+    #[error("{path}: {source}")]
+    struct Wrapped {
+        path: String,
+        source: std::io::Error,
+    }
+
+    #[test]
+    fn error_line_names_each_cause_once() {
+        let io = std::io::Error::new(std::io::ErrorKind::NotFound, "no such file");
+        let e = anyhow::Error::new(Wrapped {
+            path: "a/b.png".into(),
+            source: io,
+        })
+        .context("frame 3");
+        assert_eq!(super::error_line(&e), "frame 3: a/b.png: no such file");
+        assert_eq!(
+            format!("{e:#}"),
+            "frame 3: a/b.png: no such file: no such file"
+        );
+    }
+}

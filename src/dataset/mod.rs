@@ -129,6 +129,45 @@ impl Sequence {
     pub fn stamps(&self) -> Vec<f64> {
         self.frames.iter().map(|f| f.stamp).collect()
     }
+
+    /// What is wrong with the time stamps, for warnings: frames that repeat the previous
+    /// frame's stamp, and frames earlier than the one before. Neither stops a run (every
+    /// frame is tracked, in input order, as ORB-SLAM2 does), but both reach the
+    /// trajectory file, where evaluation tools match poses by stamp.
+    pub fn stamp_warnings(&self) -> Vec<String> {
+        let mut repeated: Vec<&FrameRecord> = Vec::new();
+        let mut earlier: Vec<&FrameRecord> = Vec::new();
+        for pair in self.frames.windows(2) {
+            if pair[1].stamp == pair[0].stamp {
+                repeated.push(&pair[1]);
+            } else if pair[1].stamp < pair[0].stamp {
+                earlier.push(&pair[1]);
+            }
+        }
+        let describe = |frames: &[&FrameRecord], what: &str, consequence: &str| {
+            frames.first().map(|first| {
+                format!(
+                    "{what} in {} frame{} (first: {} at {:.6}); {consequence}",
+                    frames.len(),
+                    if frames.len() == 1 { "" } else { "s" },
+                    first.image.display(),
+                    first.stamp
+                )
+            })
+        };
+        describe(
+            &repeated,
+            "the previous frame's time stamp repeated",
+            "their poses share a stamp in the trajectory",
+        )
+        .into_iter()
+        .chain(describe(
+            &earlier,
+            "a time stamp earlier than the frame before",
+            "the trajectory is in input order, not time order",
+        ))
+        .collect()
+    }
 }
 
 /// The on-disk layouts [`open`] recognises.

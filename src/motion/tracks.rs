@@ -459,10 +459,16 @@ impl Tracker {
             }
             _ => None,
         };
+        let mut track_of_id: Vec<Option<usize>> = vec![None; n_ids];
+        for (&id, &t) in &new_of_inst {
+            if let Some(slot) = track_of_id.get_mut(id as usize) {
+                *slot = Some(t);
+            }
+        }
         let mut labels = vec![0u16; len];
         for i in 0..len {
-            let id = inst.ids[i];
-            if let Some(&t) = new_of_inst.get(&id) {
+            let id = inst.ids[i] as usize;
+            if let Some(t) = track_of_id.get(id).copied().flatten() {
                 // The track's decision replaces the frame's own (fuse painted it).
                 labels[i] = t as u16 + 1;
                 mask[i] = masked[t];

@@ -100,6 +100,8 @@ pub struct RunSummary {
     pub out: PathBuf,
     /// Exceptions the core's worker threads caught and survived (also in stats.json).
     pub worker_errors: Vec<String>,
+    /// Problems of the input that did not stop the run (time stamps out of order).
+    pub input_warnings: Vec<String>,
 }
 
 impl RunSummary {
@@ -115,8 +117,9 @@ impl RunSummary {
             100.0 * self.masked_share,
             self.out.display()
         ) + &self
-            .worker_errors
+            .input_warnings
             .iter()
+            .chain(&self.worker_errors)
             .map(|e| format!("\nwarning: {e}"))
             .collect::<String>()
     }
@@ -402,6 +405,7 @@ fn run_sequence(
         .take(opts.max_frames.unwrap_or(usize::MAX))
         .collect();
     let stamps: Vec<f64> = frames.iter().map(|f| f.stamp).collect();
+    let input_warnings = seq.stamp_warnings();
 
     let result = (|| -> Result<(), RunError> {
         let mut done = 0usize;
@@ -456,6 +460,7 @@ fn run_sequence(
         },
         out: opts.out.clone(),
         worker_errors: runner.system.worker_errors(),
+        input_warnings,
     })
 }
 
