@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use cxx::UniquePtr;
-use nalgebra::{Matrix3, Matrix4, Rotation3, Translation3, UnitQuaternion};
+use nalgebra::{Matrix3, Matrix4, Translation3};
 use serde::Serialize;
 
 use crate::bridge::features::ffi::{CameraConfig, OrbConfig};
@@ -193,7 +193,7 @@ pub struct System {
 fn pose_from_row_major(m: &[f64; 16]) -> Pose {
     let m = Matrix4::from_row_slice(m);
     let r: Matrix3<f64> = m.fixed_view::<3, 3>(0, 0).into_owned();
-    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix(&r));
+    let q = crate::trajectory::quaternion_from_matrix(&r);
     Pose::from_parts(Translation3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]), q)
 }
 

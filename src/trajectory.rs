@@ -125,7 +125,7 @@ impl Trajectory {
                 continue;
             }
             let v = numbers(path, i + 1, line, 8)?;
-            let q = UnitQuaternion::from_quaternion(Quaternion::new(v[7], v[4], v[5], v[6]));
+            let q = unit_quaternion(path, i + 1, Quaternion::new(v[7], v[4], v[5], v[6]))?;
             traj.push(
                 v[0],
                 Isometry3::from_parts(Translation3::new(v[1], v[2], v[3]), q),
@@ -145,7 +145,7 @@ impl Trajectory {
             }
             let v = numbers(path, i + 1, line, 12)?;
             let r = Matrix3::new(v[0], v[1], v[2], v[4], v[5], v[6], v[8], v[9], v[10]);
-            let rot = UnitQuaternion::from_matrix(&r);
+            let rot = rotation_block(path, i + 1, &r)?;
             let stamp = traj.len() as f64;
             traj.push(
                 stamp,
@@ -180,11 +180,7 @@ impl Trajectory {
             }
             let v: Vec<f64> = line
                 .split(',')
-                .map(|t| {
-                    let t = t.trim();
-                    t.parse::<f64>()
-                        .map_err(|_| err(format!("not a number: {t:?}")))
-                })
+                .map(|t| parse_finite(t.trim()).map_err(err))
                 .collect::<Result<_, _>>()?;
             if v.len() < EUROC_POSE_COLUMNS {
                 return Err(err(format!(
@@ -192,7 +188,7 @@ impl Trajectory {
                     v.len()
                 )));
             }
-            let q = UnitQuaternion::from_quaternion(Quaternion::new(v[4], v[5], v[6], v[7]));
+            let q = unit_quaternion(path, i + 1, Quaternion::new(v[4], v[5], v[6], v[7]))?;
             traj.push(
                 v[0] / NANOS_PER_SECOND,
                 Isometry3::from_parts(Translation3::new(v[1], v[2], v[3]), q),
@@ -276,10 +272,7 @@ fn numbers(
     }
     let v: Vec<f64> = text
         .split_whitespace()
-        .map(|t| {
-            t.parse::<f64>()
-                .map_err(|_| err(format!("not a number: {t:?}")))
-        })
+        .map(|t| parse_finite(t).map_err(err))
         .collect::<Result<_, _>>()?;
     if v.len() != expected {
         return Err(err(format!(
@@ -290,9 +283,89 @@ fn numbers(
     Ok(v)
 }
 
+/// A number that is finite: NaN or infinity in a pose would poison every metric.
+fn parse_finite(t: &str) -> Result<f64, String> {
+    match t.parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        Ok(_) => Err(format!("not a finite number: {t:?}")),
+        Err(_) => Err(format!("not a number: {t:?}")),
+    }
+}
+
+/// Shortest quaternion taken as an orientation (written ones are unit to ~1e-9).
+const MIN_QUATERNION_NORM: f64 = 1e-6;
+/// Largest |R^T R - I| entry taken as a rotation: files written with 6-9 digits are
+/// orthonormal to ~1e-6; a matrix off by more is not a pose.
+const ROTATION_TOLERANCE: f64 = 1e-3;
+
+fn unit_quaternion(
+    path: &Path,
+    line: usize,
+    q: Quaternion<f64>,
+) -> Result<UnitQuaternion<f64>, TrajectoryError> {
+    if q.norm() < MIN_QUATERNION_NORM {
+        return Err(TrajectoryError::Parse {
+            path: path.to_path_buf(),
+            line,
+            message: "the quaternion is zero".into(),
+        });
+    }
+    Ok(UnitQuaternion::from_quaternion(q))
+}
+
+fn rotation_block(
+    path: &Path,
+    line: usize,
+    r: &Matrix3<f64>,
+) -> Result<UnitQuaternion<f64>, TrajectoryError> {
+    let off = (r.transpose() * r - Matrix3::identity()).abs().max();
+    if !(off <= ROTATION_TOLERANCE) || r.determinant() <= 0.0 {
+        return Err(TrajectoryError::Parse {
+            path: path.to_path_buf(),
+            line,
+            message: format!("the 3x3 block is not a rotation (|R^T R - I| = {off:.3e})"),
+        });
+    }
+    Ok(quaternion_from_matrix(r))
+}
+
+/// The rotation nearest to `r`, with a bounded number of iterations: nalgebra's
+/// `from_matrix` iterates until it converges, which a matrix holding NaN never does.
+pub fn quaternion_from_matrix(r: &Matrix3<f64>) -> UnitQuaternion<f64> {
+    const MAX_ITERATIONS: usize = 100;
+    UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_eps(
+        r,
+        f64::EPSILON,
+        MAX_ITERATIONS,
+        nalgebra::Rotation3::identity(),
+    ))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn malformed_poses_are_errors_naming_the_line() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("t.txt");
+        let kitti = "1 0 0 0 0 1 0 0 0 0 1 0\n1 0 0 0 0 1 0 0 0 0.1e308 1 0\n";
+        std::fs::write(&path, kitti).unwrap();
+        let e = Trajectory::read_kitti(&path).unwrap_err().to_string();
+        assert!(e.contains("t.txt:2") && e.contains("not a rotation"), "{e}");
+        std::fs::write(&path, "0 1 2 3 nan 0 0 1\n").unwrap();
+        let e = Trajectory::read_tum(&path).unwrap_err().to_string();
+        assert!(
+            e.contains("t.txt:1") && e.contains("not a finite number"),
+            "{e}"
+        );
+        std::fs::write(&path, "0 1 2 3 0 0 0 0\n").unwrap();
+        let e = Trajectory::read_tum(&path).unwrap_err().to_string();
+        assert!(e.contains("quaternion is zero"), "{e}");
+        // A NaN matrix gives a (meaningless) rotation instead of an endless loop.
+        let q = quaternion_from_matrix(&Matrix3::from_element(f64::NAN));
+        assert!(q.coords.iter().all(|c| c.is_finite() || c.is_nan()));
+    }
 
     #[test]
     fn tum_and_kitti_round_trip() {

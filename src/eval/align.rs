@@ -2,7 +2,7 @@
 //! uses it: the estimate's positions are fitted onto the reference's, then the estimate
 //! is scaled (translations only: its rotations stay rotations) and moved rigidly.
 
-use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix3, Translation3, Vector3};
 
 use super::EvalError;
 use crate::trajectory::Trajectory;
@@ -125,7 +125,7 @@ pub fn align_trajectory(
     }
     let rigid = Isometry3::from_parts(
         Translation3::from(sim.translation),
-        UnitQuaternion::from_matrix(&sim.rotation),
+        crate::trajectory::quaternion_from_matrix(&sim.rotation),
     );
     for p in &mut estimate.poses {
         *p = rigid * *p;
@@ -136,6 +136,7 @@ pub fn align_trajectory(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::UnitQuaternion;
 
     #[test]
     fn recovers_a_known_similarity() {
