@@ -393,31 +393,42 @@ pub fn contact_band(inst: &InstanceMap, config: &MaskConfig, r: u32) -> Option<V
         return None;
     }
     let is_movable = |id: u16| movable.get(id as usize).copied().unwrap_or(false);
-    // Bounding box of each movable instance.
-    let mut boxes: std::collections::BTreeMap<u16, [usize; 4]> = Default::default();
-    for (i, &id) in inst.ids.iter().enumerate() {
-        if is_movable(id) {
-            let (x, y) = (i % w, i / w);
-            let b = boxes.entry(id).or_insert([x, y, x, y]);
-            *b = [b[0].min(x), b[1].min(y), b[2].max(x), b[3].max(y)];
+    // Bounding box of each movable instance (a dense table: this runs on every pixel).
+    let mut boxes: Vec<Option<[usize; 4]>> = vec![None; n_ids];
+    for (y, row) in inst.ids.chunks_exact(w).enumerate() {
+        for (x, &id) in row.iter().enumerate() {
+            if is_movable(id) {
+                let b = boxes[id as usize].get_or_insert([x, y, x, y]);
+                *b = [b[0].min(x), b[1].min(y), b[2].max(x), b[3].max(y)];
+            }
         }
     }
     let r = r as usize;
     let mut band = vec![false; w * h];
-    for (&id, b) in &boxes {
+    for (id, b) in boxes
+        .iter()
+        .enumerate()
+        .filter_map(|(id, b)| Some((id as u16, (*b)?)))
+    {
         // The instance dilated by r inside its box grown by r.
         let (x0, y0) = (b[0].saturating_sub(r), b[1].saturating_sub(r));
         let (x1, y1) = ((b[2] + r).min(w - 1), (b[3] + r).min(h - 1));
         let (bw, bh) = (x1 - x0 + 1, y1 - y0 + 1);
-        let local: Vec<bool> = (0..bw * bh)
-            .map(|j| inst.ids[(y0 + j / bw) * w + x0 + j % bw] == id)
-            .collect();
+        let mut local = vec![false; bw * bh];
+        for (yy, dst) in local.chunks_exact_mut(bw).enumerate() {
+            let start = (y0 + yy) * w + x0;
+            for (d, &src) in dst.iter_mut().zip(&inst.ids[start..start + bw]) {
+                *d = src == id;
+            }
+        }
         let grown = dilate(&local, bw as u32, bh as u32, r as u32);
-        for (j, _) in grown.iter().enumerate().filter(|(_, &g)| g) {
-            let i = (y0 + j / bw) * w + x0 + j % bw;
-            let other = inst.ids[i];
-            if other != id && is_movable(other) {
-                band[i] = true;
+        for (yy, g_row) in grown.chunks_exact(bw).enumerate() {
+            let start = (y0 + yy) * w + x0;
+            for (xx, _) in g_row.iter().enumerate().filter(|(_, &g)| g) {
+                let other = inst.ids[start + xx];
+                if other != id && is_movable(other) {
+                    band[start + xx] = true;
+                }
             }
         }
     }
