@@ -319,7 +319,7 @@ fn rotation_block(
     r: &Matrix3<f64>,
 ) -> Result<UnitQuaternion<f64>, TrajectoryError> {
     let off = (r.transpose() * r - Matrix3::identity()).abs().max();
-    if !(off <= ROTATION_TOLERANCE) || r.determinant() <= 0.0 {
+    if off.is_nan() || off > ROTATION_TOLERANCE || r.determinant() <= 0.0 {
         return Err(TrajectoryError::Parse {
             path: path.to_path_buf(),
             line,
