@@ -673,6 +673,23 @@ pub fn stereo_depth(
     DepthImage::from_raw(w, h, data).ok_or_else(|| MotionError::Size("disparity buffer".into()))
 }
 
+/// Nice value of the mask thread (tracking and local mapping keep the default 0). On a
+/// machine with fewer cores than busy threads the scheduler then gives the core to
+/// tracking first and the masks take the rest; the bounded queue still keeps the masks
+/// at most [`QUEUE_CAPACITY`] frames ahead, so tracking never runs without its mask.
+pub const MASK_THREAD_NICE: i32 = 5;
+
+/// Lowers the calling thread's priority to [`MASK_THREAD_NICE`] (Linux: the nice value
+/// is per thread). Failing to is harmless: the masks are the same, only the sharing of
+/// the cores changes.
+fn lower_thread_priority() {
+    // SAFETY: gettid and setpriority take no pointers and cannot touch memory.
+    unsafe {
+        let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
+        libc::setpriority(libc::PRIO_PROCESS, tid, MASK_THREAD_NICE);
+    }
+}
+
 /// The mask thread: frames in through a bounded queue, masks out in order.
 pub struct Pipeline {
     input: Option<SyncSender<Frame>>,
@@ -687,6 +704,7 @@ pub fn spawn(mut removal: MotionRemoval) -> Pipeline {
     let worker = std::thread::Builder::new()
         .name("motion-removal".into())
         .spawn(move || {
+            lower_thread_priority();
             for frame in in_rx {
                 match removal.push(frame) {
                     Ok(Some(out)) => {
