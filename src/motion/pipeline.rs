@@ -383,7 +383,10 @@ impl MotionRemoval {
         } else {
             self.schedule.since_segment += 1;
         }
-        self.last_instances = instances.clone();
+        if self.schedule.every > 1 {
+            // Only a schedule that skips frames carries them (a full map per frame).
+            self.last_instances = instances.clone();
+        }
         let flow = flow.and_then(|(_, f, s)| s.map(|s| (f, s)));
         let config = if flow_m.is_none() && self.config.variant == Variant::SemanticFlow {
             // No flow partner yet: be conservative (see the module docs).
@@ -456,20 +459,22 @@ impl MotionRemoval {
                 *s = true;
             }
         }
-        let present: std::collections::BTreeSet<u16> = (0..seen.len())
-            .filter(|&id| seen[id])
-            .filter_map(|id| u16::try_from(id).ok())
-            .collect();
+        let present = |id: &u16| seen.get(usize::from(*id)).copied().unwrap_or(false);
         Some(InstanceMap {
             width: last.width,
             height: last.height,
             classes: last
                 .classes
                 .iter()
-                .filter(|(id, _)| present.contains(id))
+                .filter(|(id, _)| present(id))
                 .map(|(id, c)| (*id, c.clone()))
                 .collect(),
-            tentative: last.tentative.intersection(&present).copied().collect(),
+            tentative: last
+                .tentative
+                .iter()
+                .copied()
+                .filter(|id| present(id))
+                .collect(),
             ids,
         })
     }
