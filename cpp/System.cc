@@ -141,7 +141,15 @@ std::vector<std::string> System::GetWorkerErrors() const {
 }
 
 std::vector<StampedPose> System::GetKeyFrameTrajectory() {
+  std::lock_guard<std::mutex> lock(mpMap->mMutexMapUpdate);
   std::vector<StampedPose> out;
+  // The maps before a reset first: their keyframes are older than every one in the map.
+  for (const FrozenKeyFrame& f : mpTracker->mFrozenKeyFrames) {
+    StampedPose p;
+    p.stamp = f.stamp;
+    p.Twc = f.Twc;
+    out.push_back(p);
+  }
   for (KeyFrame* kf : mpMap->GetAllKeyFrames()) {
     if (kf->isBad()) continue;
     StampedPose p;

@@ -60,7 +60,7 @@ class System {
   // Every input frame, through its reference keyframe (walking the spanning tree for
   // culled ones); lost frames repeat the last pose and are flagged.
   std::vector<StampedPose> GetCameraTrajectory();
-  // The keyframes still in the map, by id.
+  // The keyframes of the maps discarded by resets, then those still in the map, by id.
   std::vector<StampedPose> GetKeyFrameTrajectory();
   // The loops closed so far.
   std::vector<LoopEvent> GetLoops();

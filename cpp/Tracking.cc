@@ -238,7 +238,9 @@ void Tracking::Record() {
 
 void Tracking::StereoInitialization() {
   if (mCurrentFrame.N - mCurrentFrame.nMasked <= kMinInitKeyPoints) return;
-  mCurrentFrame.SetPose(Eigen::Matrix4d::Identity());
+  // Metric depth: the anchored pose needs no rescaling, the points follow the frame's pose.
+  mCurrentFrame.SetPose(mbAnchored ? mAnchorTcw : Eigen::Matrix4d::Identity());
+  mbAnchored = false;
   mCurrentFrame.ComputeBoW(*mpVocabulary);
   KeyFrame* kf = new KeyFrame(mCurrentFrame, mpMap, mpMap->NextKeyFrameId());
   mpMap->AddKeyFrame(kf);
@@ -594,6 +596,7 @@ void Tracking::Reset() {
   mpLoopCloser->RequestReset();
   std::lock_guard<std::mutex> lock(mpMap->mMutexMapUpdate);
   // Freeze the poses recorded so far: their keyframes are about to go.
+  const FrameRecord* lastTracked = nullptr;
   for (FrameRecord& r : mRecords) {
     if (!r.ref) continue;
     KeyFrame* kf = r.ref;
@@ -604,10 +607,22 @@ void Tracking::Reset() {
     }
     r.Tcr = r.Tcr * Trw * kf->GetPose();
     r.ref = nullptr;
-    // The new map has a new origin: the old poses stay as KITTI lines but, as in
-    // ORB-SLAM2, are no longer part of the tracked trajectory.
-    r.lost = true;
+    if (!r.lost) lastTracked = &r;
   }
+  // Unlike ORB-SLAM2, the poses before the reset stay in the trajectory, and the next map
+  // is anchored at the last of them (see mbAnchored).
+  if (lastTracked) {
+    mbAnchored = true;
+    mAnchorTcw = lastTracked->Tcr;
+    const float depth =
+        mpReferenceKF && !mpReferenceKF->isBad() ? mpReferenceKF->ComputeSceneMedianDepth(kMedianQuantile) : 0;
+    if (depth > 0) mAnchorDepth = depth;
+  }
+  for (KeyFrame* kf : mpMap->GetAllKeyFrames()) {
+    if (kf->isBad()) continue;
+    mFrozenKeyFrames.push_back({kf->mTimeStamp, kf->GetPoseInverse()});
+  }
+  mnResets++;
   mpMap->clear();
   mState = NO_IMAGES_YET;
   mLastFrame = Frame();
@@ -619,6 +634,20 @@ void Tracking::Reset() {
   mbVelocity = false;
   mnLastRelocFrameId = -1;
   ResetMonocularInitializer();
+}
+
+void Tracking::AnchorInitialMap(KeyFrame* first, KeyFrame* second) {
+  // The new map was built with `first` at the origin: move it to the anchor, Tcw' = Tcw Ta,
+  // Xw' = Ta^-1 Xw.
+  const Eigen::Matrix3d Rwa = mAnchorTcw.block<3, 3>(0, 0).transpose();
+  const Eigen::Vector3d twa = -Rwa * mAnchorTcw.block<3, 1>(0, 3);
+  for (KeyFrame* kf : {first, second})
+    if (kf) kf->SetPose(kf->GetPose() * mAnchorTcw);
+  for (MapPoint* mp : mpMap->GetAllMapPoints()) {
+    mp->SetWorldPos(Rwa * mp->GetWorldPos() + twa);
+    mp->UpdateNormalAndDepth();
+  }
+  mbAnchored = false;
 }
 
 void Tracking::ResetMonocularInitializer() {
@@ -724,8 +753,9 @@ void Tracking::CreateInitialMapMonocular(const Eigen::Matrix3d& R21, const Eigen
     ResetMonocularInitializer();
     return;
   }
-  // Scale: median scene depth 1 (the monocular map's unit).
-  const double invMedianDepth = 1.0 / medianDepth;
+  // Scale: median scene depth 1 (the monocular map's unit), or after a reset the old map's
+  // median depth, so that the unit carries over roughly.
+  const double invMedianDepth = (mbAnchored ? mAnchorDepth : 1.0) / medianDepth;
   Eigen::Matrix4d Tc2w = kfCur->GetPose();
   Tc2w.block<3, 1>(0, 3) *= invMedianDepth;
   kfCur->SetPose(Tc2w);
@@ -733,6 +763,10 @@ void Tracking::CreateInitialMapMonocular(const Eigen::Matrix3d& R21, const Eigen
     if (!mp) continue;
     mp->SetWorldPos(mp->GetWorldPos() * invMedianDepth);
     mp->UpdateNormalAndDepth();  // the scale-invariance distances scale with the map
+  }
+  if (mbAnchored) {
+    AnchorInitialMap(kfIni, kfCur);
+    Tc2w = kfCur->GetPose();
   }
 
   mpLocalMapper->InsertKeyFrame(kfIni);

@@ -49,6 +49,12 @@ struct FrameRecord {
   bool lost = true;
 };
 
+// A keyframe of a map that a reset discarded, frozen at its last pose.
+struct FrozenKeyFrame {
+  double stamp = 0;
+  Eigen::Matrix4d Twc = Eigen::Matrix4d::Identity();
+};
+
 class Tracking {
  public:
   enum State { SYSTEM_NOT_READY = -1, NO_IMAGES_YET = 0, NOT_INITIALIZED = 1, OK = 2, LOST = 3 };
@@ -70,6 +76,9 @@ class Tracking {
   int mnMatchesInliers = 0;
   bool mbNewKeyFrame = false;  // set when the last frame created a keyframe
   std::vector<FrameRecord> mRecords;
+  // The keyframes of the maps before each reset, oldest first.
+  std::vector<FrozenKeyFrame> mFrozenKeyFrames;
+  int mnResets = 0;
 
  private:
   void Track();
@@ -95,6 +104,7 @@ class Tracking {
   void CreateNewKeyFrame();
   int DiscardOutliers();
   void Reset();
+  void AnchorInitialMap(KeyFrame* first, KeyFrame* second);
   void Record();
 
   SystemSettings mSettings;
@@ -121,6 +131,12 @@ class Tracking {
   Eigen::Matrix4d mVelocity = Eigen::Matrix4d::Identity();
   bool mbVelocity = false;
   int mMaxFrames = 30;
+  // After a reset the next map starts at the last tracked pose (and, monocular, at the
+  // old map's scene depth), so the trajectory goes on in one frame instead of restarting
+  // at the origin.
+  bool mbAnchored = false;
+  Eigen::Matrix4d mAnchorTcw = Eigen::Matrix4d::Identity();
+  double mAnchorDepth = 1.0;
 };
 
 }  // namespace sfgslam

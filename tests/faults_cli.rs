@@ -1,8 +1,8 @@
 //! Faults a user meets, through `sfgslam run` (the reliability issue's list): each gives
 //! a clear error naming the file and the problem, never a panic or a crash, and a run
-//! that has started keeps the trajectory it has. Missing and corrupt images, a depth
-//! image of the wrong size, a blackout and cut vocabularies are tested beside their
-//! readers (`slam_rgbd`, `vocab_roundtrip`); time stamps in `dropin_cli`.
+//! that has started keeps the trajectory it has. Missing and corrupt images, black and
+//! saturated frames, non-finite depth and cut vocabularies are tested beside their
+//! readers (`slam_rgbd`, `motion_synth`, `vocab_roundtrip`); time stamps in `dropin_cli`.
 
 #[path = "support/cli.rs"]
 mod cli;
@@ -45,6 +45,25 @@ fn no_panic(text: &str) {
     );
 }
 
+/// `yaml` with the line of `key` replaced by `key: value`.
+fn with_setting(yaml: &str, key: &str, value: &str) -> String {
+    yaml.lines()
+        .map(|l| {
+            if l.starts_with(key) {
+                format!("{key}: {value}\n")
+            } else {
+                format!("{l}\n")
+            }
+        })
+        .collect()
+}
+
+fn poses(path: &Path) -> usize {
+    sfgslam::trajectory::Trajectory::read_tum(path)
+        .unwrap()
+        .len()
+}
+
 #[test]
 fn bad_settings_values_name_the_key_and_line() {
     let dir = tempfile::tempdir().unwrap();
@@ -57,18 +76,8 @@ fn bad_settings_values_name_the_key_and_line() {
         ("ORBextractor.nFeatures", "0", ">= 1"),
     ] {
         let line = yaml.lines().position(|l| l.starts_with(key)).unwrap() + 1;
-        let bad: String = yaml
-            .lines()
-            .map(|l| {
-                if l.starts_with(key) {
-                    format!("{key}: {value}\n")
-                } else {
-                    format!("{l}\n")
-                }
-            })
-            .collect();
         let path = dir.path().join("bad.yaml");
-        std::fs::write(&path, bad).unwrap();
+        std::fs::write(&path, with_setting(&yaml, key, value)).unwrap();
         let (ok, text) = rgbd(
             &path,
             &seq,
@@ -84,6 +93,47 @@ fn bad_settings_values_name_the_key_and_line() {
         );
         no_panic(&text);
     }
+}
+
+/// An absurd feature budget is not an error (ORB-SLAM2 takes it too): the extractor
+/// finds what FAST finds, and the run ends normally.
+#[test]
+fn an_absurd_feature_budget_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = dir.path().join("seq");
+    let s = render_tum(TumPreset::Static, FRAMES, 5, &seq).unwrap();
+    let yaml = std::fs::read_to_string(&s.settings).unwrap();
+    let path = dir.path().join("huge.yaml");
+    let huge = with_setting(&yaml, "ORBextractor.nFeatures", "100000000");
+    std::fs::write(&path, huge).unwrap();
+    let out = dir.path().join("out");
+    let (ok, text) = rgbd(&path, &seq, &out, &["--motion-removal", "off"]);
+    assert!(ok, "{text}");
+    assert_eq!(poses(&out.join("CameraTrajectory.txt")), FRAMES, "{text}");
+}
+
+/// A depth image of another size than the settings' camera stops the run with an error
+/// naming the file and both sizes; the frames before it keep their poses.
+#[test]
+fn a_depth_image_of_the_wrong_size_is_named_and_the_trajectory_kept() {
+    const BAD: usize = 8;
+    let dir = tempfile::tempdir().unwrap();
+    let seq = dir.path().join("seq");
+    let s = render_tum(TumPreset::Static, FRAMES, 6, &seq).unwrap();
+    let depth = seq.join("depth").join(format!("{}.png", s.stems[BAD]));
+    image::ImageBuffer::<image::Luma<u16>, _>::from_pixel(320, 240, image::Luma([5000]))
+        .save(&depth)
+        .unwrap();
+    let out = dir.path().join("out");
+    let (ok, text) = rgbd(&s.settings, &seq, &out, &["--motion-removal", "off"]);
+    assert!(!ok, "{text}");
+    assert!(
+        text.contains(&depth.display().to_string()) && text.contains("320x240"),
+        "{text}"
+    );
+    assert!(text.contains("640x480"), "{text}");
+    no_panic(&text);
+    assert_eq!(poses(&out.join("CameraTrajectory.txt")), BAD);
 }
 
 #[test]

@@ -6,6 +6,7 @@
 
 use std::collections::BTreeMap;
 
+use sfgslam::dataset::frame::Frame;
 use sfgslam::dataset::tum;
 use sfgslam::motion::flow::{DisFlow, DisPreset};
 use sfgslam::motion::pipeline::{
@@ -40,7 +41,13 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn score(summary: &SynthSummary, variant: Variant) -> Scores {
-    score_with(summary, variant, DepthSource::Given, TrackConfig::default())
+    score_with(
+        summary,
+        variant,
+        DepthSource::Given,
+        TrackConfig::default(),
+        |_| {},
+    )
 }
 
 fn score_with(
@@ -48,6 +55,7 @@ fn score_with(
     variant: Variant,
     depth: DepthSource,
     tracks: TrackConfig,
+    edit: fn(&mut Frame),
 ) -> Scores {
     let settings = Settings::load(&summary.settings).unwrap();
     let seq = tum::open_associations(
@@ -83,7 +91,8 @@ fn score_with(
         static_flags: BTreeMap::new(),
     };
     for rec in &seq.frames {
-        let frame = rec.load(settings.depth_map_factor).unwrap();
+        let mut frame = rec.load(settings.depth_map_factor).unwrap();
+        edit(&mut frame);
         let out = removal.push(frame).unwrap().unwrap();
         if rec.index == 0 {
             continue; // no flow partner yet
@@ -158,6 +167,48 @@ fn walking_static_masks_match_ground_truth() {
     check_preset(TumPreset::WalkingStatic, 14);
 }
 
+/// NaN, +Inf and -Inf depth (bands at the image's sides and top) are no depth: the
+/// pipeline does not fail, the walkers are still masked and the seated person is not.
+#[test]
+fn non_finite_depth_is_no_depth() {
+    let dir = tempfile::tempdir().unwrap();
+    let summary = render_tum(TumPreset::WalkingXyz, FRAMES, 7, dir.path()).unwrap();
+    let poison = |frame: &mut Frame| {
+        let depth = frame.depth.as_mut().unwrap();
+        let (w, _) = depth.dimensions();
+        for (x, y, d) in depth.enumerate_pixels_mut() {
+            if x < 60 {
+                d.0[0] = f32::NAN;
+            } else if x >= w - 60 {
+                d.0[0] = f32::INFINITY;
+            } else if y < 40 {
+                d.0[0] = f32::NEG_INFINITY;
+            }
+        }
+    };
+    let clean = score(&summary, Variant::SemanticFlow);
+    let poisoned = score_with(
+        &summary,
+        Variant::SemanticFlow,
+        DepthSource::Given,
+        TrackConfig::default(),
+        poison,
+    );
+    let (c, p) = (median(clean.ious), median(poisoned.ious.clone()));
+    eprintln!("walking_xyz median IoU: clean depth {c:.3}, non-finite bands {p:.3}");
+    assert!(poisoned.ious.len() >= FRAMES / 2);
+    assert!(
+        p >= 0.8 * c,
+        "median IoU {p} with non-finite depth, {c} without"
+    );
+    for (id, (seen, flagged)) in &poisoned.static_flags {
+        assert!(
+            (*flagged as f64) < 0.1 * *seen as f64,
+            "static object {id} flagged in {flagged}/{seen} frames"
+        );
+    }
+}
+
 /// Monocular: walkers masked (IoU >= 0.5 with the moving ground truth) in most frames,
 /// the seated person rarely; the instance tracks are what makes the difference.
 #[test]
@@ -174,13 +225,20 @@ fn monocular_walking_xyz_masks_follow_the_walkers() {
         Variant::SemanticFlow,
         depth_free,
         TrackConfig::default(),
+        |_| {},
     );
     let per_frame = TrackConfig {
         release_s: 0.0,
         max_carry_frames: 0,
         unknown_movers: false,
     };
-    let fresh = score_with(&summary, Variant::SemanticFlow, depth_free, per_frame);
+    let fresh = score_with(
+        &summary,
+        Variant::SemanticFlow,
+        depth_free,
+        per_frame,
+        |_| {},
+    );
     eprintln!(
         "monocular walking_xyz: walkers masked in {:.2} of frames with the hold, {:.2} without; \
          static movable {:?}",

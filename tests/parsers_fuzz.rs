@@ -2,10 +2,13 @@
 //! value or an error, never panic, crash (the vocabulary is read in C++) or hang. A
 //! seeded mutation fuzzer (byte flips, cuts, insertions, repeated slices, numbers
 //! replaced by extremes, lines dropped), so a failure names the seed and iteration that
-//! reproduce it. `FUZZ_ITERS=N` multiplies the iterations for a long run.
+//! reproduce it. For a long run, `FUZZ_ITERS=N` multiplies the iterations and
+//! `FUZZ_SECONDS=S` keeps each test (one parser family) going for at least S seconds,
+//! shared among its inputs.
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
+use std::time::{Duration, Instant};
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -30,12 +33,24 @@ const EXTREMES: [&str; 9] = [
     "0.0000001",
 ];
 
-fn iterations(base: usize) -> usize {
-    let scale = std::env::var("FUZZ_ITERS")
-        .ok()
-        .and_then(|v| v.parse::<usize>().ok())
-        .unwrap_or(1);
-    base * scale.max(1)
+/// How long one fuzzed input runs: at least `iters` mutations, and at least its share of
+/// `FUZZ_SECONDS` when a test fuzzes `inputs` inputs.
+struct Budget {
+    iters: usize,
+    time: Duration,
+}
+
+fn env_number(key: &str) -> Option<u64> {
+    std::env::var(key).ok().and_then(|v| v.parse::<u64>().ok())
+}
+
+fn iterations(base: usize, inputs: u32) -> Budget {
+    let scale = env_number("FUZZ_ITERS").unwrap_or(1).max(1) as usize;
+    let seconds = env_number("FUZZ_SECONDS").unwrap_or(0);
+    Budget {
+        iters: base * scale,
+        time: Duration::from_secs(seconds) / inputs.max(1),
+    }
 }
 
 /// One random mutation of `input`.
@@ -93,10 +108,12 @@ fn mutate(input: &[u8], r: &mut ChaCha8Rng) -> Vec<u8> {
 }
 
 /// Runs `parse` on `iters` mutations of `seed_input`; panics name the reproducer.
-fn fuzz(name: &str, seed_input: &[u8], iters: usize, mut parse: impl FnMut(&[u8])) {
+fn fuzz(name: &str, seed_input: &[u8], budget: Budget, mut parse: impl FnMut(&[u8])) {
     let mut r = ChaCha8Rng::seed_from_u64(0x5eed);
     let mut input = seed_input.to_vec();
-    for i in 0..iters {
+    let start = Instant::now();
+    let mut i = 0usize;
+    while i < budget.iters || start.elapsed() < budget.time {
         // Mostly one mutation of the valid input, sometimes a stack of them.
         if r.gen_bool(0.7) {
             input = seed_input.to_vec();
@@ -109,7 +126,12 @@ fn fuzz(name: &str, seed_input: &[u8], iters: usize, mut parse: impl FnMut(&[u8]
             input.len(),
             String::from_utf8_lossy(&input[..input.len().min(400)])
         );
+        i += 1;
     }
+    eprintln!(
+        "{name}: {i} inputs in {:.0} s",
+        start.elapsed().as_secs_f64()
+    );
 }
 
 fn write(path: &Path, bytes: &[u8]) {
@@ -122,7 +144,7 @@ fn settings_never_panic() {
     let s = render_tum(TumPreset::Static, 2, 1, &dir.path().join("seq")).unwrap();
     let yaml = std::fs::read(&s.settings).unwrap();
     let path = dir.path().join("s.yaml");
-    fuzz("settings", &yaml, iterations(4000), |bytes| {
+    fuzz("settings", &yaml, iterations(4000, 1), |bytes| {
         let text = String::from_utf8_lossy(bytes);
         if let Ok(settings) = Settings::from_yaml_str(&text, &path) {
             for kind in [SensorKind::Rgbd, SensorKind::Stereo, SensorKind::Mono] {
@@ -151,7 +173,7 @@ fn trajectories_never_panic() {
         ("KITTI_00_ORB.txt", Trajectory::read_kitti),
         ("V102_groundtruth.csv", Trajectory::read_euroc_csv),
     ] {
-        fuzz(name, &head(name, 40), iterations(1500), |bytes| {
+        fuzz(name, &head(name, 40), iterations(1500, 3), |bytes| {
             write(&path, bytes);
             let _ = read(&path);
         });
@@ -166,13 +188,13 @@ fn associations_and_image_lists_never_panic() {
     let assoc = std::fs::read(seq.join("associations.txt")).unwrap();
     let rgb = std::fs::read(seq.join("rgb.txt")).unwrap();
     let (a_path, l_path) = (seq.join("fuzz_assoc.txt"), seq.join("fuzz_rgb.txt"));
-    fuzz("associations", &assoc, iterations(1500), |bytes| {
+    fuzz("associations", &assoc, iterations(1500, 2), |bytes| {
         write(&a_path, bytes);
         if let Ok(s) = sfgslam::dataset::tum::open_associations(&seq, &a_path) {
             let _ = s.stamp_warnings();
         }
     });
-    fuzz("rgb.txt", &rgb, iterations(1500), |bytes| {
+    fuzz("rgb.txt", &rgb, iterations(1500, 2), |bytes| {
         write(&l_path, bytes);
         let _ = sfgslam::dataset::tum::read_list(&l_path);
     });
@@ -189,7 +211,7 @@ fn vocabularies_never_crash() {
         save_vocabulary(&voc, valid.to_str().unwrap()).unwrap();
         let bytes = std::fs::read(&valid).unwrap();
         let path = dir.path().join(format!("fuzz.{ext}"));
-        fuzz(ext, &bytes, iterations(1000), |b| {
+        fuzz(ext, &bytes, iterations(1000, 2), |b| {
             write(&path, b);
             let _ = load_vocabulary(path.to_str().unwrap());
         });
@@ -216,12 +238,12 @@ fn instance_folders_never_panic() {
     let work = dir.path().join("fuzz");
     std::fs::create_dir_all(&work).unwrap();
     write(&work.join(format!("{stem}.png")), &png);
-    fuzz("instance json", &json, iterations(1500), |b| {
+    fuzz("instance json", &json, iterations(1500, 2), |b| {
         write(&work.join(format!("{stem}.json")), b);
         let _ = read_folder(&work, &stem, FolderFormat::Instances);
     });
     write(&work.join(format!("{stem}.json")), &json);
-    fuzz("instance png", &png, iterations(300), |b| {
+    fuzz("instance png", &png, iterations(300, 2), |b| {
         write(&work.join(format!("{stem}.png")), b);
         for format in [
             FolderFormat::Instances,

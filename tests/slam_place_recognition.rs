@@ -75,10 +75,7 @@ fn relocalisation_recovers_after_fifteen_black_frames() {
         &out.join("CameraTrajectory.txt"),
         Alignment::Se3,
     );
-    assert!(
-        stamps[0] <= synth.groundtruth.stamps[1],
-        "the map was reset"
-    );
+    assert!(summary.resets.is_empty(), "the map was reset");
     let after: Vec<f64> = stamps
         .iter()
         .zip(&errs)

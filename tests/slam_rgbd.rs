@@ -8,7 +8,7 @@ mod blackout;
 
 use std::path::Path;
 
-use blackout::black_out;
+use blackout::{black_out, fill};
 
 use sfgslam::cli::motion_args::MotionArgs;
 use sfgslam::eval::align::Alignment;
@@ -258,9 +258,12 @@ fn lost_frames_are_reported_and_tracking_recovers() {
     let dir = tempfile::tempdir().unwrap();
     let seq = dir.path().join("seq");
     let synth = render_tum(TumPreset::Static, 50, 5, &seq).unwrap();
-    // Black frames: 3-4 (a young map: reset and re-initialise) and 30-32 (lost, then
-    // found again from the last pose).
-    black_out(&seq, &synth.stems, [3, 4, 30, 31, 32]);
+    // Black frames 3-4 (a young map: reset and re-initialise), black frames 30-32 and
+    // saturated frames 40-42 (lost, then found again from the last pose).
+    const BLACK: [usize; 5] = [3, 4, 30, 31, 32];
+    const WHITE: [usize; 3] = [40, 41, 42];
+    black_out(&seq, &synth.stems, BLACK);
+    fill(&seq, &synth.stems, WHITE, 255);
     let out = dir.path().join("out");
     let summary = run_rgbd_tum(
         &synth.settings,
@@ -280,18 +283,73 @@ fn lost_frames_are_reported_and_tracking_recovers() {
     let stats: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("stats.json")).unwrap()).unwrap();
     let state = |i: usize| stats["frames"][i]["state"].as_str().unwrap().to_string();
-    for i in [3, 4, 30, 31, 32] {
+    for i in BLACK.into_iter().chain(WHITE) {
         assert_ne!(state(i), "ok", "frame {i}");
     }
-    for i in (6..30).chain(34..50) {
+    for i in (6..30).chain(34..40).chain(44..50) {
         assert_eq!(state(i), "ok", "frame {i}");
     }
-    // The frames before the reset belong to a discarded map: not in the trajectory.
+    // One reset, named in the run's report.
+    let near = |a: f64, b: f64| (a - b).abs() < 1e-3;
+    assert_eq!(summary.resets.len(), 1, "{:?}", summary.resets);
+    assert!(near(summary.resets[0], synth.groundtruth.stamps[3]));
+    let report = summary.report();
+    assert!(report.contains("map reset 1 time(s)"), "{report}");
+    // The frames before the reset stay in both trajectories, and the new map goes on from
+    // the last tracked pose: one alignment fits the whole run.
     let traj = Trajectory::read_tum(&out.join("CameraTrajectory.txt")).unwrap();
-    assert!(traj.stamps[0] > synth.groundtruth.stamps[4]);
+    assert!(near(traj.stamps[0], synth.groundtruth.stamps[0]));
+    assert!(traj.len() >= 50 - BLACK.len() - WHITE.len() - 2);
+    let keyframes = Trajectory::read_tum(&out.join("KeyFrameTrajectory.txt")).unwrap();
+    assert!(near(keyframes.stamps[0], synth.groundtruth.stamps[0]));
+    assert!(keyframes.stamps.windows(2).all(|w| w[0] < w[1]));
     let ate = ate_rmse(
         &seq.join("groundtruth.txt"),
         &out.join("CameraTrajectory.txt"),
     );
+    assert!(ate < 0.01, "ATE {ate} m");
+}
+
+/// NaN, +Inf and -Inf in a depth image passed to the core (a float depth from a
+/// simulator or a user's own reader) are no depth: no crash, no map point at infinity,
+/// tracking as accurate as on the bands that are left.
+#[test]
+fn non_finite_depth_is_no_depth() {
+    use sfgslam::dataset::tum;
+    use sfgslam::settings::Settings;
+    use sfgslam::slam::{Sensor, SlamConfig, System, TrackingState, Vocabulary};
+
+    let dir = tempfile::tempdir().unwrap();
+    let seq = dir.path().join("seq");
+    let synth = render_tum(TumPreset::Static, 40, 6, &seq).unwrap();
+    let settings = Settings::load(&synth.settings).unwrap();
+    let config = SlamConfig::from_settings(&settings, Sensor::Rgbd, true);
+    let mut system = System::new(config, Vocabulary::embedded().unwrap()).unwrap();
+    let frames = tum::open_associations(&seq, &seq.join("associations.txt")).unwrap();
+    let width = settings.camera.width as usize;
+    for rec in &frames.frames {
+        let frame = rec.load(settings.depth_map_factor).unwrap();
+        let mut depth = frame.depth.unwrap().into_raw();
+        for (i, d) in depth.iter_mut().enumerate() {
+            let (x, y) = (i % width, i / width);
+            if x < 100 {
+                *d = f32::NAN;
+            } else if x >= width - 100 {
+                *d = f32::INFINITY;
+            } else if y < 60 {
+                *d = f32::NEG_INFINITY;
+            }
+        }
+        let r = system
+            .track_rgbd(frame.gray.as_raw(), &depth, &[], frame.stamp)
+            .unwrap();
+        if rec.index > 0 {
+            assert_eq!(r.state, TrackingState::Ok, "frame {}", rec.index);
+        }
+    }
+    system.shutdown().unwrap();
+    let out = dir.path().join("CameraTrajectory.txt");
+    system.save_trajectory_tum(&out).unwrap();
+    let ate = ate_rmse(&seq.join("groundtruth.txt"), &out);
     assert!(ate < 0.01, "ATE {ate} m");
 }

@@ -146,6 +146,28 @@ fn a_malformed_text_vocabulary_names_the_file_and_line() {
     assert!(e.contains(":10:"), "{e}");
 }
 
+/// A download or copy cut short: in the middle of a line, or at a line end (the text
+/// format has no node count, so the loss shows as an inner node without children).
+#[test]
+fn a_text_vocabulary_cut_in_the_middle_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = valid_text(dir.path());
+    let path = p(dir.path(), "cut.txt");
+    let half = text.len() / 2;
+    let mid_line = text[half..].find(' ').unwrap() + half;
+    std::fs::write(&path, &text[..mid_line]).unwrap();
+    let line = text[..mid_line].lines().count();
+    let e = load_error(&path);
+    assert!(e.contains(&format!("cut.txt:{line}:")), "{e}");
+    let lines: Vec<&str> = text.lines().collect();
+    std::fs::write(&path, lines[..lines.len() / 2].join("\n") + "\n").unwrap();
+    let e = load_error(&path);
+    assert!(
+        e.contains("cut.txt") && e.contains("not a leaf but has no children"),
+        "{e}"
+    );
+}
+
 #[test]
 fn a_damaged_binary_vocabulary_is_an_error() {
     let dir = tempfile::tempdir().unwrap();
@@ -154,9 +176,11 @@ fn a_damaged_binary_vocabulary_is_an_error() {
     let path = p(dir.path(), "v.bin");
     save_vocabulary(&voc, &path).unwrap();
     let bytes = std::fs::read(&path).unwrap();
-    std::fs::write(&path, &bytes[..bytes.len() - 9]).unwrap();
-    let e = load_error(&path);
-    assert!(e.contains("v.bin") && e.contains("truncated"), "{e}");
+    for cut in [bytes.len() - 9, bytes.len() / 2] {
+        std::fs::write(&path, &bytes[..cut]).unwrap();
+        let e = load_error(&path);
+        assert!(e.contains("v.bin") && e.contains("truncated"), "{e}");
+    }
     let mut wrong_version = bytes.clone();
     wrong_version[8] = 9;
     std::fs::write(&path, &wrong_version).unwrap();

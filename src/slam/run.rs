@@ -102,6 +102,8 @@ pub struct RunSummary {
     pub worker_errors: Vec<String>,
     /// Problems of the input that did not stop the run (time stamps out of order).
     pub input_warnings: Vec<String>,
+    /// Times tracking was lost on a young map and the map was reset: the stamp of each.
+    pub resets: Vec<f64>,
 }
 
 impl RunSummary {
@@ -120,8 +122,19 @@ impl RunSummary {
             .input_warnings
             .iter()
             .chain(&self.worker_errors)
+            .cloned()
+            .chain(self.reset_warning())
             .map(|e| format!("\nwarning: {e}"))
             .collect::<String>()
+    }
+
+    fn reset_warning(&self) -> Option<String> {
+        let first = self.resets.first()?;
+        Some(format!(
+            "tracking was lost and the map reset {} time(s), first at stamp {first:.6}; the \
+             poses before a reset are kept, and the new map starts at the last tracked pose",
+            self.resets.len()
+        ))
     }
 }
 
@@ -287,6 +300,8 @@ struct Runner {
     masked_share_sum: f64,
     tracked: usize,
     lost: usize,
+    resets: Vec<f64>,
+    was_ok: bool,
 }
 
 impl Runner {
@@ -323,6 +338,15 @@ impl Runner {
             TrackingState::Ok => self.tracked += 1,
             _ => self.lost += 1,
         }
+        // The core answers a reset's frame with "no images yet".
+        if r.state == TrackingState::NoImagesYet && self.was_ok {
+            self.resets.push(input.stamp);
+        }
+        self.was_ok = match r.state {
+            TrackingState::Ok => true,
+            TrackingState::NoImagesYet | TrackingState::NotInitialized => false,
+            _ => self.was_ok,
+        };
         if r.keypoints > 0 {
             self.masked_share_sum += f64::from(r.masked) / f64::from(r.keypoints);
         }
@@ -398,6 +422,8 @@ fn run_sequence(
         masked_share_sum: 0.0,
         tracked: 0,
         lost: 0,
+        resets: Vec::new(),
+        was_ok: false,
     };
     let frames: Vec<&FrameRecord> = seq
         .frames
@@ -461,6 +487,7 @@ fn run_sequence(
         out: opts.out.clone(),
         worker_errors: runner.system.worker_errors(),
         input_warnings,
+        resets: runner.resets,
     })
 }
 
