@@ -2,7 +2,7 @@
 # idempotent set-up first (apt packages, ONNX Runtime from its PyPI wheel).
 CARGO ?= cargo
 
-.PHONY: setup build demo test lint bench clean
+.PHONY: setup build demo test lint bench sanitize stress clean
 
 setup:
 	@bash scripts/setup.sh
@@ -25,6 +25,15 @@ lint: setup
 bench: build
 	bash scripts/bench-cost.sh
 	$(CARGO) bench
+
+# The C++ core under AddressSanitizer + UBSan, then ThreadSanitizer: RGB-D, stereo,
+# monocular and loop-closing runs; fails on any report (OUT/sanitize.md has the table).
+sanitize: setup
+	bash scripts/sanitize.sh
+
+# The reliability sweep (about an hour on 2 cores; `scripts/stress.sh --quick` for minutes).
+stress: build
+	bash scripts/stress.sh
 
 clean:
 	$(CARGO) clean

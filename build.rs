@@ -71,7 +71,15 @@ fn main() {
     if std::env::var_os("CARGO_FEATURE_NATIVE").is_some() {
         build.flag("-march=native");
     }
+    let sanitizers = sanitizer_flags();
+    for f in &sanitizers {
+        build.flag(f);
+    }
     build.compile("sfgslam_core");
+    // The binaries link the sanitizers' runtimes (first in the load order, as they need).
+    for f in sanitizers.iter().filter(|f| f.starts_with("-fsanitize")) {
+        println!("cargo:rustc-link-arg={f}");
+    }
 
     println!("cargo:rustc-link-lib=ceres");
     println!("cargo:rustc-link-lib=glog");
@@ -88,6 +96,22 @@ fn main() {
     collect_headers(Path::new("cpp"), &mut headers);
     for h in headers {
         println!("cargo:rerun-if-changed={}", h.display());
+    }
+}
+
+/// `SFGSLAM_SANITIZE=address` (AddressSanitizer with UndefinedBehaviorSanitizer) or
+/// `thread` (ThreadSanitizer) instruments the C++ core, for `make sanitize`.
+fn sanitizer_flags() -> Vec<&'static str> {
+    println!("cargo:rerun-if-env-changed=SFGSLAM_SANITIZE");
+    let common = ["-g", "-fno-omit-frame-pointer"];
+    match std::env::var("SFGSLAM_SANITIZE").as_deref() {
+        Err(_) | Ok("") => Vec::new(),
+        Ok("address") => [&common[..], &["-fsanitize=address,undefined"]].concat(),
+        Ok("thread") => [&common[..], &["-fsanitize=thread"]].concat(),
+        Ok(other) => {
+            eprintln!("error: SFGSLAM_SANITIZE={other}: expected `address` or `thread`");
+            std::process::exit(1);
+        }
     }
 }
 

@@ -159,7 +159,7 @@ void LocalMapping::ResetIfRequested() {
 void LocalMapping::Run() {
   for (;;) {
     SetAcceptKeyFrames(false);
-    if (CheckNewKeyFrames()) ProcessKeyFrameGuarded();
+    if (CheckNewKeyFrames()) mErrors.Guard("keyframe", [this] { ProcessKeyFrame(); });
     ResetIfRequested();
     SetAcceptKeyFrames(true);
     std::unique_lock<std::mutex> lock(mMutexNewKFs);
@@ -178,15 +178,7 @@ void LocalMapping::Run() {
 }
 
 void LocalMapping::RunOnce() {
-  while (CheckNewKeyFrames()) ProcessKeyFrameGuarded();
-}
-
-void LocalMapping::ProcessKeyFrameGuarded() {
-  try {
-    ProcessKeyFrame();
-  } catch (const std::exception& e) {
-    mErrors.Record("keyframe", e.what());
-  }
+  while (CheckNewKeyFrames()) mErrors.Guard("keyframe", [this] { ProcessKeyFrame(); });
 }
 
 void LocalMapping::ProcessKeyFrame() {

@@ -63,10 +63,8 @@ class LocalMapping {
 
  private:
   bool CheckNewKeyFrames();
-  // ProcessKeyFrame with an exception recorded, not thrown: it must not leave the thread
-  // (it would terminate the process), and lockstep keeps the same behaviour. The
-  // keyframe stays in the map as far as it was processed.
-  void ProcessKeyFrameGuarded();
+  // Run through mErrors.Guard: a failing keyframe stays in the map as far as it was
+  // processed.
   void ProcessKeyFrame();
   void ProcessNewKeyFrame();
   void MapPointCulling();

@@ -85,20 +85,12 @@ void LoopClosing::Run() {
       mCondQueue.wait(lock, [&] { return !mlpLoopKeyFrameQueue.empty() || mbFinishRequested; });
       if (mbFinishRequested) break;
     }
-    ProcessKeyFrameGuarded();
+    mErrors.Guard("keyframe", [this] { ProcessKeyFrame(); });
   }
 }
 
 void LoopClosing::RunOnce() {
-  while (CheckNewKeyFrames()) ProcessKeyFrameGuarded();
-}
-
-void LoopClosing::ProcessKeyFrameGuarded() {
-  try {
-    ProcessKeyFrame();
-  } catch (const std::exception& e) {
-    mErrors.Record("keyframe", e.what());
-  }
+  while (CheckNewKeyFrames()) mErrors.Guard("keyframe", [this] { ProcessKeyFrame(); });
 }
 
 void LoopClosing::RequestFinish() {
@@ -423,11 +415,7 @@ void LoopClosing::StartGlobalBA(long loopKF) {
   mbStopGBA = false;
   // The map keeps its loop-corrected state when the BA fails.
   auto run = [this, loopKF] {
-    try {
-      RunGlobalBundleAdjustment(loopKF);
-    } catch (const std::exception& e) {
-      mErrors.Record("global BA", e.what());
-    }
+    mErrors.Guard("global BA", [this, loopKF] { RunGlobalBundleAdjustment(loopKF); });
   };
   if (!mbThreaded) {
     run();

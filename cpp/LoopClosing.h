@@ -65,9 +65,7 @@ class LoopClosing {
 
  private:
   bool CheckNewKeyFrames();
-  // ProcessKeyFrame with an exception recorded, not thrown (threaded and lockstep
-  // alike): that keyframe just closes no loop.
-  void ProcessKeyFrameGuarded();
+  // Run through mErrors.Guard: a failing keyframe just closes no loop.
   void ProcessKeyFrame();
   bool DetectLoop();
   bool ComputeSim3();

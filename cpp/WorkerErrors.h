@@ -7,6 +7,7 @@
 #pragma once
 
 #include <cstddef>
+#include <exception>
 #include <mutex>
 #include <string>
 #include <vector>
@@ -25,6 +26,17 @@ class WorkerErrors {
     std::lock_guard<std::mutex> lock(mMutex);
     mCount++;
     if (mKept.size() < kMaxKept) mKept.push_back(mWorker + ": " + step + ": " + what);
+  }
+
+  // Runs `step` and records what it throws instead of letting it leave the thread
+  // (threaded and lockstep alike).
+  template <class F>
+  void Guard(const char* name, F&& step) {
+    try {
+      step();
+    } catch (const std::exception& e) {
+      Record(name, e.what());
+    }
   }
 
   // The kept messages, then one line for those only counted.

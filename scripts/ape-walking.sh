@@ -14,14 +14,9 @@ presets="${PRESETS:-walking_xyz walking_static walking_rpy walking_halfsphere}"
 seeds="${SEEDS:-204 205 206 207}"
 frames="${FRAMES:-150}"
 jobs="${JOBS:-2}"
-cargo build --release --bin sfgslam >/dev/null
-bin="$PWD/target/release/sfgslam"
+. scripts/lib.sh
+bin="$(sfgslam_bin)"
 mkdir -p "$out"
-
-render() {
-  local dir=$1; shift
-  [ -f "$dir/associations.txt" ] || "$bin" synth tum "$@" --frames "$frames" --out "$dir" >/dev/null
-}
 
 one() {
   local preset=$1 seed=$2 variant=$3
@@ -42,8 +37,8 @@ one() {
 
 for preset in $presets; do
   for seed in $seeds; do
-    render "$out/data/${preset}_s$seed" --preset "$preset" --seed "$seed" &
-    render "$out/data/${preset}_s${seed}_still" --preset "$preset" --seed "$seed" --no-movers &
+    render_tum "$bin" "$out/data/${preset}_s$seed" "$preset" "$seed" "$frames" &
+    render_tum "$bin" "$out/data/${preset}_s${seed}_still" "$preset" "$seed" "$frames" --no-movers &
     wait
   done
 done

@@ -15,12 +15,11 @@ preset="${PRESET:-walking_xyz}"
 seed="${SEED:-301}"
 frames="${FRAMES:-300}"
 repeats="${REPEATS:-3}"
-cargo build --release --bin sfgslam >/dev/null
-bin="$PWD/target/release/sfgslam"
+. scripts/lib.sh
+bin="$(sfgslam_bin)"
 seq="$out/data/${preset}_s${seed}_f$frames"
 mkdir -p "$out"
-[ -f "$seq/associations.txt" ] ||
-  "$bin" synth tum --preset "$preset" --seed "$seed" --frames "$frames" --out "$seq" >/dev/null
+render_tum "$bin" "$seq" "$preset" "$seed" "$frames"
 extra=""
 for a in ${EXTRA:-}; do extra="$extra, \"$a\""; done
 cat > "$out/manifest.toml" <<TOML
@@ -29,14 +28,7 @@ variants = ["off"]
 [[variant]]
 name = "semantic-flow"
 args = ["--motion-removal", "semantic-flow"$extra]
-
-[[sequence]]
-name = "$preset seed $seed ($frames frames)"
-format = "tum"
-path = "$seq"
-settings = "$seq/settings.yaml"
-associations = "associations.txt"
-groundtruth = "groundtruth.txt"
 TOML
+tum_entry "$preset seed $seed ($frames frames)" "$seq" >> "$out/manifest.toml"
 "$bin" bench "$out/manifest.toml" --out "$out/runs" --jobs 1 --repeats "$repeats"
 cp "$out/runs/table.md" "$out/table.md"

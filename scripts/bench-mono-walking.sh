@@ -6,24 +6,14 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out="$(realpath -m "${1:-bench_mono_walking}")"
-cargo build --release --bin sfgslam
-bin=target/release/sfgslam
+. scripts/lib.sh
+bin="$(sfgslam_bin)"
 mkdir -p "$out/data"
 manifest="$out/bench.toml"
 echo 'variants = ["off", "semantic-flow"]' > "$manifest"
 for seed in 0 1 2 3; do
   seq="$out/data/walking_xyz_s$seed"
-  [ -f "$seq/rgb.txt" ] || "$bin" synth tum --preset walking_xyz --seed "$seed" --out "$seq" >/dev/null
-  cat >> "$manifest" <<TOML
-
-[[sequence]]
-name = "walking_xyz seed $seed"
-format = "tum"
-sensor = "mono"
-path = "$seq"
-settings = "$seq/settings.yaml"
-groundtruth = "groundtruth.txt"
-args = ["--deterministic"]
-TOML
+  render_tum "$bin" "$seq" walking_xyz "$seed" 300
+  tum_entry "walking_xyz seed $seed" "$seq" mono '"--deterministic"' >> "$manifest"
 done
 "$bin" bench "$manifest" --repeats 1 --out "$out/results"

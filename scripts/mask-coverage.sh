@@ -24,22 +24,21 @@ extra=()
 for a in "$@"; do
   if [ "$a" = "--embedded" ]; then embedded=1; else extra+=("$a"); fi
 done
-cargo build --release --bin sfgslam >/dev/null
-bin="$PWD/target/release/sfgslam"
+. scripts/lib.sh
+bin="$(sfgslam_bin)"
 mkdir -p "$out"
 
 one() {
   local preset=$1 seed=$2
   local seq="$out/data/${preset}_s$seed" masks="$out/masks/${preset}_s$seed"
-  [ -f "$seq/associations.txt" ] ||
-    "$bin" synth tum --preset "$preset" --frames "$frames" --seed "$seed" --out "$seq" >/dev/null
+  render_tum "$bin" "$seq" "$preset" "$seed" "$frames"
   local inst=(--instances "$seq/gt/instances")
   [ "$embedded" = 1 ] && inst=()
   "$bin" masks --settings "$seq/settings.yaml" --sequence "$seq" --format tum \
     --associations "$seq/associations.txt" "${inst[@]}" "${extra[@]}" --out "$masks" >/dev/null
   "$bin" eval masks "$seq/gt" "$masks" > "$masks.txt"
 }
-export -f one
+export -f one render_tum
 export out bin frames embedded
 n=0
 for preset in $presets; do

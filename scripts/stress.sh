@@ -3,9 +3,10 @@
 # KITTI preset x seeds (stereo), threaded (the users' mode), motion removal `off` and
 # `semantic-flow`, through `sfgslam bench` (parallel, resumable: a rerun skips finished
 # runs). Writes OUT/stress.md: per sensor and variant the runs, crashes (killed by a
-# signal), other non-zero exits, runs without a trajectory, lost frames, resets (tracking
-# back to "not initialised" after it was ok) and APE outliers (above 3x the median of the
-# same preset, sensor and variant, and above 2 cm / 1 m).
+# signal), other non-zero exits, lost trajectories (fewer poses in the file than frames
+# tracked), runs that never initialised (monocular without parallax), lost frames, resets
+# (tracking back to "not initialised" after it was ok) and APE outliers (above 3x the
+# median of the same preset, sensor and variant, and above 2 cm / 1 m).
 #
 # Usage: scripts/stress.sh [--quick] [OUT]
 #   full: 8 TUM presets x 10 seeds (150 frames) and 3 KITTI presets x 5 seeds (100 frames),
@@ -27,42 +28,20 @@ else
   tum_seeds="1 2 3 4 5 6 7 8 9 10"; kitti_seeds="1 2 3 4 5"; tum_frames=150; kitti_frames=100
 fi
 tum_seeds="${TUM_SEEDS:-$tum_seeds}"; kitti_seeds="${KITTI_SEEDS:-$kitti_seeds}"
-cargo build --release --bin sfgslam >/dev/null
-bin="$PWD/target/release/sfgslam"
+. scripts/lib.sh
+bin="$(sfgslam_bin)"
 mkdir -p "$out/data"
 manifest="$out/manifest.toml"
 echo 'variants = ["off", "semantic-flow"]' > "$manifest"
 for p in $tum_presets; do for s in $tum_seeds; do
   seq="$out/data/tum_${p}_s$s"
-  [ -f "$seq/associations.txt" ] ||
-    "$bin" synth tum --preset "$p" --seed "$s" --frames "$tum_frames" --out "$seq" >/dev/null
-  for sensor in rgbd mono; do
-    cat >> "$manifest" <<TOML
-
-[[sequence]]
-name = "tum $p s$s $sensor"
-format = "tum"
-sensor = "$sensor"
-path = "$seq"
-settings = "$seq/settings.yaml"
-associations = "associations.txt"
-groundtruth = "groundtruth.txt"
-TOML
-  done
+  render_tum "$bin" "$seq" "$p" "$s" "$tum_frames"
+  for sensor in rgbd mono; do tum_entry "tum $p s$s $sensor" "$seq" "$sensor" >> "$manifest"; done
 done; done
 for p in $kitti_presets; do for s in $kitti_seeds; do
   seq="$out/data/kitti_${p}_s$s"
-  [ -f "$seq/sequences/00/times.txt" ] ||
-    "$bin" synth kitti --preset "$p" --seed "$s" --frames "$kitti_frames" --out "$seq" >/dev/null
-  cat >> "$manifest" <<TOML
-
-[[sequence]]
-name = "kitti $p s$s stereo"
-format = "kitti"
-path = "$seq/sequences/00"
-settings = "$seq/settings.yaml"
-groundtruth = "$seq/poses/00.txt"
-TOML
+  render_kitti "$bin" "$seq" "$p" "$s" "$kitti_frames"
+  kitti_entry "kitti $p s$s stereo" "$seq" >> "$manifest"
 done; done
 "$bin" bench "$manifest" --out "$out/runs" --jobs "$jobs" --repeats 1 >/dev/null || true
 python3 - "$out" <<'PY'
@@ -72,7 +51,7 @@ out = sys.argv[1]
 results = json.load(open(os.path.join(out, "runs", "results.json")))
 def sanitize(name):
     return re.sub(r"[^A-Za-z0-9._-]", "_", name)
-cols = ["runs", "crashes", "non-zero exits", "no trajectory", "lost frames", "resets", "APE outliers"]
+cols = ["runs", "crashes", "non-zero exits", "lost trajectories", "never initialised", "lost frames", "resets", "APE outliers"]
 table = defaultdict(lambda: dict.fromkeys(cols, 0))
 apes = defaultdict(list)
 for r in results:
@@ -91,12 +70,22 @@ for r in results:
         t["crashes"] += 1  # killed by a signal (or never finished)
     elif rec["exit_code"] != 0:
         t["non-zero exits"] += 1
-    traj = os.path.join(run, "KeyFrameTrajectory.txt" if sensor == "mono" else "CameraTrajectory.txt")
-    if not os.path.exists(traj) or os.path.getsize(traj) == 0:
-        t["no trajectory"] += 1
     stats = os.path.join(run, "stats.json")
-    if os.path.exists(stats):
-        states = [f.get("state", "") for f in json.load(open(stats)).get("frames", [])]
+    states = [f.get("state", "") for f in json.load(open(stats)).get("frames", [])] if os.path.exists(stats) else []
+    tracked = sum(s == "ok" for s in states)
+    def poses(name):
+        path = os.path.join(run, name)
+        if not os.path.exists(path):
+            return 0
+        return sum(1 for l in open(path) if l.strip() and not l.startswith("#"))
+    if tracked == 0:
+        # Monocular without parallax (pure rotation, a still camera) never initialises,
+        # as in ORB-SLAM2: an empty trajectory, not a lost one.
+        t["never initialised"] += 1
+    elif poses("CameraTrajectory.txt") < tracked or poses("KeyFrameTrajectory.txt") == 0:
+        # Every tracked frame has its pose in the file, also across resets.
+        t["lost trajectories"] += 1
+    if states:
         t["lost frames"] += sum(s == "lost" for s in states)
         seen_ok = False
         for s in states:
