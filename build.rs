@@ -71,14 +71,15 @@ fn main() {
     if std::env::var_os("CARGO_FEATURE_NATIVE").is_some() {
         build.flag("-march=native");
     }
-    let sanitizers = sanitizer_flags();
-    for f in &sanitizers {
+    for f in sanitizer_flags() {
         build.flag(f);
     }
     build.compile("sfgslam_core");
-    // The binaries link the sanitizers' runtimes (first in the load order, as they need).
-    for f in sanitizers.iter().filter(|f| f.starts_with("-fsanitize")) {
-        println!("cargo:rustc-link-arg={f}");
+    // The binaries link the sanitizers' runtimes (rustc links with -nodefaultlibs, so
+    // -fsanitize does not add them); scripts/sanitize.sh preloads them, as they must come
+    // first in the load order.
+    for lib in sanitizer_runtimes() {
+        println!("cargo:rustc-link-lib=dylib={lib}");
     }
 
     println!("cargo:rustc-link-lib=ceres");
@@ -101,17 +102,33 @@ fn main() {
 
 /// `SFGSLAM_SANITIZE=address` (AddressSanitizer with UndefinedBehaviorSanitizer) or
 /// `thread` (ThreadSanitizer) instruments the C++ core, for `make sanitize`.
-fn sanitizer_flags() -> Vec<&'static str> {
+fn sanitizer() -> Option<&'static str> {
     println!("cargo:rerun-if-env-changed=SFGSLAM_SANITIZE");
-    let common = ["-g", "-fno-omit-frame-pointer"];
     match std::env::var("SFGSLAM_SANITIZE").as_deref() {
-        Err(_) | Ok("") => Vec::new(),
-        Ok("address") => [&common[..], &["-fsanitize=address,undefined"]].concat(),
-        Ok("thread") => [&common[..], &["-fsanitize=thread"]].concat(),
+        Err(_) | Ok("") => None,
+        Ok("address") => Some("address"),
+        Ok("thread") => Some("thread"),
         Ok(other) => {
             eprintln!("error: SFGSLAM_SANITIZE={other}: expected `address` or `thread`");
             std::process::exit(1);
         }
+    }
+}
+
+fn sanitizer_flags() -> Vec<&'static str> {
+    let check = match sanitizer() {
+        None => return Vec::new(),
+        Some("address") => "-fsanitize=address,undefined",
+        Some(_) => "-fsanitize=thread",
+    };
+    vec!["-g", "-fno-omit-frame-pointer", check]
+}
+
+fn sanitizer_runtimes() -> &'static [&'static str] {
+    match sanitizer() {
+        None => &[],
+        Some("address") => &["asan", "ubsan"],
+        Some(_) => &["tsan"],
     }
 }
 

@@ -1,8 +1,13 @@
 # Shared by the scripts that render synthetic sequences and run them through
 # `sfgslam bench`: source it after `cd` to the repository root.
 
-# Builds the release binary; prints its path.
+# Builds the release binary and prints its path; SFGSLAM_BIN names another binary (an
+# installed one, or a copy that a rebuild during a long sweep does not replace).
 sfgslam_bin() {
+  if [ -n "${SFGSLAM_BIN:-}" ]; then
+    realpath "$SFGSLAM_BIN"
+    return
+  fi
   cargo build --release --bin sfgslam >/dev/null
   echo "$PWD/target/release/sfgslam"
 }

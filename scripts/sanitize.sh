@@ -6,7 +6,8 @@
 #   - a 100-frame KITTI-like stereo sequence, semantic-flow;
 #   - a 100-frame monocular walking sequence, semantic-flow;
 #   - the 600-frame `loop` preset, RGB-D, motion removal off: loop closing and global BA run.
-# Loop closing is on in every run. Writes OUT/sanitize.md: per sanitizer and run the exit
+# Loop closing is on in every run; the ThreadSanitizer runs have motion removal off (see
+# below). Writes OUT/sanitize.md: per sanitizer and run the exit
 # code and the number of reports; exits 1 when any run reports or fails.
 #
 # Usage: scripts/sanitize.sh [OUT]   (SANITIZERS="address thread" picks the builds)
@@ -29,12 +30,19 @@ failed=0
 for kind in ${SANITIZERS:-address thread}; do
   target="target/sanitize-$kind"
   SFGSLAM_SANITIZE=$kind CARGO_TARGET_DIR=$target cargo build --profile sanitize --bin sfgslam
+  cargo build --release --bin sfgslam  # renders the sequences (Rust only, no sanitizer)
   bin="$root/$target/sanitize/sfgslam"
+  # The runtime first in the load order (before libc's malloc and OpenCV).
+  case $kind in
+    address) preload="$(gcc -print-file-name=libasan.so)" ;;
+    thread) preload="$(gcc -print-file-name=libtsan.so)" ;;
+  esac
+  sanitized() { LD_PRELOAD="$preload" "$bin" "$@"; }
   d="$out/data"
-  render_tum "$bin" "$d/rgbd" walking_xyz 1 100
-  render_tum "$bin" "$d/mono" walking_halfsphere 1 100
-  render_tum "$bin" "$d/loop" loop 0 600
-  render_kitti "$bin" "$d/stereo" street 1 100
+  render_tum "$root/target/release/sfgslam" "$d/rgbd" walking_xyz 1 100
+  render_tum "$root/target/release/sfgslam" "$d/mono" walking_halfsphere 1 100
+  render_tum "$root/target/release/sfgslam" "$d/loop" loop 0 600
+  render_kitti "$root/target/release/sfgslam" "$d/stereo" street 1 100
   for run in rgbd stereo mono loop; do
     r="$out/$kind/$run"
     mkdir -p "$r"
@@ -44,10 +52,13 @@ for kind in ${SANITIZERS:-address thread}; do
       stereo) args=(stereo --settings "$d/stereo/settings.yaml" --sequence "$d/stereo/sequences/00") ;;
       mono) args=(mono --settings "$d/mono/settings.yaml" --sequence "$d/mono") ;;
     esac
-    [ $run = loop ] && args+=(--motion-removal off)
+    # ThreadSanitizer sees the core's threads (pthread mutexes) but not stable Rust's
+    # futex channels that hand frames from the mask thread to tracking: its runs are
+    # the threaded core alone.
+    if [ $run = loop ] || [ $kind = thread ]; then args+=(--motion-removal off); fi
     start=$(date +%s)
     rc=0
-    "$bin" run "${args[@]}" --out "$r" >"$r/log.txt" 2>&1 || rc=$?
+    sanitized run "${args[@]}" --out "$r" >"$r/log.txt" 2>&1 || rc=$?
     seconds=$(($(date +%s) - start))
     reports=$(grep -cE "$pattern" "$r/log.txt" || true)
     table+="

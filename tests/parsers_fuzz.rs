@@ -191,7 +191,7 @@ fn associations_and_image_lists_never_panic() {
     fuzz("associations", &assoc, iterations(1500, 2), |bytes| {
         write(&a_path, bytes);
         if let Ok(s) = sfgslam::dataset::tum::open_associations(&seq, &a_path) {
-            let _ = s.stamp_warnings();
+            let _ = s.stamp_warnings(usize::MAX);
         }
     });
     fuzz("rgb.txt", &rgb, iterations(1500, 2), |bytes| {

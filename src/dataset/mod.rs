@@ -133,11 +133,13 @@ impl Sequence {
     /// What is wrong with the time stamps, for warnings: frames that repeat the previous
     /// frame's stamp, and frames earlier than the one before. Neither stops a run (every
     /// frame is tracked, in input order, as ORB-SLAM2 does), but both reach the
-    /// trajectory file, where evaluation tools match poses by stamp.
-    pub fn stamp_warnings(&self) -> Vec<String> {
+    /// trajectory file, where evaluation tools match poses by stamp. Only the first
+    /// `limit` frames count (the frames a `--max-frames` run tracks).
+    pub fn stamp_warnings(&self, limit: usize) -> Vec<String> {
         let mut repeated: Vec<&FrameRecord> = Vec::new();
         let mut earlier: Vec<&FrameRecord> = Vec::new();
-        for pair in self.frames.windows(2) {
+        let tracked = &self.frames[..limit.min(self.frames.len())];
+        for pair in tracked.windows(2) {
             if pair[1].stamp == pair[0].stamp {
                 repeated.push(&pair[1]);
             } else if pair[1].stamp < pair[0].stamp {

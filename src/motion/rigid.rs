@@ -55,16 +55,6 @@ pub fn rigid_target(
     Some((k.fx * q.x / q.z + k.cx, k.fy * q.y / q.z + k.cy))
 }
 
-/// `||f_full - f_rig||` per pixel (eqs. 2-3 before normalisation).
-pub fn rigid_residual(
-    flow: &FlowField,
-    depth: &DepthImage,
-    k: &Intrinsics,
-    t_other_from_this: &Isometry3<f64>,
-) -> Residual {
-    residual_pass(flow, depth, k, t_other_from_this, None)
-}
-
 /// A pixel is hidden in the other frame when the other frame's depth at its rigid target
 /// is nearer than its own predicted depth there by more than this (metres) ...
 pub const OCCLUSION_MARGIN_M: f64 = 0.1;
@@ -72,9 +62,10 @@ pub const OCCLUSION_MARGIN_M: f64 = 0.1;
 /// ~8 cm in depth over a 0.1 s flow pair, well inside the margin at 1-4 m).
 pub const OCCLUSION_MARGIN_SHARE: f64 = 0.1;
 
-/// [`rigid_residual`] left unknown (NaN) on the pixels that the other frame did not
-/// see: out of its view, or (with its depth) hidden: its depth where the camera motion
-/// puts the pixel is much nearer than the pixel would be.
+/// `||f_full - f_rig||` per pixel with depth (eqs. 2-3 before normalisation), left
+/// unknown (NaN) on the pixels that the other frame did not see: out of its view, or
+/// (with its depth) hidden: its depth where the camera motion puts the pixel is much
+/// nearer than the pixel would be.
 /// Why: backward flow pairs t with t-gap, and a static pixel that a passer-by covered
 /// at t-gap has no correspondence there; DIS fills in the passer-by's motion, and the
 /// pixel (a seated person's sliver beside the passer-by) would read as moving.
@@ -86,23 +77,10 @@ pub fn visible_rigid_residual(
     k: &Intrinsics,
     t_other_from_this: &Isometry3<f64>,
 ) -> Residual {
-    let (w, h) = depth.dimensions();
+    let (w, h) = (flow.width, flow.height);
     let other = other_depth
         .filter(|d| d.dimensions() == (w, h))
         .map(|d| d.as_raw().as_slice());
-    residual_pass(flow, depth, k, t_other_from_this, Some(other))
-}
-
-/// The residual of every pixel with depth; with `view`, also NaN where the other frame
-/// did not see the pixel (`view` = `Some(other frame's depth, if known)`).
-fn residual_pass(
-    flow: &FlowField,
-    depth: &DepthImage,
-    k: &Intrinsics,
-    t_other_from_this: &Isometry3<f64>,
-    view: Option<Option<&[f32]>>,
-) -> Residual {
-    let (w, h) = (flow.width, flow.height);
     let mut data = vec![f32::NAN; (w * h) as usize];
     if depth.dimensions() != (w, h) {
         return Residual {
@@ -134,20 +112,18 @@ fn residual_pass(
             }
             let inv_z = 1.0 / q.z;
             let (tu, tv) = (k.fx * q.x * inv_z + k.cx, k.fy * q.y * inv_z + k.cy);
-            if let Some(other) = view {
-                // Where the pixel was if static (its rigid target), not where the flow
-                // says: the flow of a pixel that was hidden is a guess.
-                let (u, v) = ((tu + 0.5) as i64, (tv + 0.5) as i64);
-                if tu + 0.5 < 0.0 || tv + 0.5 < 0.0 || u >= wi || v >= hi {
-                    // Out of the other frame's view: DIS extrapolates the flow there.
+            // Where the pixel was if static (its rigid target), not where the flow says:
+            // the flow of a pixel that was hidden is a guess.
+            let (u, v) = ((tu + 0.5) as i64, (tv + 0.5) as i64);
+            if tu + 0.5 < 0.0 || tv + 0.5 < 0.0 || u >= wi || v >= hi {
+                // Out of the other frame's view: DIS extrapolates the flow there.
+                continue;
+            }
+            if let Some(other) = other {
+                let seen = f64::from(other[(v * wi + u) as usize]);
+                let margin = OCCLUSION_MARGIN_M + OCCLUSION_MARGIN_SHARE * q.z;
+                if seen > 0.0 && seen.is_finite() && seen < q.z - margin {
                     continue;
-                }
-                if let Some(other) = other {
-                    let seen = f64::from(other[(v * wi + u) as usize]);
-                    let margin = OCCLUSION_MARGIN_M + OCCLUSION_MARGIN_SHARE * q.z;
-                    if seen > 0.0 && seen.is_finite() && seen < q.z - margin {
-                        continue;
-                    }
                 }
             }
             let (fx, fy) = (flow.data[2 * i], flow.data[2 * i + 1]);
@@ -370,7 +346,7 @@ mod tests {
             UnitQuaternion::from_euler_angles(0.01, -0.02, 0.005),
         );
         let (depth, flow) = scene(&t, 0.0);
-        let r = rigid_residual(&flow, &depth, &K, &t);
+        let r = visible_rigid_residual(&flow, &depth, None, &K, &t);
         assert!(r.max() < 1e-3, "max residual {}", r.max());
     }
 
@@ -378,7 +354,7 @@ mod tests {
     fn moving_object_stands_out() {
         let t = Isometry3::translation(0.02, 0.0, 0.0);
         let (depth, flow) = scene(&t, 4.0);
-        let r = rigid_residual(&flow, &depth, &K, &t);
+        let r = visible_rigid_residual(&flow, &depth, None, &K, &t);
         assert!((r.data[(50 * 160 + 50) as usize] - 4.0).abs() < 1e-3);
         assert!(r.data[(10 * 160 + 10) as usize] < 1e-3);
     }

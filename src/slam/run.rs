@@ -431,7 +431,7 @@ fn run_sequence(
         .take(opts.max_frames.unwrap_or(usize::MAX))
         .collect();
     let stamps: Vec<f64> = frames.iter().map(|f| f.stamp).collect();
-    let input_warnings = seq.stamp_warnings();
+    let input_warnings = seq.stamp_warnings(frames.len());
 
     let result = (|| -> Result<(), RunError> {
         let mut done = 0usize;
