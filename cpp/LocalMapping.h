@@ -3,6 +3,7 @@
 // keyframes. Runs in its own thread, or in lockstep with tracking (deterministic mode).
 #pragma once
 
+#include <atomic>
 #include <condition_variable>
 #include <deque>
 #include <list>
@@ -87,7 +88,7 @@ class LocalMapping {
   std::mutex mMutexNewKFs;
   std::condition_variable mCondNewKFs;
   std::deque<KeyFrame*> mlNewKeyFrames;
-  bool mbAbortBA = false;
+  std::atomic<bool> mbAbortBA{false};
   bool mbFinishRequested = false;
   bool mbResetRequested = false;
   std::condition_variable mCondReset;

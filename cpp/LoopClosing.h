@@ -9,6 +9,7 @@
 // optimisers skip them, so a moving object can neither suggest nor support a loop.
 #pragma once
 
+#include <atomic>
 #include <condition_variable>
 #include <deque>
 #include <mutex>
@@ -101,7 +102,7 @@ class LoopClosing {
   // Global BA: one at a time; a new loop stops the running one.
   std::mutex mMutexGBA;
   std::thread mThreadGBA;
-  bool mbStopGBA = false;
+  std::atomic<bool> mbStopGBA{false};
 
   std::mutex mMutexLoops;
   std::vector<LoopEvent> mLoops;

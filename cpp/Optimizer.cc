@@ -65,7 +65,7 @@ int Optimizer::PoseOptimization(Frame* F) {
   return inliers;
 }
 
-void Optimizer::LocalBundleAdjustment(KeyFrame* kf, bool* stop, Map* map) {
+void Optimizer::LocalBundleAdjustment(KeyFrame* kf, const std::atomic<bool>* stop, Map* map) {
   const long baId = kf->mnId;
   std::vector<KeyFrame*> local{kf};
   kf->mnBALocalForKF = baId;
@@ -160,7 +160,8 @@ void Optimizer::LocalBundleAdjustment(KeyFrame* kf, bool* stop, Map* map) {
   }
 }
 
-bool Optimizer::GlobalBundleAdjustment(Map* map, int iterations, const bool* stop, long loopKF,
+bool Optimizer::GlobalBundleAdjustment(Map* map, int iterations, const std::atomic<bool>* stop,
+                                        long loopKF,
                                        bool lockMap) {
   std::vector<KeyFrame*> keyframes;
   std::vector<MapPoint*> pointMP;

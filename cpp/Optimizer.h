@@ -4,6 +4,7 @@
 // residual, and a map point with no unmasked observation is not optimised.
 #pragma once
 
+#include <atomic>
 #include <map>
 #include <vector>
 
@@ -24,7 +25,7 @@ class Optimizer {
   // Local BA around kf: kf and its covisible keyframes and their points are optimised,
   // the other keyframes that see those points are held fixed. Outlier observations
   // are removed from the map afterwards. `stop` is polled (may be null).
-  static void LocalBundleAdjustment(KeyFrame* kf, bool* stop, Map* map);
+  static void LocalBundleAdjustment(KeyFrame* kf, const std::atomic<bool>* stop, Map* map);
   // Global BA (ORB-SLAM2's GlobalBundleAdjustemnt): every good keyframe and map point,
   // `iterations` LM iterations under the Huber kernel, the lowest-id keyframe (the map's
   // origin) held. Masked keypoints add no residual; no outlier is erased. loopKF = 0
@@ -33,7 +34,7 @@ class Optimizer {
   // written, when `stop` (polled, may be null) was raised or the input was degenerate.
   // lockMap: take Map::mMutexMapUpdate (the loop-closing thread); without, the caller
   // holds it (tracking's monocular initialisation).
-  static bool GlobalBundleAdjustment(Map* map, int iterations, const bool* stop, long loopKF = 0,
+  static bool GlobalBundleAdjustment(Map* map, int iterations, const std::atomic<bool>* stop, long loopKF = 0,
                                      bool lockMap = true);
   // Loop closing's pose-graph optimisation over the spanning tree, the loop edges (old and
   // new) and the strong covisibility edges, with loopKF held; then every map point moves

@@ -6,7 +6,8 @@
 # signal), other non-zero exits, lost trajectories (fewer poses in the file than frames
 # tracked), runs that never initialised (monocular without parallax), lost frames, resets
 # (tracking back to "not initialised" after it was ok) and APE outliers (above 3x the
-# median of the same preset, sensor and variant, and above 2 cm / 1 m).
+# median of the same preset, sensor and variant, and above 2 cm / 1 m). Exits 1 when a
+# run crashed, failed or lost its trajectory.
 #
 # Usage: scripts/stress.sh [--quick] [OUT]
 #   full: 8 TUM presets x 10 seeds (150 frames) and 3 KITTI presets x 5 seeds (100 frames),
@@ -109,4 +110,6 @@ if outliers:
     text += "\nAPE outliers (TUM: APE cm; KITTI: t_abs m):\n" + "\n".join(f"- {o}" for o in outliers) + "\n"
 open(os.path.join(out, "stress.md"), "w").write(text)
 print(text)
+# Crashes, failed runs and lost trajectories fail the sweep (and CI's quick one).
+sys.exit(int(any(t["crashes"] or t["non-zero exits"] or t["lost trajectories"] for t in table.values())))
 PY

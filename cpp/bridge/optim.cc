@@ -81,7 +81,7 @@ bool bundle_adjust(const Camera& cam, rust::Slice<BaPose> poses, rust::Slice<BaP
   bo.firstIterations = options.first_iterations;
   bo.secondIterations = options.second_iterations;
   bo.robust = options.robust;
-  const bool stop = options.stop;
+  const std::atomic<bool> stop{options.stop};
   bo.stop = &stop;
   const bool done = opt::BundleAdjust(ToPinhole(cam), p, x, o, bo);
   FromPoses(p, poses);

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <array>
+#include <atomic>
 #include <memory>
 
 #include <Eigen/Core>
@@ -32,15 +33,16 @@ ceres::Solver::Options DeterministicOptions(int maxIterations);
 
 // Ends a solve (keeping the current estimate, as g2o's force-stop flag does) when the
 // polled flag becomes true. The flag is written by another thread (ORB-SLAM2's
-// "abort BA" request), hence the volatile read.
+// "abort BA" request, a plain bool there: a data race ThreadSanitizer reports), hence
+// an atomic.
 class StopCallback final : public ceres::IterationCallback {
  public:
-  explicit StopCallback(const bool* stop) : stop_(stop) {}
+  explicit StopCallback(const std::atomic<bool>* stop) : stop_(stop) {}
   ceres::CallbackReturnType operator()(const ceres::IterationSummary&) override;
-  bool Requested() const { return stop_ != nullptr && *static_cast<const volatile bool*>(stop_); }
+  bool Requested() const { return stop_ != nullptr && stop_->load(std::memory_order_relaxed); }
 
  private:
-  const bool* stop_;
+  const std::atomic<bool>* stop_;
 };
 
 }  // namespace sfgslam::optimize

@@ -8,6 +8,7 @@
 // residualised over (u, v, uR); a monocular one has uR < 0 and uses (u, v).
 #pragma once
 
+#include <atomic>
 #include <cstddef>
 #include <vector>
 
@@ -63,7 +64,7 @@ struct BAOptions {
   int firstIterations = 5;   // ORB-SLAM2 local BA: 5 iterations,
   int secondIterations = 10; // drop outliers, then 10 more
   bool robust = true;        // Huber on the first pass
-  const bool* stop = nullptr;  // polled between passes (and by a Ceres callback)
+  const std::atomic<bool>* stop = nullptr;  // polled between passes (and by a Ceres callback)
 };
 
 // Bundle adjustment over poses and points; fixed entries are held constant. Used for
