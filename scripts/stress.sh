@@ -9,7 +9,7 @@
 # median of the same preset, sensor and variant, and above 2 cm / 1 m). Exits 1 when a
 # run crashed, failed or lost its trajectory.
 #
-# Usage: scripts/stress.sh [--quick] [OUT]
+# Usage: scripts/stress.sh [--quick] [--collect] [OUT]
 #   full: 8 TUM presets x 10 seeds (150 frames) and 3 KITTI presets x 5 seeds (100 frames),
 #         about an hour on 2 cores;
 #   --quick: 3 TUM presets and 1 KITTI preset, 1 seed, 60 frames (a few minutes).
@@ -17,7 +17,14 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 quick=0
-if [ "${1:-}" = "--quick" ]; then quick=1; shift; fi
+collect=0
+while [ $# -gt 0 ]; do
+  case $1 in
+    --quick) quick=1; shift ;;
+    --collect) collect=1; shift ;;
+    *) break ;;
+  esac
+done
 out="$(realpath -m "${1:-target/stress}")"
 jobs="${JOBS:-2}"
 if [ $quick = 1 ]; then
@@ -34,17 +41,25 @@ bin="$(sfgslam_bin)"
 mkdir -p "$out/data"
 manifest="$out/manifest.toml"
 echo 'variants = ["off", "semantic-flow"]' > "$manifest"
-for p in $tum_presets; do for s in $tum_seeds; do
-  seq="$out/data/tum_${p}_s$s"
-  render_tum "$bin" "$seq" "$p" "$s" "$tum_frames"
-  for sensor in rgbd mono; do tum_entry "tum $p s$s $sensor" "$seq" "$sensor" >> "$manifest"; done
-done; done
-for p in $kitti_presets; do for s in $kitti_seeds; do
-  seq="$out/data/kitti_${p}_s$s"
-  render_kitti "$bin" "$seq" "$p" "$s" "$kitti_frames"
-  kitti_entry "kitti $p s$s stereo" "$seq" >> "$manifest"
-done; done
-"$bin" bench "$manifest" --out "$out/runs" --jobs "$jobs" --repeats 1 >/dev/null || true
+# Seed by seed, so that a sweep cut short has covered every preset.
+for s in $(printf '%s\n' $tum_seeds $kitti_seeds | sort -nu); do
+  for p in $tum_presets; do
+    case " $tum_seeds " in *" $s "*) ;; *) continue ;; esac
+    seq="$out/data/tum_${p}_s$s"
+    render_tum "$bin" "$seq" "$p" "$s" "$tum_frames"
+    for sensor in rgbd mono; do tum_entry "tum $p s$s $sensor" "$seq" "$sensor" >> "$manifest"; done
+  done
+  for p in $kitti_presets; do
+    case " $kitti_seeds " in *" $s "*) ;; *) continue ;; esac
+    seq="$out/data/kitti_${p}_s$s"
+    render_kitti "$bin" "$seq" "$p" "$s" "$kitti_frames"
+    kitti_entry "kitti $p s$s stereo" "$seq" >> "$manifest"
+  done
+done
+# --collect: tabulate the runs finished so far (of a sweep still running or cut short).
+only=()
+[ $collect = 1 ] && only=(--collect-only)
+"$bin" bench "$manifest" --out "$out/runs" --jobs "$jobs" --repeats 1 "${only[@]}" >/dev/null || true
 python3 - "$out" <<'PY'
 import json, os, re, statistics, sys
 from collections import defaultdict
@@ -52,7 +67,7 @@ out = sys.argv[1]
 results = json.load(open(os.path.join(out, "runs", "results.json")))
 def sanitize(name):
     return re.sub(r"[^A-Za-z0-9._-]", "_", name)
-cols = ["runs", "crashes", "non-zero exits", "lost trajectories", "never initialised", "lost frames", "resets", "APE outliers"]
+cols = ["runs", "not run", "crashes", "non-zero exits", "lost trajectories", "never initialised", "lost frames", "resets", "APE outliers"]
 table = defaultdict(lambda: dict.fromkeys(cols, 0))
 apes = defaultdict(list)
 for r in results:
@@ -64,10 +79,13 @@ outliers = []
 for r in results:
     fam, preset, _seed, sensor = r["sequence"].split()
     t = table[(fam, sensor, r["variant"])]
-    t["runs"] += 1
     run = os.path.join(out, "runs", "runs", sanitize(r["sequence"]), sanitize(r["variant"]), str(r["repeat"]))
-    rec = json.load(open(os.path.join(run, "run.json"))) if os.path.exists(os.path.join(run, "run.json")) else None
-    if rec is None or rec["exit_code"] is None:
+    if not os.path.exists(os.path.join(run, "run.json")):
+        t["not run"] += 1  # the bench writes run.json for every run it started
+        continue
+    t["runs"] += 1
+    rec = json.load(open(os.path.join(run, "run.json")))
+    if rec["exit_code"] is None:
         t["crashes"] += 1  # killed by a signal (or never finished)
     elif rec["exit_code"] != 0:
         t["non-zero exits"] += 1
