@@ -614,15 +614,15 @@ void Tracking::Reset() {
   if (lastTracked) {
     mbAnchored = true;
     mAnchorTcw = lastTracked->Tcr;
-    const float depth =
-        mpReferenceKF && !mpReferenceKF->isBad() ? mpReferenceKF->ComputeSceneMedianDepth(kMedianQuantile) : 0;
-    if (depth > 0) mAnchorDepth = depth;
+    const float depth = mpReferenceKF && !mpReferenceKF->isBad()
+                            ? mpReferenceKF->ComputeSceneMedianDepth(kMedianQuantile)
+                            : 0;
+    mAnchorDepth = depth > 0 ? depth : 1.0;
   }
   for (KeyFrame* kf : mpMap->GetAllKeyFrames()) {
     if (kf->isBad()) continue;
     mFrozenKeyFrames.push_back({kf->mTimeStamp, kf->GetPoseInverse()});
   }
-  mnResets++;
   mpMap->clear();
   mState = NO_IMAGES_YET;
   mLastFrame = Frame();

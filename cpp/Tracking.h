@@ -78,7 +78,6 @@ class Tracking {
   std::vector<FrameRecord> mRecords;
   // The keyframes of the maps before each reset, oldest first.
   std::vector<FrozenKeyFrame> mFrozenKeyFrames;
-  int mnResets = 0;
 
  private:
   void Track();
