@@ -5,7 +5,8 @@
 # spread of the error over the repeats: min, median, max and max/min (RGB-D: APE cm;
 # stereo: KITTI t_abs cm). Writes OUT/repeatability.md.
 #
-# Usage: scripts/repeatability.sh [OUT]   (REPEATS, JOBS=1, SEED=402 override)
+# Usage: scripts/repeatability.sh [OUT [--collect]]   (REPEATS, JOBS=1, SEED=402 override;
+#   --collect tabulates the runs finished so far)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out="$(realpath -m "${1:-target/repeatability}")"
@@ -19,17 +20,24 @@ render_kitti "$bin" "$out/data/street" street "$seed" 200
 manifest="$out/manifest.toml"
 {
   echo 'variants = ["off", "semantic-flow"]'
-  tum_entry "walking_xyz s$seed rgbd" "$out/data/walking_xyz"
   kitti_entry "street s$seed stereo" "$out/data/street"
+  tum_entry "walking_xyz s$seed rgbd" "$out/data/walking_xyz"
 } > "$manifest"
-"$bin" bench "$manifest" --out "$out/runs" --jobs "${JOBS:-1}" --repeats "$repeats" >/dev/null || true
+# --collect: tabulate the runs finished so far.
+only=()
+[ "${2:-}" = --collect ] && only=(--collect-only)
+"$bin" bench "$manifest" --out "$out/runs" --jobs "${JOBS:-1}" --repeats "$repeats" "${only[@]}" >/dev/null || true
 python3 - "$out" <<'PY'
-import json, os, statistics, sys
+import json, os, re, statistics, sys
 from collections import defaultdict
 out = sys.argv[1]
 errors = defaultdict(list)
 failed = defaultdict(int)
 for r in json.load(open(os.path.join(out, "runs", "results.json"))):
+    run = os.path.join(out, "runs", "runs", re.sub(r"[^A-Za-z0-9._-]", "_", r["sequence"]),
+                       re.sub(r"[^A-Za-z0-9._-]", "_", r["variant"]), str(r["repeat"]))
+    if not os.path.exists(os.path.join(run, "run.json")):
+        continue  # not run (yet)
     e = r.get("ape_cm")
     if e is None and r.get("t_abs_m") is not None:
         e = r["t_abs_m"] * 100
