@@ -17,12 +17,11 @@ out="$(realpath -m "${1:-target/sanitize-runs}")"
 root="$PWD"
 . scripts/lib.sh
 mkdir -p "$out/data"
-# Reports as the sanitizers print them; leaks of the uninstrumented libraries (ONNX
-# Runtime, OpenCV, glog keep singletons to the end) are listed in the suppressions.
-export ASAN_OPTIONS="detect_leaks=1:halt_on_error=0:suppressions=$root/scripts/sanitize.supp"
-export LSAN_OPTIONS="suppressions=$root/scripts/sanitize.supp:print_suppressions=0"
+# Reports as the sanitizers print them, leaks included; only TSan has suppressions
+# (scripts/tsan.supp: uninstrumented libraries' threads).
+export ASAN_OPTIONS="detect_leaks=1:halt_on_error=0"
 export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=0"
-export TSAN_OPTIONS="halt_on_error=0:second_deadlock_stack=1:suppressions=$root/scripts/sanitize.supp"
+export TSAN_OPTIONS="halt_on_error=0:second_deadlock_stack=1:suppressions=$root/scripts/tsan.supp"
 pattern='ERROR: AddressSanitizer|ERROR: LeakSanitizer|runtime error:|WARNING: ThreadSanitizer'
 table="| sanitizer | run | exit | reports | seconds |
 |---|---|---:|---:|---:|"
