@@ -178,8 +178,12 @@ void MapPoint::ComputeDistinctiveDescriptors() {
 }
 
 cv::Mat MapPoint::GetDescriptor() {
+  // A copy, as ORB-SLAM2 returns: a shared buffer would be freed by whichever thread drops
+  // the last reference, handed over through OpenCV's own atomic reference count, which
+  // ThreadSanitizer cannot see (CI's TSan loop run reported it); a copy is taken and
+  // freed under this lock only.
   std::lock_guard<std::mutex> lock(mMutexFeatures);
-  return mDescriptor;
+  return mDescriptor.clone();
 }
 
 void MapPoint::UpdateNormalAndDepth() {
