@@ -13,6 +13,7 @@ pub mod flow_onnx;
 pub mod maskrcnn;
 pub mod nanodet;
 pub mod person_seg;
+pub mod resample;
 pub mod runtime;
 pub mod yolo_seg;
 

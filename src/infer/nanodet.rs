@@ -6,12 +6,12 @@
 
 use std::path::Path;
 
-use image::imageops::FilterType;
 use image::RgbImage;
 use ndarray::Array4;
 use ort::session::Session;
 use ort::value::TensorRef;
 
+use super::resample::resize_unit_rgb;
 use super::runtime::{load_session, shipped_model, InferError};
 
 pub const NANODET_MODEL: &str = "nanodet.onnx";
@@ -158,14 +158,14 @@ impl NanoDet {
         if w == 0 || h == 0 {
             return Err(InferError::Input("empty image".into()));
         }
-        let resized = image::imageops::resize(image, INPUT_SIZE, INPUT_SIZE, FilterType::Triangle);
+        let resized = resize_unit_rgb(image, INPUT_SIZE, INPUT_SIZE);
         let side = INPUT_SIZE as usize;
-        // NCHW planes straight from the interleaved RGB buffer.
+        // NCHW planes from the interleaved samples.
         let plane = side * side;
         let mut data = vec![0f32; 3 * plane];
-        for (i, px) in resized.as_raw().chunks_exact(3).enumerate() {
+        for (i, px) in resized.chunks_exact(3).enumerate() {
             for c in 0..3 {
-                data[c * plane + i] = f32::from(px[c]) / 255.0;
+                data[c * plane + i] = px[c];
             }
         }
         let input = Array4::from_shape_vec((1, 3, side, side), data)

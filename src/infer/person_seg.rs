@@ -5,12 +5,12 @@
 
 use std::path::Path;
 
-use image::imageops::FilterType;
 use image::RgbImage;
 use ndarray::Array4;
 use ort::session::Session;
 use ort::value::TensorRef;
 
+use super::resample::resize_unit_rgb;
 use super::runtime::{load_session, shipped_model, InferError};
 
 /// The model's square input and output side, in pixels.
@@ -67,14 +67,9 @@ impl PersonSegmenter {
         if image.width() == 0 || image.height() == 0 {
             return Err(InferError::Input("empty image".into()));
         }
-        let resized = image::imageops::resize(image, SEG_SIZE, SEG_SIZE, FilterType::Triangle);
         let side = SEG_SIZE as usize;
-        // NHWC: the interleaved RGB buffer as it is.
-        let data: Vec<f32> = resized
-            .as_raw()
-            .iter()
-            .map(|&v| f32::from(v) / 255.0)
-            .collect();
+        // NHWC: the interleaved samples as they are.
+        let data = resize_unit_rgb(image, SEG_SIZE, SEG_SIZE);
         let input = Array4::from_shape_vec((1, side, side, 3), data)
             .map_err(|e| InferError::Input(e.to_string()))?;
         let outputs = self

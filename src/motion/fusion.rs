@@ -436,54 +436,49 @@ pub fn contact_band(inst: &InstanceMap, config: &MaskConfig, r: u32) -> Option<V
 }
 
 /// Square dilation by `r` pixels (separable running maximum).
+///
+/// Each pass keeps, per row or per column, the distance to the last set pixel, capped
+/// at `r + 1`: a branch-free update the compiler vectorises (the mask thread dilates
+/// full frames several times per frame).
 pub fn dilate(mask: &[bool], width: u32, height: u32, r: u32) -> Vec<bool> {
     if r == 0 {
         return mask.to_vec();
     }
-    let (w, h, r) = (width as usize, height as usize, r as usize);
+    let (w, h) = (width as usize, height as usize);
+    let cap = r.saturating_add(1);
+    let step = |d: u32, set: bool| if set { 0 } else { (d + 1).min(cap) };
     // Rows: distance to the nearest set pixel to the left, then to the right.
     let mut tmp = vec![false; w * h];
     for (src, dst) in mask.chunks_exact(w).zip(tmp.chunks_exact_mut(w)) {
-        let mut last: Option<usize> = None;
-        for i in 0..w {
-            if src[i] {
-                last = Some(i);
-            }
-            dst[i] = last.is_some_and(|j| i - j <= r);
+        if !src.contains(&true) {
+            continue;
         }
-        last = None;
-        for i in (0..w).rev() {
-            if src[i] {
-                last = Some(i);
-            }
-            if last.is_some_and(|j| j - i <= r) {
-                dst[i] = true;
-            }
+        let mut d = cap;
+        for (s, o) in src.iter().zip(dst.iter_mut()) {
+            d = step(d, *s);
+            *o = d <= r;
+        }
+        d = cap;
+        for (s, o) in src.iter().zip(dst.iter_mut()).rev() {
+            d = step(d, *s);
+            *o |= d <= r;
         }
     }
     // Columns, a row at a time (a strided column walk misses the cache on every pixel):
-    // per column the last set row above, then the next one below.
+    // per column the rows since the last set one above, then below.
     let mut out = vec![false; w * h];
-    let mut near = vec![usize::MAX; w];
-    for y in 0..h {
-        let (src, dst) = (&tmp[y * w..(y + 1) * w], &mut out[y * w..(y + 1) * w]);
-        for x in 0..w {
-            if src[x] {
-                near[x] = y;
-            }
-            dst[x] = near[x] != usize::MAX && y - near[x] <= r;
+    let mut near = vec![cap; w];
+    for (src, dst) in tmp.chunks_exact(w).zip(out.chunks_exact_mut(w)) {
+        for ((s, o), d) in src.iter().zip(dst.iter_mut()).zip(near.iter_mut()) {
+            *d = step(*d, *s);
+            *o = *d <= r;
         }
     }
-    near.fill(usize::MAX);
-    for y in (0..h).rev() {
-        let (src, dst) = (&tmp[y * w..(y + 1) * w], &mut out[y * w..(y + 1) * w]);
-        for x in 0..w {
-            if src[x] {
-                near[x] = y;
-            }
-            if near[x] != usize::MAX && near[x] - y <= r {
-                dst[x] = true;
-            }
+    near.fill(cap);
+    for (src, dst) in tmp.chunks_exact(w).zip(out.chunks_exact_mut(w)).rev() {
+        for ((s, o), d) in src.iter().zip(dst.iter_mut()).zip(near.iter_mut()) {
+            *d = step(*d, *s);
+            *o |= *d <= r;
         }
     }
     out
@@ -611,5 +606,30 @@ mod tests {
         let d = dilate(&m, 7, 7, 2);
         assert_eq!(d.iter().filter(|&&v| v).count(), 25);
         assert!(d[8] && !d[0]);
+    }
+
+    #[test]
+    fn dilation_is_the_square_neighbourhood_maximum() {
+        // Against the definition, on a pseudo-random sparse mask with set pixels on the
+        // borders (a 31x17 frame, radii 1 to 4).
+        let (w, h) = (31usize, 17usize);
+        let mut state = 12345u32;
+        let m: Vec<bool> = (0..w * h)
+            .map(|_| {
+                state = state.wrapping_mul(1_103_515_245).wrapping_add(12_345);
+                (state >> 16) % 23 == 0
+            })
+            .collect();
+        for r in 1..=4usize {
+            let d = dilate(&m, w as u32, h as u32, r as u32);
+            for y in 0..h {
+                for x in 0..w {
+                    let expected = (y.saturating_sub(r)..=(y + r).min(h - 1)).any(|yy| {
+                        (x.saturating_sub(r)..=(x + r).min(w - 1)).any(|xx| m[yy * w + xx])
+                    });
+                    assert_eq!(d[y * w + x], expected, "r {r} at ({x}, {y})");
+                }
+            }
+        }
     }
 }

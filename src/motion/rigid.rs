@@ -89,24 +89,26 @@ pub fn visible_rigid_residual(
             data,
         };
     }
-    // q = R p + t with R as a matrix: far cheaper per pixel than a quaternion.
+    // q = R p + t = z R (rx, ry, 1) + t, and R (rx, ry, 1) = rx R_0 + (ry R_1 + R_2):
+    // per row one vector, per pixel two multiply-adds before the depth (this loop runs
+    // on every pixel of every frame).
     let r = t_other_from_this.rotation.to_rotation_matrix().into_inner();
     let t = t_other_from_this.translation.vector;
+    let (r0, r1, r2) = (r.column(0).into_owned(), r.column(1), r.column(2));
+    let rx_of: Vec<f64> = (0..w).map(|x| (f64::from(x) - k.cx) / k.fx).collect();
     let z_raw = depth.as_raw();
     let (wi, hi) = (i64::from(w), i64::from(h));
     for y in 0..h {
         let ry = (f64::from(y) - k.cy) / k.fy;
+        let base: Vector3<f64> = r1 * ry + r2;
         let row = (y * w) as usize;
-        for x in 0..w {
+        for (x, &rx) in (0..w).zip(&rx_of) {
             let i = row + x as usize;
             let z = z_raw[i];
             if z <= 0.0 || !z.is_finite() {
                 continue;
             }
-            let z = f64::from(z);
-            let rx = (f64::from(x) - k.cx) / k.fx;
-            let p = Vector3::new(rx * z, ry * z, z);
-            let q = r * p + t;
+            let q = (base + r0 * rx) * f64::from(z) + t;
             if q.z <= 1e-6 {
                 continue;
             }
