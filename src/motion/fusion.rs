@@ -617,7 +617,7 @@ mod tests {
         let m: Vec<bool> = (0..w * h)
             .map(|_| {
                 state = state.wrapping_mul(1_103_515_245).wrapping_add(12_345);
-                (state >> 16) % 23 == 0
+                (state >> 16).is_multiple_of(23)
             })
             .collect();
         for r in 1..=4usize {
