@@ -91,12 +91,12 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         rows.push((c.name, m, est));
     }
     let fmt = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.2}"));
-    println!(
-        "\n| variant | APE RMSE (cm) | RPE (cm/frame) | RPE (deg/frame) | tracked | tracking ms (lockstep) |"
-    );
     // The demo runs deterministic (local mapping inside each tracking call), so its
     // median tracking time includes the mapping: it is no per-frame cost of the threaded
     // run (`sfgslam bench` measures that).
+    println!(
+        "\n| variant | APE RMSE (cm) | RPE (cm/frame) | RPE (deg/frame) | tracked | tracking ms (lockstep) |"
+    );
     println!("|---|---:|---:|---:|---:|---:|");
     for (name, m, _) in &rows {
         println!(

@@ -26,17 +26,11 @@ fn taps(src: usize, dst: usize) -> Vec<Taps> {
             let mut weights: Vec<f32> = (first..last)
                 .map(|j| (1.0 - ((j as f32 + 0.5 - centre) / support).abs()).max(0.0))
                 .collect();
+            // Never zero: the source pixel under the centre is within half a pixel of
+            // it, inside the support of at least one.
             let sum: f32 = weights.iter().sum();
-            if sum > 0.0 {
-                weights.iter_mut().for_each(|w| *w /= sum);
-            } else {
-                // A degenerate kernel (cannot happen for src, dst > 0): nearest sample.
-                weights = vec![1.0];
-            }
-            Taps {
-                first: first.min(src - 1),
-                weights,
-            }
+            weights.iter_mut().for_each(|w| *w /= sum);
+            Taps { first, weights }
         })
         .collect()
 }
