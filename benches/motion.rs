@@ -63,7 +63,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let t0 = Instant::now();
             let flow = dis.flow(&gray[i], &gray[i - 1])?;
             let t1 = Instant::now();
-            let est = estimate_motion(&flow, &depth, &k, Isometry3::identity())?;
+            let est = estimate_motion(&flow, &depth, &k, Isometry3::identity(), 1.0)?;
             let res =
                 visible_rigid_residual(&flow, &depth, Some(&depth), &k, &est.t_other_from_this);
             let fm = flow_mask(&res, &config, None);

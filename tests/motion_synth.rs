@@ -11,6 +11,7 @@ use sfgslam::dataset::tum;
 use sfgslam::motion::flow::{DisFlow, DisPreset};
 use sfgslam::motion::pipeline::{
     default_flow_gap, DepthSource, FlowDirection, MonoResidual, MotionRemoval,
+    DEFAULT_MASK_DOWNSCALE,
 };
 use sfgslam::motion::semantic::FolderSegmenter;
 use sfgslam::motion::tracks::TrackConfig;
@@ -40,13 +41,14 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-fn score(summary: &SynthSummary, variant: Variant) -> Scores {
+fn score(summary: &SynthSummary, variant: Variant, downscale: u32) -> Scores {
     score_with(
         summary,
         variant,
         DepthSource::Given,
         TrackConfig::default(),
         |_| {},
+        downscale,
     )
 }
 
@@ -56,6 +58,7 @@ fn score_with(
     depth: DepthSource,
     tracks: TrackConfig,
     edit: fn(&mut Frame),
+    downscale: u32,
 ) -> Scores {
     let settings = Settings::load(&summary.settings).unwrap();
     let seq = tum::open_associations(
@@ -79,7 +82,8 @@ fn score_with(
         Some(Box::new(DisFlow::new(DisPreset::Fast).unwrap())),
     )
     .unwrap()
-    .with_tracks(tracks);
+    .with_tracks(tracks)
+    .with_downscale(downscale);
     let static_movable: Vec<u16> = summary
         .objects
         .iter()
@@ -123,14 +127,14 @@ fn score_with(
     scores
 }
 
-fn check_preset(preset: TumPreset, seed: u64) {
+fn check_preset(preset: TumPreset, seed: u64, downscale: u32) {
     let dir = tempfile::tempdir().unwrap();
     let summary = render_tum(preset, FRAMES, seed, dir.path()).unwrap();
-    let flow = score(&summary, Variant::Flow);
-    let sf = score(&summary, Variant::SemanticFlow);
+    let flow = score(&summary, Variant::Flow, downscale);
+    let sf = score(&summary, Variant::SemanticFlow, downscale);
     let (f, s) = (median(flow.ious.clone()), median(sf.ious.clone()));
     eprintln!(
-        "{preset:?}: median IoU flow {f:.3}, semantic-flow {s:.3}; static movable {:?}",
+        "{preset:?} at 1/{downscale}: median IoU flow {f:.3}, semantic-flow {s:.3}; static movable {:?}",
         sf.static_flags
     );
     assert!(
@@ -149,22 +153,34 @@ fn check_preset(preset: TumPreset, seed: u64) {
 
 #[test]
 fn walking_xyz_masks_match_ground_truth() {
-    check_preset(TumPreset::WalkingXyz, 11);
+    check_preset(TumPreset::WalkingXyz, 11, 1);
+}
+
+/// The default working resolution (flow, residual and decision at half size, the mask
+/// scaled back) holds the same bounds against the full-resolution ground truth.
+#[test]
+fn walking_xyz_masks_match_ground_truth_at_the_working_resolution() {
+    check_preset(TumPreset::WalkingXyz, 11, DEFAULT_MASK_DOWNSCALE);
+}
+
+#[test]
+fn walking_halfsphere_masks_match_ground_truth_at_the_working_resolution() {
+    check_preset(TumPreset::WalkingHalfsphere, 13, DEFAULT_MASK_DOWNSCALE);
 }
 
 #[test]
 fn walking_rpy_masks_match_ground_truth() {
-    check_preset(TumPreset::WalkingRpy, 12);
+    check_preset(TumPreset::WalkingRpy, 12, 1);
 }
 
 #[test]
 fn walking_halfsphere_masks_match_ground_truth() {
-    check_preset(TumPreset::WalkingHalfsphere, 13);
+    check_preset(TumPreset::WalkingHalfsphere, 13, 1);
 }
 
 #[test]
 fn walking_static_masks_match_ground_truth() {
-    check_preset(TumPreset::WalkingStatic, 14);
+    check_preset(TumPreset::WalkingStatic, 14, 1);
 }
 
 /// NaN, +Inf and -Inf depth (bands at the image's sides and top) are no depth: the
@@ -186,13 +202,14 @@ fn non_finite_depth_is_no_depth() {
             }
         }
     };
-    let clean = score(&summary, Variant::SemanticFlow);
+    let clean = score(&summary, Variant::SemanticFlow, 1);
     let poisoned = score_with(
         &summary,
         Variant::SemanticFlow,
         DepthSource::Given,
         TrackConfig::default(),
         poison,
+        1,
     );
     let (c, p) = (median(clean.ious), median(poisoned.ious.clone()));
     eprintln!("walking_xyz median IoU: clean depth {c:.3}, non-finite bands {p:.3}");
@@ -226,6 +243,7 @@ fn monocular_walking_xyz_masks_follow_the_walkers() {
         depth_free,
         TrackConfig::default(),
         |_| {},
+        1,
     );
     let per_frame = TrackConfig {
         release_s: 0.0,
@@ -238,6 +256,7 @@ fn monocular_walking_xyz_masks_follow_the_walkers() {
         depth_free,
         per_frame,
         |_| {},
+        1,
     );
     eprintln!(
         "monocular walking_xyz: walkers masked in {:.2} of frames with the hold, {:.2} without; \

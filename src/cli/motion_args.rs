@@ -14,7 +14,7 @@ use crate::motion::fusion::{
 use crate::motion::instances::DEFAULT_MOVABLE;
 use crate::motion::pipeline::{
     default_flow_gap, DepthSource, FlowDirection, MonoResidual, MotionRemoval, SegmentSchedule,
-    DEFAULT_SEGMENT_EVERY, FALLBACK_FRAME_DT_S,
+    DEFAULT_MASK_DOWNSCALE, DEFAULT_SEGMENT_EVERY, FALLBACK_FRAME_DT_S,
 };
 use crate::motion::semantic::{FolderSegmenter, Segmenter};
 use crate::motion::tracks::{TrackConfig, DEFAULT_RELEASE_S};
@@ -120,14 +120,21 @@ pub struct MotionArgs {
     #[arg(long, default_value_t = 2)]
     pub infer_threads: usize,
     /// Run the instance networks on every K-th frame only; in between the last instances
-    /// are carried along the optical flow, and the networks run at once when the flow
-    /// shows motion no carried instance covers (1: every frame, as the paper). Default:
-    /// 3 for the embedded models; a folder of precomputed masks is read every frame
+    /// are carried along the optical flow (1: every frame, as the paper). A run on a
+    /// crowd waits longer: the embedded segmenter's cost grows with the people it
+    /// segments. Default: 3 for the embedded models; a folder of precomputed masks is
+    /// read every frame
     #[arg(long, value_name = "K")]
     pub segment_every: Option<usize>,
-    /// DIS flow on images this many times smaller (1: full size), the flow resized back
+    /// DIS flow on images this many times smaller than the working image (1: the working
+    /// size), the flow resized back
     #[arg(long, default_value_t = DEFAULT_FLOW_DOWNSCALE, value_parser = clap::value_parser!(u32).range(1..=8))]
     pub flow_downscale: u32,
+    /// Flow, residual and per-pixel decision on images this many times smaller than the
+    /// frame, the mask scaled back (1: full size, as the paper); the networks always see
+    /// the full image
+    #[arg(long, default_value_t = DEFAULT_MASK_DOWNSCALE, value_parser = clap::value_parser!(u32).range(1..=4))]
+    pub mask_downscale: u32,
 }
 
 impl Default for MotionArgs {
@@ -154,6 +161,7 @@ impl Default for MotionArgs {
             infer_threads: 2,
             segment_every: None,
             flow_downscale: DEFAULT_FLOW_DOWNSCALE,
+            mask_downscale: DEFAULT_MASK_DOWNSCALE,
         }
     }
 }
@@ -169,6 +177,8 @@ impl MotionArgs {
             movable_classes: self.movable.clone(),
             noise_sigmas: self.noise_sigmas,
             unknown_movers: self.unknown_movers != UnknownMovers::Off,
+            // Set with the working resolution (`MotionRemoval::with_downscale`).
+            pixel: 1,
         }
     }
 
@@ -254,7 +264,8 @@ impl MotionArgs {
         let mut removal =
             MotionRemoval::new(config, k, depth, self.flow_direction, gap, segmenter, flow)?
                 .with_tracks(tracks)
-                .with_schedule(SegmentSchedule::every(self.segment_every()));
+                .with_schedule(SegmentSchedule::every(self.segment_every()))
+                .with_downscale(self.mask_downscale);
         if let Some(model) = estimator {
             removal = removal.with_depth_estimator(Box::new(model));
         }

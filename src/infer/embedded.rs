@@ -28,6 +28,16 @@ pub const DEPTH_BAND_MIN_M: f32 = 0.3;
 /// threshold, 0.1 there; higher here, where a tentative silhouette is masked whole).
 pub const TENTATIVE_SCORE: f32 = 0.2;
 
+/// The detector's cost in person crops: NanoDet at 416x416 on 2 threads took about 40 ms,
+/// one 256x256 crop of the person segmenter on 1 thread about 11 ms (this machine,
+/// `vtest.avi` at 960x540).
+pub const DETECTOR_COST_IN_CROPS: f32 = 4.0;
+/// Network work a frame may carry on average, in person crops (about 38 ms here): a run
+/// on a crowd is spread over more frames than the schedule's K, so the mask thread's
+/// cost is bounded by the budget and not by the number of people (a scene of up to 6
+/// people keeps K = 3; `vtest.avi`'s 8-10 get 4).
+pub const CROPS_PER_FRAME: f32 = 3.5;
+
 pub struct EmbeddedSegmenter {
     detector: NanoDet,
     person: PersonSegmenter,
@@ -35,6 +45,8 @@ pub struct EmbeddedSegmenter {
     /// Scores at or above this are confident; between [`TENTATIVE_SCORE`] and it,
     /// tentative.
     confident: f32,
+    /// Person crops segmented by the last call.
+    last_crops: usize,
 }
 
 impl EmbeddedSegmenter {
@@ -48,6 +60,7 @@ impl EmbeddedSegmenter {
             person: PersonSegmenter::shipped(1)?,
             movable: movable.to_vec(),
             confident,
+            last_crops: 0,
         })
     }
 
@@ -63,6 +76,7 @@ impl EmbeddedSegmenter {
         // Paint far objects first so nearer (usually larger, lower) ones win overlaps.
         dets.sort_by(|a, b| a.bbox[3].total_cmp(&b.bbox[3]));
         let mut map = InstanceMap::empty(w, h);
+        self.last_crops = 0;
         for d in &dets {
             let clamp = |v: f32, hi: u32| (v.max(0.0) as u32).min(hi);
             let [x0, y0, x1, y1] = d.bbox;
@@ -87,6 +101,7 @@ impl EmbeddedSegmenter {
                 let crop =
                     image::imageops::crop_imm(rgb, cx0, cy0, cx1 - cx0, cy1 - cy0).to_image();
                 let prob = self.person.probability(&crop)?;
+                self.last_crops += 1;
                 map.add(
                     "person",
                     |x, y| prob.get(x - cx0, y - cy0) >= PERSON_THRESHOLD,
@@ -138,5 +153,10 @@ fn box_depth_band(depth: &DepthImage, [x0, y0, x1, y1]: [u32; 4]) -> Option<(f32
 impl Segmenter for EmbeddedSegmenter {
     fn segment(&mut self, input: &SegmentInput<'_>) -> Result<InstanceMap, MotionError> {
         Ok(self.instances(input.rgb, input.depth)?.0)
+    }
+
+    /// The detector plus one crop per person, over [`CROPS_PER_FRAME`].
+    fn spacing(&self) -> usize {
+        ((DETECTOR_COST_IN_CROPS + self.last_crops as f32) / CROPS_PER_FRAME).ceil() as usize
     }
 }

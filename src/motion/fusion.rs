@@ -113,6 +113,10 @@ pub struct MaskConfig {
     pub noise_sigmas: f32,
     /// Mask movers of unknown class found by the flow alone (see [`super::tracks`]).
     pub unknown_movers: bool,
+    /// Full-resolution pixels per pixel of the images the decision runs on (see
+    /// `motion::scale`; set by `MotionRemoval::with_downscale`): the pixel constants
+    /// (halo, clearances, cells) are full-resolution pixels, divided by it.
+    pub pixel: u32,
 }
 
 impl Default for MaskConfig {
@@ -126,6 +130,7 @@ impl Default for MaskConfig {
             movable_classes: DEFAULT_MOVABLE.iter().map(|s| s.to_string()).collect(),
             noise_sigmas: DEFAULT_NOISE_SIGMAS,
             unknown_movers: true,
+            pixel: 1,
         }
     }
 }
@@ -133,6 +138,18 @@ impl Default for MaskConfig {
 impl MaskConfig {
     pub fn is_movable(&self, class: &str) -> bool {
         self.movable_classes.iter().any(|c| c == class)
+    }
+
+    /// `px` full-resolution pixels in pixels of the working image (at least 1).
+    pub fn working_px(&self, px: u32) -> u32 {
+        px.div_ceil(self.pixel.max(1)).max(1)
+    }
+
+    /// Every n-th pixel of the working image for the noise and halo estimates: the same
+    /// sample count as [`NOISE_SAMPLE_STEP`] at full resolution.
+    fn sample_step(&self) -> usize {
+        let area = (self.pixel.max(1) * self.pixel.max(1)) as usize;
+        (NOISE_SAMPLE_STEP / area).max(1)
     }
 }
 
@@ -153,32 +170,38 @@ pub struct FlowMask {
     pub halo_px: u32,
 }
 
-/// [`FlowMask::halo_px`] of a residual and its moving pixels.
-fn halo(residual: &Residual, moving: &[bool]) -> u32 {
+/// [`FlowMask::halo_px`] of a residual (full-resolution pixels) and its moving pixels,
+/// in working pixels.
+fn halo(residual: &Residual, moving: &[bool], config: &MaskConfig) -> u32 {
     let mut v: Vec<f32> = residual
         .data
         .iter()
         .zip(moving)
-        .step_by(NOISE_SAMPLE_STEP)
+        .step_by(config.sample_step())
         .filter(|&(_, &m)| m)
         .map(|(&r, _)| r)
         .collect();
     if v.is_empty() {
-        return FLOW_HALO_PX;
+        return config.working_px(FLOW_HALO_PX);
     }
     let k = ((v.len() - 1) as f64 * HALO_QUANTILE) as usize;
     let fast = *v.select_nth_unstable_by(k, f32::total_cmp).1;
-    (FLOW_HALO_PX + fast.max(0.0).ceil() as u32).min(FLOW_HALO_MAX_PX)
+    config.working_px((FLOW_HALO_PX + fast.max(0.0).ceil() as u32).min(FLOW_HALO_MAX_PX))
 }
 
 /// Median + `sigmas` robust sigmas of the residual over the pixels `exclude` leaves
 /// (those that can be static), in pixels; `None` without samples.
-pub fn noise_anchor(residual: &Residual, exclude: Option<&[bool]>, sigmas: f32) -> Option<f32> {
+pub fn noise_anchor(
+    residual: &Residual,
+    exclude: Option<&[bool]>,
+    sigmas: f32,
+    step: usize,
+) -> Option<f32> {
     let mut v: Vec<f32> = residual
         .data
         .iter()
         .enumerate()
-        .step_by(NOISE_SAMPLE_STEP)
+        .step_by(step.max(1))
         .filter(|&(i, r)| r.is_finite() && exclude.is_none_or(|e| e.get(i) != Some(&true)))
         .map(|(_, &r)| r)
         .collect();
@@ -209,7 +232,7 @@ pub fn flow_mask(residual: &Residual, config: &MaskConfig, exclude: Option<&[boo
             max_residual_px: 0.0,
             clusters: None,
             cut_px: 0.0,
-            halo_px: FLOW_HALO_PX,
+            halo_px: config.working_px(FLOW_HALO_PX),
         };
     }
     let clusters = match config.fixed_threshold {
@@ -222,7 +245,9 @@ pub fn flow_mask(residual: &Residual, config: &MaskConfig, exclude: Option<&[boo
         .unwrap_or(1.0);
     let mut cut_px = threshold * max;
     if config.noise_sigmas > 0.0 && config.fixed_threshold.is_none() {
-        if let Some(anchor) = noise_anchor(residual, exclude, config.noise_sigmas) {
+        if let Some(anchor) =
+            noise_anchor(residual, exclude, config.noise_sigmas, config.sample_step())
+        {
             cut_px = cut_px.min(anchor);
         }
     }
@@ -233,7 +258,7 @@ pub fn flow_mask(residual: &Residual, config: &MaskConfig, exclude: Option<&[boo
         .map(|&v| v.is_finite() && v > cut_px)
         .collect();
     FlowMask {
-        halo_px: halo(residual, &moving),
+        halo_px: halo(residual, &moving, config),
         moving,
         known,
         threshold,

@@ -70,6 +70,21 @@ impl InstanceMap {
         id
     }
 
+    /// Drops the classes (and tentative marks) of ids no pixel holds any more, after a
+    /// warp or a resampling.
+    pub fn retain_present(&mut self) {
+        let top = self.classes.keys().next_back().copied().unwrap_or(0);
+        let mut seen = vec![false; usize::from(top) + 1];
+        for &id in &self.ids {
+            if let Some(s) = seen.get_mut(usize::from(id)) {
+                *s = true;
+            }
+        }
+        let present = |id: &u16| seen.get(usize::from(*id)).copied().unwrap_or(false);
+        self.classes.retain(|id, _| present(id));
+        self.tentative.retain(present);
+    }
+
     /// Pixel count of every id present in the image.
     pub fn areas(&self) -> BTreeMap<u16, usize> {
         let mut a = BTreeMap::new();

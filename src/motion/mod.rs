@@ -12,6 +12,8 @@
 //!   association, a moving probability per track, missed-detection compensation, movers
 //!   of unknown class), so that a pause, a turn or a detector dropout does not unmask a
 //!   walker.
+//! - [`scale`]: the working resolution of the per-pixel stages (the networks see the
+//!   full frame).
 //! - [`pipeline`]: all of it in a thread in front of tracking, with a bounded queue.
 
 pub mod flow;
@@ -21,6 +23,7 @@ pub mod kmeans;
 pub mod pipeline;
 pub mod pose;
 pub mod rigid;
+pub mod scale;
 pub mod semantic;
 pub mod tracks;
 

@@ -25,6 +25,7 @@ use super::rigid::{
     epipolar_distance, epipolar_residual, homography_residual, oriented_epipolar_residual,
     visible_rigid_residual, EpipolarMotion, FlowSample, Residual,
 };
+use super::scale;
 use super::semantic::{SegmentInput, Segmenter};
 use super::tracks::{FrameEvidence, TrackConfig, Tracker};
 use super::{Intrinsics, MotionError};
@@ -142,15 +143,20 @@ pub struct StageTimes {
 /// Per-frame motion removal with the state it needs across frames.
 pub struct MotionRemoval {
     config: MaskConfig,
+    /// The working image's intrinsics (see [`scale`]).
     k: Intrinsics,
+    /// The frame's own.
+    full_k: Intrinsics,
+    /// The per-pixel stages run on images this many times smaller.
+    downscale: u32,
     depth_source: DepthSource,
     direction: FlowDirection,
     segmenter: Option<Box<dyn Segmenter>>,
     flow: Option<Box<dyn FlowEstimator>>,
     /// Frames apart in a flow pair (1 = adjacent frames, as the paper).
     gap: usize,
-    /// The last `gap` frames (backward) or the frames waiting for their partner
-    /// (forward).
+    /// The last `gap` frames at working resolution (backward) or the full frames
+    /// waiting for their partner (forward).
     history: VecDeque<Frame>,
     /// Forward mode: the last frame whose mask was made.
     previous: Option<Frame>,
@@ -168,6 +174,13 @@ pub struct MotionRemoval {
     last_instances: Option<InstanceMap>,
 }
 
+/// How many times smaller than the frame the per-pixel stages run by default (see
+/// [`scale`]). Measured (walking_xyz seed 301, 300 frames, embedded models, this
+/// machine): the mask thread's flow + residual + decision went from 17 + 14 + 20 ms to
+/// a quarter of that; the walker coverage on held-out seeds is in the note of the
+/// change. 1 is the paper's full resolution.
+pub const DEFAULT_MASK_DOWNSCALE: u32 = 2;
+
 /// Frames per run of the embedded instance networks (see [`SegmentSchedule`]). Measured
 /// (embedded models, 150 frames, seeds 321-324 of walking_xyz / rpy / static): the mask
 /// thread's mean 125 -> 81 -> 63 ms per frame for K = 1, 2, 3, and the lowest walker
@@ -184,10 +197,16 @@ pub const DEFAULT_SEGMENT_EVERY: usize = 3;
 /// 15-75k pixels outside the people every frame (halos, texture-less walls), so that
 /// trigger fired on 100 of 100 frames.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+///
+/// A segmenter whose last run was expensive (the embedded one on a crowd: one person
+/// crop per person) asks for a longer wait ([`Segmenter::spacing`]); a schedule that
+/// skips frames honours it, so the mask thread's mean cost stays bounded.
 pub struct SegmentSchedule {
     /// 1 = every frame (the paper).
     pub every: usize,
     since_segment: usize,
+    /// The segmenter's [`Segmenter::spacing`] after its last run.
+    spacing: usize,
 }
 
 impl SegmentSchedule {
@@ -195,12 +214,13 @@ impl SegmentSchedule {
         Self {
             every: every.max(1),
             since_segment: 0,
+            spacing: 1,
         }
     }
 
     /// This frame can do with carried instances.
     fn skips(&self) -> bool {
-        self.since_segment + 1 < self.every
+        self.every > 1 && self.since_segment + 1 < self.every.max(self.spacing)
     }
 }
 
@@ -229,6 +249,8 @@ impl MotionRemoval {
         Ok(Self {
             config,
             k,
+            full_k: k,
+            downscale: 1,
             depth_source,
             direction,
             segmenter,
@@ -251,6 +273,24 @@ impl MotionRemoval {
         self
     }
 
+    /// Flow, residual and decision on images `downscale` times smaller (see [`scale`];
+    /// 1: full size, the default of `new`).
+    pub fn with_downscale(mut self, downscale: u32) -> Self {
+        self.downscale = downscale.max(1);
+        self.k = scale::intrinsics(&self.full_k, self.downscale);
+        self.config.pixel = self.downscale;
+        self
+    }
+
+    /// The frame at working resolution.
+    fn shrink(&self, frame: &Frame) -> Frame {
+        if self.downscale > 1 {
+            scale::shrink_frame(frame, self.downscale)
+        } else {
+            frame.clone()
+        }
+    }
+
     /// When the instance networks run (see [`SegmentSchedule`]).
     pub fn with_schedule(mut self, schedule: SegmentSchedule) -> Self {
         self.schedule = schedule;
@@ -271,14 +311,20 @@ impl MotionRemoval {
     /// `gap` frames earlier, none while the window fills).
     pub fn push(&mut self, frame: Frame) -> Result<Option<MaskOutput>, MotionError> {
         if !self.config.variant.needs_flow() {
-            return self.compute(frame, None).map(Some);
+            let work = self.shrink(&frame);
+            return self.compute(frame, &work, None).map(Some);
         }
         match self.direction {
             FlowDirection::Backward => {
-                // The frame `gap` back, or the oldest there is at the start.
-                let partner = self.history.front().cloned();
-                let out = self.compute(frame.clone(), partner.as_ref())?;
-                self.remember(frame);
+                // The frame `gap` back, or the oldest there is at the start (kept then).
+                let partner = if self.history.len() >= self.gap {
+                    self.history.pop_front()
+                } else {
+                    self.history.front().cloned()
+                };
+                let work = self.shrink(&frame);
+                let out = self.compute(frame, &work, partner.as_ref())?;
+                self.remember(work);
                 Ok(Some(out))
             }
             FlowDirection::Forward => {
@@ -289,8 +335,9 @@ impl MotionRemoval {
                 let Some(current) = self.history.pop_front() else {
                     return Ok(None);
                 };
-                let partner = self.history.get(self.gap - 1).cloned();
-                let out = self.compute(current.clone(), partner.as_ref());
+                let partner = self.history.get(self.gap - 1).map(|p| self.shrink(p));
+                let work = self.shrink(&current);
+                let out = self.compute(current.clone(), &work, partner.as_ref());
                 self.previous = Some(current);
                 out.map(Some)
             }
@@ -307,8 +354,10 @@ impl MotionRemoval {
                     .history
                     .back()
                     .cloned()
-                    .or_else(|| self.previous.take());
-                out.push(self.compute(current.clone(), partner.as_ref())?);
+                    .or_else(|| self.previous.take())
+                    .map(|p| self.shrink(&p));
+                let work = self.shrink(&current);
+                out.push(self.compute(current.clone(), &work, partner.as_ref())?);
                 self.previous = Some(current);
             }
         }
@@ -324,14 +373,18 @@ impl MotionRemoval {
         }
     }
 
+    /// The mask of `frame`; `work` is the frame at working resolution, `partner` the
+    /// flow partner at working resolution.
     fn compute(
         &mut self,
         frame: Frame,
+        work: &Frame,
         partner: Option<&Frame>,
     ) -> Result<MaskOutput, MotionError> {
         let start = Instant::now();
         let mut stages = StageTimes::default();
-        let (w, h) = frame.gray.dimensions();
+        let (w, h) = work.gray.dimensions();
+        let s = self.downscale;
         // The flow first: between the networks' frames it carries the last instances.
         let flow = match (partner, &mut self.flow) {
             (Some(other), Some(estimator)) if self.config.variant.needs_flow() => {
@@ -342,7 +395,7 @@ impl MotionRemoval {
                     )));
                 }
                 let flow_start = Instant::now();
-                let flow = estimator.flow(&frame.gray, &other.gray)?;
+                let flow = estimator.flow(&work.gray, &other.gray)?;
                 stages.flow = ms_since(flow_start);
                 // Frames between the pair: the flow over one frame is flow / frames.
                 let frames = frame.index as f64 - other.index as f64;
@@ -362,7 +415,12 @@ impl MotionRemoval {
                     stages.segment = ms_since(carry_start);
                 }
                 None => {
-                    instances = Some(self.segment(&frame, &mut stages)?);
+                    let full = self.segment(&frame, &mut stages)?;
+                    instances = Some(if s > 1 && (full.width, full.height) != (w, h) {
+                        scale::shrink_instances(&full, s)
+                    } else {
+                        full
+                    });
                     segmented = true;
                 }
             }
@@ -372,14 +430,24 @@ impl MotionRemoval {
         let mut motion = None;
         if let Some((other, field, _)) = &flow {
             let residual_start = Instant::now();
-            let (residual, m) =
-                self.residual(&frame, other.depth.as_ref(), field, movable.as_deref())?;
+            let (mut residual, m) = self.residual(
+                work,
+                &frame.rgb,
+                other.depth.as_ref(),
+                field,
+                movable.as_deref(),
+            )?;
+            if s > 1 {
+                // In full-resolution pixels, the unit of --min-residual-px.
+                residual.data.iter_mut().for_each(|r| *r *= s as f32);
+            }
             stages.residual = ms_since(residual_start);
             motion = m;
             flow_m = Some(flow_mask(&residual, &self.config, movable.as_deref()));
         }
         if segmented {
             self.schedule.since_segment = 0;
+            self.schedule.spacing = self.segmenter.as_ref().map_or(1, |s| s.spacing());
         } else {
             self.schedule.since_segment += 1;
         }
@@ -411,7 +479,7 @@ impl MotionRemoval {
         self.last_stamp = Some(frame.stamp);
         if self.config.variant == Variant::SemanticFlow {
             let evidence = FrameEvidence {
-                gray: &frame.gray,
+                gray: &work.gray,
                 flow: flow.as_ref().map(|(f, s)| (f, *s)),
                 flow_mask: flow_m.as_ref(),
                 dt,
@@ -424,14 +492,27 @@ impl MotionRemoval {
                 &config,
             );
         }
-        let moving = dilate(&moving, w, h, self.config.dilation_px);
+        let moving = dilate(&moving, w, h, self.config.dilation_px.div_ceil(s));
+        let mask: Vec<u8> = moving.iter().map(|&m| if m { 255 } else { 0 }).collect();
+        let mut flow_mask = flow_m.map(|f: FlowMask| f.moving);
+        let mask = if s > 1 {
+            // Back to the frame's size, with what the masks command writes.
+            let (fw, fh) = frame.gray.dimensions();
+            instances = instances.map(|i| scale::enlarge_instances(&i, fw, fh, s));
+            flow_mask = flow_mask.map(|f| scale::enlarge(&f, w, h, fw, fh, s));
+            let area = (s * s) as usize;
+            decisions.iter_mut().for_each(|d| d.pixels *= area);
+            scale::enlarge(&mask, w, h, fw, fh, s)
+        } else {
+            mask
+        };
         let ms = ms_since(start);
         stages.decide = ms - stages.segment - stages.flow - stages.residual;
         Ok(MaskOutput {
-            mask: moving.iter().map(|&m| if m { 255 } else { 0 }).collect(),
+            mask,
             instances,
             decisions,
-            flow_mask: flow_m.map(|f: FlowMask| f.moving),
+            flow_mask,
             motion,
             ms,
             stages,
@@ -451,32 +532,15 @@ impl MotionRemoval {
         if (last.width, last.height) != (flow.width, flow.height) {
             return None;
         }
-        let ids = flow.pull_labels(&last.ids, scale);
-        let mut seen =
-            vec![false; usize::from(last.classes.keys().next_back().copied().unwrap_or(0)) + 1];
-        for &id in &ids {
-            if let Some(s) = seen.get_mut(usize::from(id)) {
-                *s = true;
-            }
-        }
-        let present = |id: &u16| seen.get(usize::from(*id)).copied().unwrap_or(false);
-        Some(InstanceMap {
+        let mut carried = InstanceMap {
             width: last.width,
             height: last.height,
-            classes: last
-                .classes
-                .iter()
-                .filter(|(id, _)| present(id))
-                .map(|(id, c)| (*id, c.clone()))
-                .collect(),
-            tentative: last
-                .tentative
-                .iter()
-                .copied()
-                .filter(|id| present(id))
-                .collect(),
-            ids,
-        })
+            ids: flow.pull_labels(&last.ids, scale),
+            classes: last.classes.clone(),
+            tentative: last.tentative.clone(),
+        };
+        carried.retain_present();
+        Some(carried)
     }
 
     fn segment(
@@ -513,9 +577,12 @@ impl MotionRemoval {
         )
     }
 
+    /// The residual on the working frame; `rgb` is the full colour image (a depth
+    /// model's input).
     fn residual(
         &mut self,
         frame: &Frame,
+        rgb: &RgbImage,
         other_depth: Option<&DepthImage>,
         flow: &FlowField,
         movable: Option<&[bool]>,
@@ -529,13 +596,23 @@ impl MotionRemoval {
                 let right = frame.right.as_ref().ok_or_else(|| {
                     MotionError::Pipeline(format!("frame {} has no right image", frame.stem))
                 })?;
-                Some(stereo_depth(&frame.gray, right, bf)?)
+                // Disparities shrink with the image, z = (bf / s) / (d / s).
+                Some(stereo_depth(
+                    &frame.gray,
+                    right,
+                    bf / f64::from(self.downscale),
+                )?)
             }
             DepthSource::Estimated => {
                 let model = self.depth_model.as_mut().ok_or_else(|| {
                     MotionError::Pipeline("estimated depth without a depth estimator".into())
                 })?;
-                Some(model.depth(&frame.rgb)?)
+                let depth = model.depth(rgb)?;
+                Some(if depth.dimensions() == (w, h) {
+                    depth
+                } else {
+                    scale::shrink_depth(&depth, self.downscale)
+                })
             }
             DepthSource::Monocular(_) => None,
         };
@@ -546,7 +623,13 @@ impl MotionRemoval {
                     frame.stem
                 )));
             }
-            let est = estimate_motion(flow, &depth, &self.k, self.last_motion)?;
+            let est = estimate_motion(
+                flow,
+                &depth,
+                &self.k,
+                self.last_motion,
+                self.downscale as f32,
+            )?;
             self.last_motion = est.t_other_from_this;
             // The partner's depth is the sensor's (given); SGBM or a network on the
             // partner would double the depth cost, so only the view test runs there.
@@ -1146,6 +1229,114 @@ mod tests {
             segmented,
             vec![true, false, false, true, false, false, true, false]
         );
+    }
+
+    /// A segmenter whose runs cost as much as five frames of budget.
+    struct Crowd(SlidingSquare);
+
+    impl Segmenter for Crowd {
+        fn segment(&mut self, input: &SegmentInput<'_>) -> Result<InstanceMap, MotionError> {
+            self.0.segment(input)
+        }
+
+        fn spacing(&self) -> usize {
+            5
+        }
+    }
+
+    /// Which frames the networks ran on, for 12 frames at `every`.
+    fn network_frames(segmenter: Box<dyn Segmenter>, every: usize) -> Vec<usize> {
+        let mut m = MotionRemoval::new(
+            MaskConfig::default(),
+            Intrinsics::guess(120, 80),
+            DepthSource::Monocular(MonoResidual::Homography),
+            FlowDirection::Backward,
+            1,
+            Some(segmenter),
+            Some(Box::new(SquareFlow)),
+        )
+        .unwrap()
+        .with_schedule(SegmentSchedule::every(every));
+        (0..12)
+            .filter(|&i| {
+                let rgb = image::RgbImage::from_pixel(120, 80, image::Rgb([i as u8; 3]));
+                m.push(Frame::from_rgb(i, format!("{i}"), i as f64 / 30.0, rgb))
+                    .ok()
+                    .flatten()
+                    .is_some_and(|out| out.segmented)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn an_expensive_run_spreads_over_the_frames_its_segmenter_asks_for() {
+        let log = || SlidingSquare(std::sync::Arc::new(std::sync::Mutex::new(Vec::new())));
+        assert_eq!(network_frames(Box::new(log()), 3), vec![0, 3, 6, 9]);
+        assert_eq!(network_frames(Box::new(Crowd(log())), 3), vec![0, 5, 10]);
+        // Every frame stays every frame (the paper's schedule, precomputed masks).
+        assert_eq!(
+            network_frames(Box::new(Crowd(log())), 1),
+            (0..12).collect::<Vec<_>>()
+        );
+    }
+
+    #[test]
+    fn a_shrunk_working_image_gives_the_full_size_mask_of_the_same_object() {
+        // The square moves 4 px per frame on a still background; at half size the mask
+        // is scaled back to the frame and covers the square.
+        let mut m = MotionRemoval::new(
+            MaskConfig::default(),
+            Intrinsics::guess(120, 80),
+            DepthSource::Monocular(MonoResidual::Homography),
+            FlowDirection::Backward,
+            1,
+            Some(Box::new(SlidingSquare(Default::default()))),
+            Some(Box::new(HalvedSquareFlow)),
+        )
+        .unwrap()
+        .with_downscale(2);
+        for i in 0..4 {
+            let rgb = image::RgbImage::from_pixel(120, 80, image::Rgb([i as u8; 3]));
+            let out = m
+                .push(Frame::from_rgb(i, format!("{i}"), i as f64 / 30.0, rgb))
+                .unwrap()
+                .unwrap();
+            assert_eq!(out.mask.len(), 120 * 80);
+            assert_eq!(out.instances.as_ref().map(|i| i.ids.len()), Some(120 * 80));
+            if i == 0 {
+                continue; // no flow partner: the semantic decision
+            }
+            let x0 = square_x(i);
+            let at = |x: u32, y: u32| out.mask[(y * 120 + x) as usize];
+            assert_eq!(at(x0 + 10, 30), 255, "frame {i}: square");
+            assert_eq!(
+                at(x0 + SQUARE_SIDE + 8, 30),
+                0,
+                "frame {i}: beside the square"
+            );
+            assert_eq!(at(5, 70), 0, "frame {i}: background");
+            let d = &out.decisions[0];
+            assert!(d.moving, "frame {i}: {d:?}");
+            // Pixel counts are reported in frame pixels.
+            assert!(d.pixels.abs_diff(400) <= 40, "frame {i}: {} px", d.pixels);
+        }
+    }
+
+    /// [`SquareFlow`] on the half-size image.
+    struct HalvedSquareFlow;
+
+    impl FlowEstimator for HalvedSquareFlow {
+        fn flow(&mut self, from: &GrayImage, _to: &GrayImage) -> Result<FlowField, MotionError> {
+            let mut flow = FlowField::zeros(from.width(), from.height());
+            let frame = usize::from(from.as_raw()[0]);
+            let x0 = square_x(frame) / 2;
+            for y in 10..10 + SQUARE_SIDE / 2 {
+                for x in x0..x0 + SQUARE_SIDE / 2 {
+                    flow.data[2 * (y * from.width() + x) as usize] = -(SQUARE_STEP as f32) / 2.0;
+                }
+            }
+            Ok(flow)
+        }
     }
 
     #[test]

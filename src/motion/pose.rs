@@ -57,12 +57,15 @@ pub fn pnp_sample_step(w: u32, h: u32) -> u32 {
 }
 
 /// Estimates the motion from flow correspondences with depth; `prediction` is used
-/// when the geometric estimate fails.
+/// when the geometric estimate fails. `pixel` is the size of one image pixel in
+/// full-resolution pixels (see `motion::scale`): the RANSAC tolerance is
+/// [`RANSAC_REPROJECTION_PX`] of those, so a shrunk image does not let slow movers in.
 pub fn estimate_motion(
     flow: &FlowField,
     depth: &DepthImage,
     k: &Intrinsics,
     prediction: Isometry3<f64>,
+    pixel: f32,
 ) -> Result<MotionEstimate, MotionError> {
     let mut object = Vec::new();
     let mut image = Vec::new();
@@ -102,7 +105,7 @@ pub fn estimate_motion(
         &image,
         [k.fx, k.fy, k.cx, k.cy],
         RANSAC_ITERATIONS,
-        RANSAC_REPROJECTION_PX,
+        RANSAC_REPROJECTION_PX / pixel.max(1.0),
         RANSAC_CONFIDENCE,
         RANSAC_SEED,
     )?;
@@ -167,7 +170,7 @@ mod tests {
                 }
             }
         }
-        let est = estimate_motion(&flow, &depth, &k, Isometry3::identity()).unwrap();
+        let est = estimate_motion(&flow, &depth, &k, Isometry3::identity(), 1.0).unwrap();
         assert_eq!(est.source, MotionSource::Pnp);
         let err = est.t_other_from_this.inverse() * truth;
         assert!(err.translation.vector.norm() < 1e-3, "{err:?}");
@@ -179,7 +182,7 @@ mod tests {
         let k = Intrinsics::guess(64, 48);
         let depth = DepthImage::from_raw(64, 48, vec![0.0; 64 * 48]).unwrap();
         let pred = Isometry3::translation(0.1, 0.0, 0.0);
-        let est = estimate_motion(&FlowField::zeros(64, 48), &depth, &k, pred).unwrap();
+        let est = estimate_motion(&FlowField::zeros(64, 48), &depth, &k, pred, 1.0).unwrap();
         assert_eq!(est.source, MotionSource::ConstantVelocity);
         assert_eq!(est.t_other_from_this, pred);
     }

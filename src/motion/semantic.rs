@@ -23,6 +23,13 @@ pub struct SegmentInput<'a> {
 
 pub trait Segmenter: Send {
     fn segment(&mut self, input: &SegmentInput<'_>) -> Result<InstanceMap, MotionError>;
+
+    /// Frames the last call's cost should be spread over: a schedule that skips frames
+    /// waits at least this long before the next call (see `pipeline::SegmentSchedule`).
+    /// 1 for a segmenter whose cost does not grow with the scene.
+    fn spacing(&self) -> usize {
+        1
+    }
 }
 
 /// Precomputed masks: `DIR/<stem>.png` (+ `DIR/<stem>.json` for instances).

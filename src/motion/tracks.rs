@@ -346,7 +346,8 @@ impl Tracker {
             // No unknown mover starts within the flow's halo around movable instances and
             // tracks: the flow carries their motion that far into the background.
             let covered = dilate(&covered, w, h, fm.halo_px);
-            let (labels, comps) = unknown_components(evidence.gray, fm, &covered);
+            let cell = config.working_px(UNKNOWN_CELL);
+            let (labels, comps) = unknown_components(evidence.gray, fm, &covered, cell);
             // Match each component with an unknown track by warped IoU.
             let mut inter: BTreeMap<(u16, u16), usize> = BTreeMap::new();
             for (&c, &l) in labels.iter().zip(&warped) {
@@ -454,9 +455,12 @@ impl Tracker {
         // This frame's track masks: detections, then unknown components, then carried
         // and remembered tracks' warped masks.
         let near_moving = match evidence.flow_mask {
-            Some(fm) if carried.iter().any(|&c| c) => {
-                Some(dilate(&fm.moving, w, h, CARRY_CLEARANCE_PX))
-            }
+            Some(fm) if carried.iter().any(|&c| c) => Some(dilate(
+                &fm.moving,
+                w,
+                h,
+                config.working_px(CARRY_CLEARANCE_PX),
+            )),
             _ => None,
         };
         let mut track_of_id: Vec<Option<usize>> = vec![None; n_ids];
@@ -546,10 +550,14 @@ fn association_score(inter: usize, a: usize, b: usize) -> Option<f32> {
 
 /// Candidate movers of unknown class: per-pixel component labels (0 none, c = comps[c-1])
 /// and each component's pixel count.
-fn unknown_components(gray: &GrayImage, fm: &FlowMask, covered: &[bool]) -> (Vec<u16>, Vec<usize>) {
+fn unknown_components(
+    gray: &GrayImage,
+    fm: &FlowMask,
+    covered: &[bool],
+    cell: u32,
+) -> (Vec<u16>, Vec<usize>) {
     let (w, h) = gray.dimensions();
     let len = (w * h) as usize;
-    let cell = UNKNOWN_CELL;
     let (gw, gh) = (w / cell, h / cell);
     let mut on = vec![false; (gw * gh) as usize];
     let cell_px = (cell * cell) as f32;
@@ -595,7 +603,7 @@ fn unknown_components(gray: &GrayImage, fm: &FlowMask, covered: &[bool]) -> (Vec
         if px < min_px || px > max_px || fill < UNKNOWN_MIN_FILL {
             continue;
         }
-        let textured = textured_share(gray, &grid.ids, gw, c, [x0, y0, x1, y1]);
+        let textured = textured_share(gray, &grid.ids, [gw, cell], c, [x0, y0, x1, y1]);
         if textured < UNKNOWN_MIN_TEXTURED {
             continue;
         }
@@ -619,7 +627,13 @@ fn unknown_components(gray: &GrayImage, fm: &FlowMask, covered: &[bool]) -> (Vec
 
 /// Share of the pixels in component `c`'s cells whose gradient reaches
 /// [`TEXTURE_GRADIENT`].
-fn textured_share(gray: &GrayImage, cells: &[u16], gw: u32, c: u16, bbox: [u32; 4]) -> f32 {
+fn textured_share(
+    gray: &GrayImage,
+    cells: &[u16],
+    [gw, cell]: [u32; 2],
+    c: u16,
+    bbox: [u32; 4],
+) -> f32 {
     let (w, h) = gray.dimensions();
     let px = |x: u32, y: u32| i32::from(gray.as_raw()[(y * w + x) as usize]);
     let (mut n, mut textured) = (0usize, 0usize);
@@ -628,8 +642,8 @@ fn textured_share(gray: &GrayImage, cells: &[u16], gw: u32, c: u16, bbox: [u32; 
             if cells[(gy * gw + gx) as usize] != c {
                 continue;
             }
-            for y in gy * UNKNOWN_CELL..(gy + 1) * UNKNOWN_CELL {
-                for x in gx * UNKNOWN_CELL..(gx + 1) * UNKNOWN_CELL {
+            for y in gy * cell..(gy + 1) * cell {
+                for x in gx * cell..(gx + 1) * cell {
                     if x == 0 || y == 0 || x + 1 >= w || y + 1 >= h {
                         continue;
                     }
