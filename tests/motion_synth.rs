@@ -79,7 +79,10 @@ fn score_with(
         FlowDirection::Backward,
         default_flow_gap(settings.camera.fps),
         Some(Box::new(FolderSegmenter::new(&instances).unwrap())),
-        Some(Box::new(DisFlow::new(DisPreset::Fast).unwrap())),
+        // As the command line builds it for a shrunk working image.
+        Some(Box::new(
+            DisFlow::downscaled(DisPreset::Fast, 1, downscale).unwrap(),
+        )),
     )
     .unwrap()
     .with_tracks(tracks)

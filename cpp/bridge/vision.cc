@@ -99,8 +99,9 @@ bool VideoReader::next_frame(rust::Vec<uint8_t>& rgb) {
   return true;
 }
 
-std::unique_ptr<DenseFlow> new_dense_flow(int32_t preset, int32_t downscale) {
-  return std::make_unique<DenseFlow>(preset, downscale);
+std::unique_ptr<DenseFlow> new_dense_flow(int32_t preset, int32_t downscale,
+                                          int32_t finer_levels) {
+  return std::make_unique<DenseFlow>(preset, downscale, finer_levels);
 }
 
 void stereo_disparity(rust::Slice<const uint8_t> left, rust::Slice<const uint8_t> right,

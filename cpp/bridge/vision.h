@@ -26,7 +26,7 @@ class Rectifier {
 
 class DenseFlow {
  public:
-  DenseFlow(int preset, int downscale) : impl_(preset, downscale) {}
+  DenseFlow(int preset, int downscale, int finerLevels) : impl_(preset, downscale, finerLevels) {}
   void compute(rust::Slice<const uint8_t> from, rust::Slice<const uint8_t> to, uint32_t width,
                uint32_t height, rust::Slice<float> flow);
 
@@ -46,7 +46,8 @@ class VideoReader {
   sfgslam::vision::VideoReader impl_;
 };
 
-std::unique_ptr<DenseFlow> new_dense_flow(int32_t preset, int32_t downscale);
+std::unique_ptr<DenseFlow> new_dense_flow(int32_t preset, int32_t downscale,
+                                          int32_t finer_levels);
 void stereo_disparity(rust::Slice<const uint8_t> left, rust::Slice<const uint8_t> right,
                       uint32_t width, uint32_t height, int32_t num_disparities,
                       int32_t block_size, rust::Slice<float> disparity);

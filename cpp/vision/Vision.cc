@@ -9,12 +9,14 @@
 
 namespace sfgslam::vision {
 
-DenseFlow::DenseFlow(int preset, int downscale) : downscale_(downscale) {
+DenseFlow::DenseFlow(int preset, int downscale, int finerLevels) : downscale_(downscale) {
   if (preset < cv::DISOpticalFlow::PRESET_ULTRAFAST || preset > cv::DISOpticalFlow::PRESET_MEDIUM)
     throw std::invalid_argument("DIS preset must be 0 (ultrafast), 1 (fast) or 2 (medium)");
   if (downscale < 1 || downscale > 8)
     throw std::invalid_argument("flow downscale must be 1 to 8");
+  if (finerLevels < 0) throw std::invalid_argument("finer DIS levels must be >= 0");
   dis_ = cv::DISOpticalFlow::create(preset);
+  dis_->setFinestScale(std::max(0, dis_->getFinestScale() - finerLevels));
 }
 
 void DenseFlow::Compute(const cv::Mat& from, const cv::Mat& to, cv::Mat& flow) {

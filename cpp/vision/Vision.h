@@ -22,8 +22,10 @@ class DenseFlow {
  public:
   // preset: cv::DISOpticalFlow::PRESET_ULTRAFAST (0), PRESET_FAST (1), PRESET_MEDIUM (2).
   // downscale > 1: DIS on images that many times smaller, the flow resized back
-  // (bilinear) and its displacements scaled to full-size pixels.
-  DenseFlow(int preset, int downscale);
+  // (bilinear) and its displacements scaled to full-size pixels. finerLevels: DIS stops
+  // that many pyramid levels below the preset's finest (on an image shrunk 2^k times, k
+  // levels finer estimate the flow at the preset's resolution of the full image).
+  DenseFlow(int preset, int downscale, int finerLevels);
   // Flow at the pixels of `from` into `to` (both CV_8UC1, same size): `flow` gets
   // CV_32FC2 with from(p) ~ to(p + flow(p)).
   void Compute(const cv::Mat& from, const cv::Mat& to, cv::Mat& flow);

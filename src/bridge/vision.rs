@@ -36,8 +36,13 @@ pub mod ffi {
         type Rectifier;
 
         /// DIS flow with an OpenCV preset (0 ultrafast, 1 fast, 2 medium), on images
-        /// `downscale` times smaller (1 = full size), the flow resized back.
-        fn new_dense_flow(preset: i32, downscale: i32) -> Result<UniquePtr<DenseFlow>>;
+        /// `downscale` times smaller (1 = full size), the flow resized back; DIS stops
+        /// `finer_levels` pyramid levels below the preset's finest.
+        fn new_dense_flow(
+            preset: i32,
+            downscale: i32,
+            finer_levels: i32,
+        ) -> Result<UniquePtr<DenseFlow>>;
         /// Flow at the pixels of `from` into `to`, interleaved (dx, dy), written to `flow`
         /// (2 * width * height values).
         fn compute(

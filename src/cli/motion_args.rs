@@ -222,6 +222,7 @@ impl MotionArgs {
             Some(Box::new(DisFlow::downscaled(
                 self.dis_preset,
                 self.flow_downscale,
+                self.mask_downscale,
             )?))
         } else {
             None

@@ -108,16 +108,23 @@ pub struct DisFlow {
 impl DisFlow {
     /// DIS on the full-size images.
     pub fn new(preset: DisPreset) -> Result<Self, MotionError> {
-        Self::downscaled(preset, 1)
+        Self::downscaled(preset, 1, 1)
     }
 
     /// DIS on images `downscale` times smaller, the flow resized back (bilinear) with
     /// its displacements in full-size pixels: DIS's cost falls with the area.
-    pub fn downscaled(preset: DisPreset, downscale: u32) -> Result<Self, MotionError> {
+    /// `shrunk`: how many times smaller than the frame the images it gets already are
+    /// (the mask's working resolution); DIS then stops log2(shrunk) pyramid levels
+    /// finer than the preset, so it estimates the flow on as fine a grid of the scene
+    /// as the preset does at full size (the presets start at a quarter of the image:
+    /// `fast` on a 320x240 image would otherwise work at 80x60 and blur a walker's
+    /// flow into the background).
+    pub fn downscaled(preset: DisPreset, downscale: u32, shrunk: u32) -> Result<Self, MotionError> {
         let downscale = i32::try_from(downscale)
             .map_err(|_| MotionError::Vision(format!("flow downscale {downscale} too large")))?;
+        let finer = shrunk.max(1).ilog2() as i32;
         Ok(Self {
-            inner: ffi::new_dense_flow(preset.opencv_id(), downscale)?,
+            inner: ffi::new_dense_flow(preset.opencv_id(), downscale, finer)?,
         })
     }
 }

@@ -171,7 +171,10 @@ pub struct FlowMask {
 }
 
 /// [`FlowMask::halo_px`] of a residual (full-resolution pixels) and its moving pixels,
-/// in working pixels.
+/// in working pixels: DIS's own band ([`FLOW_HALO_PX`]) is in pixels of the image it
+/// ran on (its patches have a fixed size in pixels; measured: dividing it by the
+/// working scale flagged the seated person in 7-11% of its frames instead of 3-7%),
+/// the movers' displacement is converted.
 fn halo(residual: &Residual, moving: &[bool], config: &MaskConfig) -> u32 {
     let mut v: Vec<f32> = residual
         .data
@@ -182,11 +185,12 @@ fn halo(residual: &Residual, moving: &[bool], config: &MaskConfig) -> u32 {
         .map(|(&r, _)| r)
         .collect();
     if v.is_empty() {
-        return config.working_px(FLOW_HALO_PX);
+        return FLOW_HALO_PX;
     }
     let k = ((v.len() - 1) as f64 * HALO_QUANTILE) as usize;
     let fast = *v.select_nth_unstable_by(k, f32::total_cmp).1;
-    config.working_px((FLOW_HALO_PX + fast.max(0.0).ceil() as u32).min(FLOW_HALO_MAX_PX))
+    (FLOW_HALO_PX + (fast.max(0.0).ceil() as u32).div_ceil(config.pixel.max(1)))
+        .min(FLOW_HALO_MAX_PX)
 }
 
 /// Median + `sigmas` robust sigmas of the residual over the pixels `exclude` leaves
@@ -232,7 +236,7 @@ pub fn flow_mask(residual: &Residual, config: &MaskConfig, exclude: Option<&[boo
             max_residual_px: 0.0,
             clusters: None,
             cut_px: 0.0,
-            halo_px: config.working_px(FLOW_HALO_PX),
+            halo_px: FLOW_HALO_PX,
         };
     }
     let clusters = match config.fixed_threshold {
