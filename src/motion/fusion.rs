@@ -171,10 +171,9 @@ pub struct FlowMask {
 }
 
 /// [`FlowMask::halo_px`] of a residual (full-resolution pixels) and its moving pixels,
-/// in working pixels: DIS's own band ([`FLOW_HALO_PX`]) is in pixels of the image it
-/// ran on (its patches have a fixed size in pixels; measured: dividing it by the
-/// working scale flagged the seated person in 7-11% of its frames instead of 3-7%),
-/// the movers' displacement is converted.
+/// in working pixels: DIS's own band ([`FLOW_HALO_PX`]) stays as it is, its patches
+/// having a fixed size in pixels of the image it ran on; the movers' displacement is
+/// converted.
 fn halo(residual: &Residual, moving: &[bool], config: &MaskConfig) -> u32 {
     let mut v: Vec<f32> = residual
         .data

@@ -175,10 +175,10 @@ pub struct MotionRemoval {
 }
 
 /// How many times smaller than the frame the per-pixel stages run by default (see
-/// [`scale`]). Measured (walking_xyz seed 301, 300 frames, embedded models, this
-/// machine): the mask thread's flow + residual + decision went from 17 + 14 + 20 ms to
-/// a quarter of that; the walker coverage on held-out seeds is in the note of the
-/// change. 1 is the paper's full resolution.
+/// [`scale`]). Measured (walking_xyz seed 301, 300 frames, embedded models, 2 cores):
+/// `sfgslam masks` mean 66 -> 52 ms per frame, `run` 1.48x -> 1.04x the wall time of
+/// `off`; walker coverage and seated-person flags with ground-truth instances (seeds
+/// 200-203 of four walking presets) as at full size. 1 is the paper's full resolution.
 pub const DEFAULT_MASK_DOWNSCALE: u32 = 2;
 
 /// Frames per run of the embedded instance networks (see [`SegmentSchedule`]). Measured
