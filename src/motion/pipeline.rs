@@ -196,11 +196,11 @@ pub const DEFAULT_SEGMENT_EVERY: usize = 3;
 /// flow shows motion no instance covers": on the walking scenes the moving cluster holds
 /// 15-75k pixels outside the people every frame (halos, texture-less walls), so that
 /// trigger fired on 100 of 100 frames.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 ///
 /// A segmenter whose last run was expensive (the embedded one on a crowd: one person
 /// crop per person) asks for a longer wait ([`Segmenter::spacing`]); a schedule that
 /// skips frames honours it, so the mask thread's mean cost stays bounded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct SegmentSchedule {
     /// 1 = every frame (the paper).
     pub every: usize,
