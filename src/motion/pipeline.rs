@@ -601,6 +601,7 @@ impl MotionRemoval {
                     &frame.gray,
                     right,
                     bf / f64::from(self.downscale),
+                    sgbm_disparities(self.downscale),
                 )?)
             }
             DepthSource::Estimated => {
@@ -726,11 +727,20 @@ fn flow_samples(flow: &FlowField, skip: Option<&[bool]>) -> (Vec<f32>, Vec<f32>)
     (from, to)
 }
 
-/// Depth from SGBM disparity: z = bf / d.
+/// SGBM's disparity range on an image shrunk `s` times: the same depth range as
+/// [`SGBM_DISPARITIES`] at full size (and the same share of the image left without
+/// disparity at its left edge), rounded up to SGBM's multiple of 16.
+pub fn sgbm_disparities(s: u32) -> i32 {
+    let d = SGBM_DISPARITIES.unsigned_abs().div_ceil(s.max(1));
+    (d.div_ceil(16) * 16) as i32
+}
+
+/// Depth from SGBM disparity over `disparities` levels: z = bf / d.
 pub fn stereo_depth(
     left: &GrayImage,
     right: &GrayImage,
     bf: f64,
+    disparities: i32,
 ) -> Result<DepthImage, MotionError> {
     let (w, h) = left.dimensions();
     if right.dimensions() != (w, h) {
@@ -744,7 +754,7 @@ pub fn stereo_depth(
         right.as_raw(),
         w,
         h,
-        SGBM_DISPARITIES,
+        disparities,
         SGBM_BLOCK,
         &mut disp,
     )?;
@@ -1337,6 +1347,15 @@ mod tests {
             }
             Ok(flow)
         }
+    }
+
+    #[test]
+    fn sgbm_keeps_its_depth_range_on_a_shrunk_pair() {
+        assert_eq!(sgbm_disparities(1), SGBM_DISPARITIES);
+        assert_eq!(sgbm_disparities(2), SGBM_DISPARITIES / 2);
+        // 128 / 3 = 42.7: up to SGBM's multiple of 16.
+        assert_eq!(sgbm_disparities(3), 48);
+        assert_eq!(sgbm_disparities(4), 32);
     }
 
     #[test]
