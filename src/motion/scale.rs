@@ -45,11 +45,16 @@ pub fn intrinsics(k: &Intrinsics, s: u32) -> Intrinsics {
 pub fn shrink_gray(img: &GrayImage, s: u32) -> GrayImage {
     let (w, h) = working_size(img.width(), img.height(), s);
     let area = s * s;
+    // Clamped: an image smaller than one block still gives its one pixel.
+    let (xm, ym) = (
+        img.width().saturating_sub(1),
+        img.height().saturating_sub(1),
+    );
     GrayImage::from_fn(w, h, |x, y| {
         let mut sum = 0u32;
         for dy in 0..s {
             for dx in 0..s {
-                sum += u32::from(img.get_pixel(x * s + dx, y * s + dy).0[0]);
+                sum += u32::from(img.get_pixel((x * s + dx).min(xm), (y * s + dy).min(ym)).0[0]);
             }
         }
         Luma([((sum + area / 2) / area) as u8])
@@ -60,11 +65,17 @@ pub fn shrink_gray(img: &GrayImage, s: u32) -> GrayImage {
 /// [`DEPTH_AGREEMENT_RATIO`]), else the nearest; 0 where the block has none.
 pub fn shrink_depth(depth: &DepthImage, s: u32) -> DepthImage {
     let (w, h) = working_size(depth.width(), depth.height(), s);
+    let (xm, ym) = (
+        depth.width().saturating_sub(1),
+        depth.height().saturating_sub(1),
+    );
     DepthImage::from_fn(w, h, |x, y| {
         let (mut sum, mut n, mut lo, mut hi) = (0f32, 0u32, f32::INFINITY, 0f32);
         for dy in 0..s {
             for dx in 0..s {
-                let z = depth.get_pixel(x * s + dx, y * s + dy).0[0];
+                let z = depth
+                    .get_pixel((x * s + dx).min(xm), (y * s + dy).min(ym))
+                    .0[0];
                 if z > 0.0 && z.is_finite() {
                     sum += z;
                     n += 1;
@@ -100,10 +111,16 @@ pub fn shrink_frame(frame: &Frame, s: u32) -> Frame {
 pub fn shrink_instances(map: &InstanceMap, s: u32) -> InstanceMap {
     let (w, h) = working_size(map.width, map.height, s);
     let c = (s - 1) / 2;
+    let (xm, ym) = (map.width.saturating_sub(1), map.height.saturating_sub(1));
     let mut ids = Vec::with_capacity((w * h) as usize);
     for y in 0..h {
-        let row = ((y * s + c) * map.width) as usize;
-        ids.extend((0..w).map(|x| map.ids[row + (x * s + c) as usize]));
+        let row = ((y * s + c).min(ym) * map.width) as usize;
+        ids.extend((0..w).map(|x| {
+            map.ids
+                .get(row + (x * s + c).min(xm) as usize)
+                .copied()
+                .unwrap_or(0)
+        }));
     }
     let mut out = InstanceMap {
         width: w,
@@ -183,6 +200,21 @@ mod tests {
         assert_eq!(d.get_pixel(1, 0).0[0], 2.0);
         let holes = DepthImage::from_pixel(2, 2, Luma([0.0]));
         assert_eq!(shrink_depth(&holes, 2).get_pixel(0, 0).0[0], 0.0);
+    }
+
+    #[test]
+    fn an_image_smaller_than_a_block_gives_its_one_pixel() {
+        let img = GrayImage::from_pixel(1, 3, Luma([7]));
+        let small = shrink_gray(&img, 2);
+        assert_eq!(
+            (small.dimensions(), small.get_pixel(0, 0).0[0]),
+            ((1, 1), 7)
+        );
+        let depth = shrink_depth(&DepthImage::from_pixel(1, 1, Luma([1.5])), 4);
+        assert_eq!(depth.get_pixel(0, 0).0[0], 1.5);
+        let mut map = InstanceMap::empty(1, 1);
+        map.add("person", |_, _| true, [0, 0, 1, 1]);
+        assert_eq!(shrink_instances(&map, 3).ids, [1]);
     }
 
     #[test]
