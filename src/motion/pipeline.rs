@@ -1180,6 +1180,26 @@ mod tests {
         }
     }
 
+    /// Frame `i` of the square scene (its grey level tells the flow which frame it is).
+    fn square_frame(i: usize) -> Frame {
+        let rgb = image::RgbImage::from_pixel(120, 80, image::Rgb([i as u8; 3]));
+        Frame::from_rgb(i, format!("{i}"), i as f64 / 30.0, rgb)
+    }
+
+    /// Motion removal on the 120x80 square scene (still background, homography residual).
+    fn square_scene(segmenter: Box<dyn Segmenter>, flow: Box<dyn FlowEstimator>) -> MotionRemoval {
+        MotionRemoval::new(
+            MaskConfig::default(),
+            Intrinsics::guess(120, 80),
+            DepthSource::Monocular(MonoResidual::Homography),
+            FlowDirection::Backward,
+            1,
+            Some(segmenter),
+            Some(flow),
+        )
+        .unwrap()
+    }
+
     /// The square's flow back to the previous frame (the background stands still).
     struct SquareFlow;
 
@@ -1200,24 +1220,11 @@ mod tests {
     #[test]
     fn scheduled_networks_run_every_kth_frame_and_the_flow_carries_instances_between() {
         let log = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
-        let mut m = MotionRemoval::new(
-            MaskConfig::default(),
-            Intrinsics::guess(120, 80),
-            DepthSource::Monocular(MonoResidual::Homography),
-            FlowDirection::Backward,
-            1,
-            Some(Box::new(SlidingSquare(log.clone()))),
-            Some(Box::new(SquareFlow)),
-        )
-        .unwrap()
-        .with_schedule(SegmentSchedule::every(3));
+        let mut m = square_scene(Box::new(SlidingSquare(log.clone())), Box::new(SquareFlow))
+            .with_schedule(SegmentSchedule::every(3));
         let mut segmented = Vec::new();
         for i in 0..8 {
-            let rgb = image::RgbImage::from_pixel(120, 80, image::Rgb([i as u8; 3]));
-            let out = m
-                .push(Frame::from_rgb(i, format!("{i}"), i as f64 / 30.0, rgb))
-                .unwrap()
-                .unwrap();
+            let out = m.push(square_frame(i)).unwrap().unwrap();
             segmented.push(out.segmented);
             // The square where it is in this frame, detected or carried.
             let inst = out.instances.unwrap();
@@ -1256,21 +1263,11 @@ mod tests {
 
     /// Which frames the networks ran on, for 12 frames at `every`.
     fn network_frames(segmenter: Box<dyn Segmenter>, every: usize) -> Vec<usize> {
-        let mut m = MotionRemoval::new(
-            MaskConfig::default(),
-            Intrinsics::guess(120, 80),
-            DepthSource::Monocular(MonoResidual::Homography),
-            FlowDirection::Backward,
-            1,
-            Some(segmenter),
-            Some(Box::new(SquareFlow)),
-        )
-        .unwrap()
-        .with_schedule(SegmentSchedule::every(every));
+        let mut m = square_scene(segmenter, Box::new(SquareFlow))
+            .with_schedule(SegmentSchedule::every(every));
         (0..12)
             .filter(|&i| {
-                let rgb = image::RgbImage::from_pixel(120, 80, image::Rgb([i as u8; 3]));
-                m.push(Frame::from_rgb(i, format!("{i}"), i as f64 / 30.0, rgb))
+                m.push(square_frame(i))
                     .ok()
                     .flatten()
                     .is_some_and(|out| out.segmented)
@@ -1294,23 +1291,13 @@ mod tests {
     fn a_shrunk_working_image_gives_the_full_size_mask_of_the_same_object() {
         // The square moves 4 px per frame on a still background; at half size the mask
         // is scaled back to the frame and covers the square.
-        let mut m = MotionRemoval::new(
-            MaskConfig::default(),
-            Intrinsics::guess(120, 80),
-            DepthSource::Monocular(MonoResidual::Homography),
-            FlowDirection::Backward,
-            1,
-            Some(Box::new(SlidingSquare(Default::default()))),
-            Some(Box::new(HalvedSquareFlow)),
+        let mut m = square_scene(
+            Box::new(SlidingSquare(Default::default())),
+            Box::new(HalvedSquareFlow),
         )
-        .unwrap()
         .with_downscale(2);
         for i in 0..4 {
-            let rgb = image::RgbImage::from_pixel(120, 80, image::Rgb([i as u8; 3]));
-            let out = m
-                .push(Frame::from_rgb(i, format!("{i}"), i as f64 / 30.0, rgb))
-                .unwrap()
-                .unwrap();
+            let out = m.push(square_frame(i)).unwrap().unwrap();
             assert_eq!(out.mask.len(), 120 * 80);
             assert_eq!(out.instances.as_ref().map(|i| i.ids.len()), Some(120 * 80));
             if i == 0 {
