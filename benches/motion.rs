@@ -9,7 +9,6 @@ use std::time::Instant;
 
 use image::imageops::FilterType;
 use nalgebra::Isometry3;
-use sfgslam::bridge::vision::ffi;
 use sfgslam::dataset::DepthImage;
 use sfgslam::infer::EmbeddedSegmenter;
 use sfgslam::motion::flow::{DisFlow, DisPreset, FlowEstimator};
@@ -18,6 +17,7 @@ use sfgslam::motion::pose::estimate_motion;
 use sfgslam::motion::rigid::visible_rigid_residual;
 use sfgslam::motion::tracks::{FrameEvidence, TrackConfig, Tracker};
 use sfgslam::motion::Intrinsics;
+use sfgslam::vision::VideoReader;
 
 const VIDEO: &str = "/usr/share/doc/opencv-doc/examples/data/vtest.avi";
 const W: u32 = 640;
@@ -30,12 +30,12 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mut reader = ffi::open_video(VIDEO)?;
-    let (vw, vh) = (reader.width() as u32, reader.height() as u32);
+    let mut reader = VideoReader::open(VIDEO)?;
     let mut rgb = Vec::new();
-    let mut buf = Vec::new();
-    while rgb.len() < FRAMES && reader.pin_mut().next_frame(&mut buf)? {
-        let img = image::RgbImage::from_raw(vw, vh, buf.clone()).ok_or("frame size")?;
+    while rgb.len() < FRAMES {
+        let Some(img) = reader.next_frame()? else {
+            break;
+        };
         rgb.push(image::imageops::resize(&img, W, H, FilterType::Triangle));
     }
     let gray: Vec<_> = rgb

@@ -14,7 +14,7 @@
 #include "ORBextractor.h"
 #include "ORBmatcher.h"
 #include "Optimizer.h"
-#include "vision/Vision.h"
+#include "solve/PnP.h"
 
 namespace sfgslam {
 
@@ -334,8 +334,8 @@ bool Tracking::Relocalization() {
       index.push_back(i);
     }
     if (static_cast<int>(object.size()) < kMinRelocMatches) continue;
-    const vision::PnPSolution pnp =
-        vision::SolvePnPRansac(object, image, K, kPnPIterations, kPnPReprojectionPx, kPnPProbability,
+    const solve::PnPSolution pnp =
+        solve::SolvePnPRansac(object, image, K, kPnPIterations, kPnPReprojectionPx, kPnPProbability,
                                static_cast<uint64_t>(mCurrentFrame.mnId));
     if (!pnp.ok || pnp.inliers < kMinPnPInliers) continue;
 

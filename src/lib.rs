@@ -18,3 +18,4 @@ pub mod settings;
 pub mod slam;
 pub mod synth;
 pub mod trajectory;
+pub mod vision;

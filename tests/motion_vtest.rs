@@ -2,29 +2,25 @@
 //! a parked van). With the embedded backends the walking people are flagged as moving
 //! and the van is not.
 
-use sfgslam::bridge::vision::ffi;
 use sfgslam::dataset::Frame;
 use sfgslam::infer::nanodet::NanoDet;
 use sfgslam::infer::EmbeddedSegmenter;
 use sfgslam::motion::flow::{DisFlow, DisPreset};
 use sfgslam::motion::pipeline::{DepthSource, FlowDirection, MonoResidual, MotionRemoval};
 use sfgslam::motion::{Intrinsics, MaskConfig};
+use sfgslam::vision::VideoReader;
 
 const VIDEO: &str = "/usr/share/doc/opencv-doc/examples/data/vtest.avi";
 
 fn frames(range: std::ops::Range<usize>) -> Vec<image::RgbImage> {
     let mut reader =
-        ffi::open_video(VIDEO).unwrap_or_else(|e| panic!("{VIDEO}: {e} (run `make setup`)"));
-    let (w, h) = (reader.width() as u32, reader.height() as u32);
+        VideoReader::open(VIDEO).unwrap_or_else(|e| panic!("{VIDEO}: {e} (run `make setup`)"));
     let mut out = Vec::new();
-    let mut buf = Vec::new();
     for i in 0..range.end {
-        assert!(
-            reader.pin_mut().next_frame(&mut buf).unwrap(),
-            "video ended at {i}"
-        );
+        let frame = reader.next_frame().unwrap();
+        let frame = frame.unwrap_or_else(|| panic!("video ended at {i}"));
         if i >= range.start {
-            out.push(image::RgbImage::from_raw(w, h, buf.clone()).unwrap());
+            out.push(frame);
         }
     }
     out

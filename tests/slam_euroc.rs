@@ -6,7 +6,6 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use sfgslam::bridge::vision::ffi::{new_rectifier, RectifyCalib};
 use sfgslam::cli::motion_args::MotionArgs;
 use sfgslam::dataset::euroc::open_stereo_folders;
 use sfgslam::dataset::DatasetError;
@@ -15,6 +14,7 @@ use sfgslam::settings::{Rectification, RectifyCamera, Settings};
 use sfgslam::slam::run::{run_stereo_euroc, run_stereo_euroc_asl, run_stereo_kitti, RunOptions};
 use sfgslam::synth::{render_kitti, KittiPreset, SynthSummary};
 use sfgslam::trajectory::Trajectory;
+use sfgslam::vision::{Rectifier, RectifyCalib};
 
 /// First stamp of EuRoC MH_01 (ns), so stamps look like the real ones.
 const FIRST_NS: u64 = 1_403_636_579_763_555_584;
@@ -297,6 +297,10 @@ fn raw_of_rectified(u: f64, v: f64, r: &[f64; 9], p: &[f64; 12]) -> (f64, f64) {
 }
 
 /// Gaussian blobs (sigma 1.5 px) at sub-pixel centres.
+fn gray(data: Vec<u8>) -> image::GrayImage {
+    image::GrayImage::from_raw(W, H, data).unwrap()
+}
+
 fn blobs(centres: &[(f64, f64)]) -> Vec<u8> {
     const SIGMA: f64 = 1.5;
     let mut img = vec![0u8; (W * H) as usize];
@@ -350,7 +354,7 @@ fn rectifier_follows_the_analytic_mapping() {
         r: rot_y(-YAW),
         ..calib
     };
-    let rect = new_rectifier(&calib, &calib_right).unwrap();
+    let rect = Rectifier::new(&calib, &calib_right).unwrap();
     let targets: Vec<(f64, f64)> = (0..5)
         .flat_map(|i| (0..4).map(move |j| (30.0 + 65.0 * i as f64, 30.0 + 60.0 * j as f64)))
         .collect();
@@ -378,13 +382,11 @@ fn rectifier_follows_the_analytic_mapping() {
         .fold(0.0, f64::max);
     assert!(moved > 10.0, "raw and rectified differ by only {moved} px");
 
-    let (l, rr) = (blobs(&raw_left), blobs(&raw_right));
-    let n = (W * H) as usize;
-    let (mut out_l, mut out_r) = (vec![0u8; n], vec![0u8; n]);
-    rect.rectify(&l, &rr, W, H, &mut out_l, &mut out_r).unwrap();
+    let (l, rr) = (gray(blobs(&raw_left)), gray(blobs(&raw_right)));
+    let (out_l, out_r) = rect.rectify(&l, &rr).unwrap();
     let mut worst = 0.0f64;
     for &(u, v) in &targets {
-        for img in [&out_l, &out_r] {
+        for img in [out_l.as_raw(), out_r.as_raw()] {
             let (x, y) = centroid(img, u, v);
             worst = worst.max(((x - u).powi(2) + (y - v).powi(2)).sqrt());
         }
@@ -401,10 +403,8 @@ fn rectifier_follows_the_analytic_mapping() {
         width: W,
         height: H,
     };
-    let ident = new_rectifier(&id, &id).unwrap();
-    ident
-        .rectify(&l, &rr, W, H, &mut out_l, &mut out_r)
-        .unwrap();
+    let ident = Rectifier::new(&id, &id).unwrap();
+    let (out_l, out_r) = ident.rectify(&l, &rr).unwrap();
     assert!(
         out_l == l && out_r == rr,
         "identity rectification changed pixels"
@@ -421,18 +421,13 @@ fn rectifier_rejects_bad_sizes() {
         width: W,
         height: H,
     };
-    let rect = new_rectifier(&calib, &calib).unwrap();
-    let n = (W * H) as usize;
-    let img = vec![0u8; n];
-    let (mut a, mut b) = (vec![0u8; n], vec![0u8; n]);
-    // Image smaller than the camera.
-    let small = vec![0u8; n / 4];
-    let err = rect
-        .rectify(&small, &small, W / 2, H / 2, &mut a, &mut b)
-        .unwrap_err();
+    let rect = Rectifier::new(&calib, &calib).unwrap();
+    let img = image::GrayImage::new(W, H);
+    // Image smaller than the camera, on either side.
+    let small = image::GrayImage::new(W / 2, H / 2);
+    let err = rect.rectify(&small, &small).unwrap_err();
     assert!(err.to_string().contains("expected"), "{err}");
-    // Wrong byte count for the stated size.
-    assert!(rect.rectify(&img[1..], &img, W, H, &mut a, &mut b).is_err());
+    assert!(rect.rectify(&img, &small).is_err());
     let zero = RectifyCalib { width: 0, ..calib };
-    assert!(new_rectifier(&zero, &calib).is_err());
+    assert!(Rectifier::new(&zero, &calib).is_err());
 }

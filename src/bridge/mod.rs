@@ -9,5 +9,4 @@ pub mod features;
 pub mod geometry;
 pub mod optim;
 pub mod system;
-pub mod vision;
 pub mod vocab;

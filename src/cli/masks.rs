@@ -9,12 +9,12 @@ use clap::{Args, ValueEnum};
 use image::{GrayImage, Rgb, RgbImage};
 
 use super::motion_args::MotionArgs;
-use crate::bridge::vision::ffi;
 use crate::dataset::video::VideoFrames;
 use crate::dataset::{euroc, images, kitti, tum, Frame, Sequence};
 use crate::motion::pipeline::{self, DepthSource, MaskOutput, MonoResidual};
 use crate::motion::Intrinsics;
 use crate::settings::Settings;
+use crate::vision::detect_orb;
 
 /// Keypoints drawn on overlays (ORB-SLAM2's TUM budget).
 const OVERLAY_FEATURES: u32 = 1000;
@@ -271,9 +271,8 @@ fn draw_overlay(rgb: &RgbImage, gray: &GrayImage, mask: &[u8]) -> anyhow::Result
             px.0 = [px.0[0] / 2 + 64, px.0[1] / 2, px.0[2] / 2];
         }
     }
-    let kps = ffi::detect_orb(gray.as_raw(), w, h, OVERLAY_FEATURES)?;
-    for p in kps.chunks_exact(2) {
-        let (x, y) = (p[0].round() as i64, p[1].round() as i64);
+    for (px, py) in detect_orb(gray, OVERLAY_FEATURES)? {
+        let (x, y) = (px.round() as i64, py.round() as i64);
         if x < 0 || y < 0 || x >= i64::from(w) || y >= i64::from(h) {
             continue;
         }

@@ -3,11 +3,11 @@
 //! The default estimator is OpenCV's DIS (fast on a CPU, no weights to ship); users with
 //! a RAFT / PWC-Net export plug it in through [`crate::infer::flow_onnx`].
 
-use cxx::UniquePtr;
 use image::GrayImage;
 
 use super::MotionError;
-use crate::bridge::vision::ffi;
+use crate::vision::DenseFlow;
+pub use crate::vision::DisPreset;
 
 /// A flow field: for pixel p of the source image, p + flow(p) is where it went.
 #[derive(Debug, Clone, PartialEq)]
@@ -66,43 +66,12 @@ pub trait FlowEstimator: Send {
     fn flow(&mut self, from: &GrayImage, to: &GrayImage) -> Result<FlowField, MotionError>;
 }
 
-/// OpenCV DIS presets.
-#[derive(
-    Debug,
-    Clone,
-    Copy,
-    PartialEq,
-    Eq,
-    Default,
-    clap::ValueEnum,
-    serde::Serialize,
-    serde::Deserialize,
-)]
-#[serde(rename_all = "lowercase")]
-pub enum DisPreset {
-    Ultrafast,
-    /// The default: the best accuracy that fits the 25 ms budget at 640x480.
-    #[default]
-    Fast,
-    Medium,
-}
-
-impl DisPreset {
-    fn opencv_id(self) -> i32 {
-        match self {
-            DisPreset::Ultrafast => 0,
-            DisPreset::Fast => 1,
-            DisPreset::Medium => 2,
-        }
-    }
-}
-
 /// How many times smaller than the frame DIS runs by default (see [`DisFlow::downscaled`]).
 pub const DEFAULT_FLOW_DOWNSCALE: u32 = 1;
 
-/// Dense Inverse Search flow through the vision bridge.
+/// Dense Inverse Search flow (OpenCV's, through [`crate::vision`]).
 pub struct DisFlow {
-    inner: UniquePtr<ffi::DenseFlow>,
+    inner: DenseFlow,
 }
 
 impl DisFlow {
@@ -120,11 +89,9 @@ impl DisFlow {
     /// `fast` on a 320x240 image would otherwise work at 80x60 and blur a walker's
     /// flow into the background).
     pub fn downscaled(preset: DisPreset, downscale: u32, shrunk: u32) -> Result<Self, MotionError> {
-        let downscale = i32::try_from(downscale)
-            .map_err(|_| MotionError::Vision(format!("flow downscale {downscale} too large")))?;
-        let finer = shrunk.max(1).ilog2() as i32;
+        let finer = shrunk.max(1).ilog2();
         Ok(Self {
-            inner: ffi::new_dense_flow(preset.opencv_id(), downscale, finer)?,
+            inner: DenseFlow::new(preset, downscale, finer)?,
         })
     }
 }
@@ -138,14 +105,12 @@ impl FlowEstimator for DisFlow {
                 to.dimensions()
             )));
         }
-        let (w, h) = from.dimensions();
-        let mut field = FlowField::zeros(w, h);
-        let inner = self
-            .inner
-            .as_mut()
-            .ok_or_else(|| MotionError::Vision("DIS flow was not created".into()))?;
-        inner.compute(from.as_raw(), to.as_raw(), w, h, &mut field.data)?;
-        Ok(field)
+        let (width, height) = from.dimensions();
+        Ok(FlowField {
+            width,
+            height,
+            data: self.inner.compute(from, to)?,
+        })
     }
 }
 

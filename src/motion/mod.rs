@@ -77,7 +77,7 @@ pub enum MotionError {
     #[error(transparent)]
     Infer(#[from] crate::infer::InferError),
     #[error("OpenCV: {0}")]
-    Vision(String),
+    Vision(#[from] crate::vision::VisionError),
     #[error("unknown {what} {value:?} (expected one of: {expected})")]
     Unknown {
         what: &'static str,
@@ -86,10 +86,4 @@ pub enum MotionError {
     },
     #[error("motion pipeline thread stopped: {0}")]
     Pipeline(String),
-}
-
-impl From<cxx::Exception> for MotionError {
-    fn from(e: cxx::Exception) -> Self {
-        MotionError::Vision(e.what().to_string())
-    }
 }

@@ -29,8 +29,8 @@ use super::scale;
 use super::semantic::{SegmentInput, Segmenter};
 use super::tracks::{FrameEvidence, TrackConfig, Tracker};
 use super::{Intrinsics, MotionError};
-use crate::bridge::vision::ffi;
 use crate::dataset::{DepthImage, Frame};
+use crate::vision::{fit_fundamental, fit_homography, stereo_disparity};
 
 /// Time between the two frames of a flow pair, by default. At 30 Hz adjacent frames
 /// are 33 ms apart and a person walking slowly, or along the line of sight, moves less
@@ -52,6 +52,8 @@ pub const FALLBACK_FRAME_DT_S: f64 = 1.0 / 30.0;
 pub const QUEUE_CAPACITY: usize = 2;
 /// RANSAC tolerance of the homography / fundamental fits to the flow, in pixels.
 pub const MONO_RANSAC_PX: f64 = 1.0;
+/// Fixed seed of the monocular model fits: masks are reproducible run to run.
+const MONO_RANSAC_SEED: i32 = 1;
 /// Fewest flow samples off the movable instances for a model fit; below it every sample
 /// is used (an image filled by people still has a camera motion to find).
 pub const MIN_STATIC_SAMPLES: usize = 64;
@@ -649,10 +651,14 @@ impl MotionRemoval {
             (from, to) = flow_samples(flow, None);
         }
         let fit = match kind {
-            MonoResidual::Homography => ffi::fit_homography(&from, &to, MONO_RANSAC_PX, 1)?,
-            MonoResidual::Epipolar => ffi::fit_fundamental(&from, &to, MONO_RANSAC_PX, 1)?,
+            MonoResidual::Homography => {
+                fit_homography(&from, &to, MONO_RANSAC_PX, MONO_RANSAC_SEED)?
+            }
+            MonoResidual::Epipolar => {
+                fit_fundamental(&from, &to, MONO_RANSAC_PX, MONO_RANSAC_SEED)?
+            }
         };
-        if fit.len() != 9 {
+        let Some(fit) = fit else {
             // No model fits: no flow evidence this frame.
             return Ok((
                 Residual {
@@ -662,7 +668,7 @@ impl MotionRemoval {
                 },
                 None,
             ));
-        }
+        };
         let m = Matrix3::from_row_slice(&fit);
         let r = match kind {
             MonoResidual::Homography => homography_residual(flow, &m),
@@ -748,16 +754,7 @@ pub fn stereo_depth(
             "left and right images differ in size".into(),
         ));
     }
-    let mut disp = vec![0f32; (w * h) as usize];
-    ffi::stereo_disparity(
-        left.as_raw(),
-        right.as_raw(),
-        w,
-        h,
-        disparities,
-        SGBM_BLOCK,
-        &mut disp,
-    )?;
+    let disp = stereo_disparity(left, right, disparities, SGBM_BLOCK)?;
     let data = disp
         .iter()
         .map(|&d| {

@@ -8,8 +8,8 @@ use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vect
 
 use super::flow::FlowField;
 use super::{Intrinsics, MotionError};
-use crate::bridge::vision::ffi;
 use crate::dataset::DepthImage;
+use crate::vision::{solve_pnp_ransac, PnpRansac};
 
 /// Sampling step of the grid of flow samples for the depth-free model fits, in pixels
 /// (~4800 points at 640x480).
@@ -31,7 +31,7 @@ pub const MIN_CORRESPONDENCES: usize = 30;
 /// moving objects covering up to ~40% of the image the static majority exceeds it.
 pub const MIN_INLIER_SHARE: f64 = 0.3;
 /// Fixed RANSAC seed: masks are reproducible run to run.
-pub const RANSAC_SEED: u64 = 0x5f61_6d5f;
+pub const RANSAC_SEED: i32 = 0x5f61_6d5f;
 
 /// Where the motion estimate came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -100,16 +100,16 @@ pub fn estimate_motion(
     if samples < MIN_CORRESPONDENCES {
         return Ok(fallback);
     }
-    let sol = ffi::solve_pnp_ransac(
-        &object,
-        &image,
-        [k.fx, k.fy, k.cx, k.cy],
-        RANSAC_ITERATIONS,
-        RANSAC_REPROJECTION_PX / pixel.max(1.0),
-        RANSAC_CONFIDENCE,
-        RANSAC_SEED,
-    )?;
-    if !sol.ok || (sol.inliers as f64) < MIN_INLIER_SHARE * samples as f64 {
+    let ransac = PnpRansac {
+        iterations: RANSAC_ITERATIONS,
+        reprojection_px: RANSAC_REPROJECTION_PX / pixel.max(1.0),
+        confidence: RANSAC_CONFIDENCE,
+        seed: RANSAC_SEED,
+    };
+    let Some(sol) = solve_pnp_ransac(&object, &image, [k.fx, k.fy, k.cx, k.cy], &ransac)? else {
+        return Ok(fallback);
+    };
+    if (sol.inliers as f64) < MIN_INLIER_SHARE * samples as f64 {
         return Ok(fallback);
     }
     let r = Matrix3::from_row_slice(&sol.rotation);
@@ -118,7 +118,7 @@ pub fn estimate_motion(
     Ok(MotionEstimate {
         t_other_from_this: Isometry3::from_parts(Translation3::from(t), rot),
         source: MotionSource::Pnp,
-        inliers: sol.inliers as usize,
+        inliers: sol.inliers,
         samples,
     })
 }

@@ -18,10 +18,8 @@
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use cxx::UniquePtr;
-use image::{DynamicImage, GrayImage};
+use image::DynamicImage;
 
-use crate::bridge::vision::ffi::{new_rectifier, Rectifier, RectifyCalib};
 use crate::cli::motion_args::MotionArgs;
 use crate::dataset::{self, DatasetError, Frame, FrameRecord, SensorKind, Sequence};
 use crate::motion::pipeline::{
@@ -29,6 +27,7 @@ use crate::motion::pipeline::{
 };
 use crate::motion::{Intrinsics, MotionError, Variant};
 use crate::settings::{RectifyCamera, Settings, SettingsError};
+use crate::vision::{Rectifier, RectifyCalib};
 
 use super::{
     median_mean, Sensor, SlamConfig, SlamError, System, TrackingState, Vocabulary,
@@ -159,7 +158,7 @@ fn check_size(
 
 /// The online rectification of a stereo run, built once from the settings.
 struct OnlineRectification {
-    rectifier: UniquePtr<Rectifier>,
+    rectifier: Rectifier,
     /// Raw (and rectified) image size, `LEFT.width` x `LEFT.height`.
     width: u32,
     height: u32,
@@ -211,7 +210,7 @@ impl OnlineRectification {
                 l.width, l.height, r.width, r.height
             )));
         }
-        let rectifier = new_rectifier(&calib(l), &calib(r))
+        let rectifier = Rectifier::new(&calib(l), &calib(r))
             .map_err(|e| invalid(format!("rectification maps: {e}")))?;
         Ok(Some(OnlineRectification {
             rectifier,
@@ -246,24 +245,12 @@ impl OnlineRectification {
                 ));
             }
         }
-        let n = self.width as usize * self.height as usize;
-        let (mut left_out, mut right_out) = (vec![0u8; n], vec![0u8; n]);
-        self.rectifier
-            .rectify(
-                f.gray.as_raw(),
-                right.as_raw(),
-                self.width,
-                self.height,
-                &mut left_out,
-                &mut right_out,
-            )
+        let (left, right) = self
+            .rectifier
+            .rectify(&f.gray, right)
             .map_err(|e| input(&record.image, format!("rectification: {e}")))?;
-        let image = |data: Vec<u8>| {
-            GrayImage::from_raw(self.width, self.height, data)
-                .ok_or_else(|| input(&record.image, "rectified image has the wrong size".into()))
-        };
-        f.gray = image(left_out)?;
-        f.right = Some(image(right_out)?);
+        f.gray = left;
+        f.right = Some(right);
         f.rgb = DynamicImage::ImageLuma8(f.gray.clone()).into_rgb8();
         Ok(())
     }
