@@ -13,6 +13,8 @@ use opencv::core::{self, Mat, Point2f, Point3f, Scalar, Size, Vec2f, Vector};
 use opencv::prelude::*;
 use opencv::{calib3d, features2d, imgproc, video, videoio};
 
+use crate::settings::RectifyCamera;
+
 /// Largest DIS downscale factor accepted: beyond 8 a 640x480 frame is 80x60 and the
 /// flow of anything but the whole view is gone.
 pub const MAX_FLOW_DOWNSCALE: u32 = 8;
@@ -450,20 +452,6 @@ pub fn detect_orb(gray: &GrayImage, n_features: u32) -> Result<Vec<(f32, f32)>, 
     Ok(keypoints.iter().map(|kp| (kp.pt().x, kp.pt().y)).collect())
 }
 
-/// One camera of an online stereo rectification (EuRoC.yaml's `LEFT.*` / `RIGHT.*`),
-/// row-major: the inputs of `cv::initUndistortRectifyMap`.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct RectifyCalib {
-    pub k: [f64; 9],
-    /// k1 k2 p1 p2 k3.
-    pub d: [f64; 5],
-    pub r: [f64; 9],
-    /// 3x4 projection; only its left 3x3 block (the new camera matrix) is used.
-    pub p: [f64; 12],
-    pub width: u32,
-    pub height: u32,
-}
-
 struct RectifyMaps {
     x: Mat,
     y: Mat,
@@ -472,7 +460,7 @@ struct RectifyMaps {
 }
 
 impl RectifyMaps {
-    fn new(c: &RectifyCalib, side: &str) -> Result<Self, VisionError> {
+    fn new(c: &RectifyCamera, side: &str) -> Result<Self, VisionError> {
         if c.width == 0 || c.height == 0 {
             return Err(VisionError::Input(format!(
                 "{side}: rectification size must be positive"
@@ -546,7 +534,7 @@ pub struct Rectifier {
 }
 
 impl Rectifier {
-    pub fn new(left: &RectifyCalib, right: &RectifyCalib) -> Result<Self, VisionError> {
+    pub fn new(left: &RectifyCamera, right: &RectifyCamera) -> Result<Self, VisionError> {
         Ok(Self {
             left: RectifyMaps::new(left, "LEFT")?,
             right: RectifyMaps::new(right, "RIGHT")?,

@@ -14,7 +14,7 @@ use sfgslam::settings::{Rectification, RectifyCamera, Settings};
 use sfgslam::slam::run::{run_stereo_euroc, run_stereo_euroc_asl, run_stereo_kitti, RunOptions};
 use sfgslam::synth::{render_kitti, KittiPreset, SynthSummary};
 use sfgslam::trajectory::Trajectory;
-use sfgslam::vision::{Rectifier, RectifyCalib};
+use sfgslam::vision::Rectifier;
 
 /// First stamp of EuRoC MH_01 (ns), so stamps look like the real ones.
 const FIRST_NS: u64 = 1_403_636_579_763_555_584;
@@ -340,7 +340,7 @@ fn rectifier_follows_the_analytic_mapping() {
         240.0, 0.0, 158.0, 0.0, 0.0, 240.0, 121.0, 0.0, 0.0, 0.0, 1.0, 0.0,
     ];
     let r = rot_y(YAW);
-    let calib = RectifyCalib {
+    let calib = RectifyCamera {
         k: camera_k(),
         d: [K1, K2, 0.0, 0.0, 0.0],
         r,
@@ -349,7 +349,7 @@ fn rectifier_follows_the_analytic_mapping() {
         height: H,
     };
     // Right camera: no distortion, the opposite rotation.
-    let calib_right = RectifyCalib {
+    let calib_right = RectifyCamera {
         d: [0.0; 5],
         r: rot_y(-YAW),
         ..calib
@@ -395,7 +395,7 @@ fn rectifier_follows_the_analytic_mapping() {
     assert!(worst < 0.5, "rectified blobs off by up to {worst} px");
 
     // The identity rectification copies the pixels exactly.
-    let id = RectifyCalib {
+    let id = RectifyCamera {
         k: camera_k(),
         d: [0.0; 5],
         r: rot_y(0.0),
@@ -413,7 +413,7 @@ fn rectifier_follows_the_analytic_mapping() {
 
 #[test]
 fn rectifier_rejects_bad_sizes() {
-    let calib = RectifyCalib {
+    let calib = RectifyCamera {
         k: camera_k(),
         d: [0.0; 5],
         r: rot_y(0.0),
@@ -428,6 +428,6 @@ fn rectifier_rejects_bad_sizes() {
     let err = rect.rectify(&small, &small).unwrap_err();
     assert!(err.to_string().contains("expected"), "{err}");
     assert!(rect.rectify(&img, &small).is_err());
-    let zero = RectifyCalib { width: 0, ..calib };
+    let zero = RectifyCamera { width: 0, ..calib };
     assert!(Rectifier::new(&zero, &calib).is_err());
 }

@@ -26,8 +26,8 @@ use crate::motion::pipeline::{
     process_stream, DepthSource, MaskOutput, MonoResidual, MotionRemoval,
 };
 use crate::motion::{Intrinsics, MotionError, Variant};
-use crate::settings::{RectifyCamera, Settings, SettingsError};
-use crate::vision::{Rectifier, RectifyCalib};
+use crate::settings::{Settings, SettingsError};
+use crate::vision::Rectifier;
 
 use super::{
     median_mean, Sensor, SlamConfig, SlamError, System, TrackingState, Vocabulary,
@@ -164,17 +164,6 @@ struct OnlineRectification {
     height: u32,
 }
 
-fn calib(c: &RectifyCamera) -> RectifyCalib {
-    RectifyCalib {
-        k: c.k,
-        d: c.d,
-        r: c.r,
-        p: c.p,
-        width: c.width,
-        height: c.height,
-    }
-}
-
 impl OnlineRectification {
     /// `None` unless the settings carry `LEFT.*` / `RIGHT.*`; checks that `Camera.*` is
     /// `LEFT.P` (the tracker's camera is the rectified one) and that both cameras share
@@ -210,8 +199,8 @@ impl OnlineRectification {
                 l.width, l.height, r.width, r.height
             )));
         }
-        let rectifier = Rectifier::new(&calib(l), &calib(r))
-            .map_err(|e| invalid(format!("rectification maps: {e}")))?;
+        let rectifier =
+            Rectifier::new(l, r).map_err(|e| invalid(format!("rectification maps: {e}")))?;
         Ok(Some(OnlineRectification {
             rectifier,
             width: l.width,
