@@ -9,7 +9,7 @@
 //! [`VisionError`] naming the operation.
 
 use image::{GrayImage, RgbImage};
-use opencv::core::{self, Mat, Point2f, Point3f, Scalar, Size, Vec2f, Vector};
+use opencv::core::{self, Mat, Point2f, Point3f, Scalar, Size, Vector};
 use opencv::prelude::*;
 use opencv::{calib3d, features2d, imgproc, video, videoio};
 
@@ -148,8 +148,6 @@ pub struct DenseFlow {
     downscale: u32,
     small_from: Mat,
     small_to: Mat,
-    small_flow: Mat,
-    flow: Mat,
 }
 
 impl DenseFlow {
@@ -178,65 +176,66 @@ impl DenseFlow {
             downscale,
             small_from: Mat::default(),
             small_to: Mat::default(),
-            small_flow: Mat::default(),
-            flow: Mat::default(),
         })
     }
 
     /// Flow at the pixels of `from` into `to`, interleaved (dx, dy) row-major:
     /// from(p) ~ to(p + flow(p)).
+    ///
+    /// DIS starts from whatever field of the image's size it is handed, so it gets a zero
+    /// one: every pair's flow is its own, whatever pair came before. It writes into that
+    /// field in place, a view on the returned buffer.
     pub fn compute(&mut self, from: &GrayImage, to: &GrayImage) -> Result<Vec<f32>, VisionError> {
         same_size(from, to, "flow")?;
         let (a, b) = (gray_view(from)?, gray_view(to)?);
+        let (rows, cols) = (a.rows(), a.cols());
+        let mut out = vec![0f32; 2 * from.as_raw().len()];
+        let target = out.as_ptr().cast::<u8>();
+        let mut flat = Mat::new_rows_cols_with_data_mut::<f32>(rows, 2 * cols, &mut out)
+            .during("flow buffer")?;
+        let mut field = flat.reshape_mut(2, rows).during("flow buffer")?;
         let (mut sx, mut sy) = (1.0f32, 1.0f32);
         if self.downscale == 1 {
-            zero_flow(&mut self.flow, a.size().during("flow")?)?;
-            self.dis.calc(&a, &b, &mut self.flow).during("DIS")?;
+            self.dis.calc(&a, &b, &mut field).during("DIS")?;
         } else {
             let s = self.downscale as i32;
-            let small = Size::new((a.cols() / s).max(1), (a.rows() / s).max(1));
+            let small = Size::new((cols / s).max(1), (rows / s).max(1));
             for (src, dst) in [(&a, &mut self.small_from), (&b, &mut self.small_to)] {
                 imgproc::resize(src, dst, small, 0.0, 0.0, imgproc::INTER_AREA)
                     .during("flow downscale")?;
             }
-            zero_flow(&mut self.small_flow, small)?;
+            let mut small_flow =
+                Mat::new_size_with_default(small, core::CV_32FC2, Scalar::all(0.0))
+                    .during("flow buffer")?;
             self.dis
-                .calc(&self.small_from, &self.small_to, &mut self.small_flow)
+                .calc(&self.small_from, &self.small_to, &mut small_flow)
                 .during("DIS")?;
             imgproc::resize(
-                &self.small_flow,
-                &mut self.flow,
-                a.size().during("flow")?,
+                &small_flow,
+                &mut field,
+                Size::new(cols, rows),
                 0.0,
                 0.0,
                 imgproc::INTER_LINEAR,
             )
             .during("flow upscale")?;
-            sx = a.cols() as f32 / small.width as f32;
-            sy = a.rows() as f32 / small.height as f32;
+            sx = cols as f32 / small.width as f32;
+            sy = rows as f32 / small.height as f32;
         }
-        let field = self.flow.data_typed::<Vec2f>().during("DIS flow")?;
-        let mut out = Vec::with_capacity(2 * field.len());
-        for v in field {
-            out.push(v[0] * sx);
-            out.push(v[1] * sy);
+        if field.data() != target {
+            return Err(VisionError::Input("DIS reallocated the flow buffer".into()));
+        }
+        drop(field);
+        drop(flat);
+        if self.downscale != 1 {
+            // Displacements in full-size pixels.
+            for d in out.chunks_exact_mut(2) {
+                d[0] *= sx;
+                d[1] *= sy;
+            }
         }
         Ok(out)
     }
-}
-
-/// DIS starts from whatever field of the image's size it is handed: a zero field makes
-/// every pair's flow its own, whatever pair came before (a stale field from the last call
-/// would tie each frame's mask to the order frames were processed in).
-fn zero_flow(flow: &mut Mat, size: Size) -> Result<(), VisionError> {
-    if flow.size().during("flow")? != size || flow.typ() != core::CV_32FC2 {
-        *flow = Mat::new_size_with_default(size, core::CV_32FC2, Scalar::all(0.0))
-            .during("flow buffer")?;
-    } else {
-        flow.set_to(&Scalar::all(0.0), &core::no_array())
-            .during("flow buffer")?;
-    }
-    Ok(())
 }
 
 /// Semi-global block matching on a rectified pair: disparity in pixels per left pixel,
@@ -559,8 +558,6 @@ pub struct VideoReader {
     capture: videoio::VideoCapture,
     bgr: Mat,
     rgb: Mat,
-    width: u32,
-    height: u32,
     fps: f64,
 }
 
@@ -573,28 +570,12 @@ impl VideoReader {
                 "OpenCV cannot open this video".to_string(),
             ));
         }
-        let size = |prop| {
-            capture
-                .get(prop)
-                .during("video size")
-                .map(|v| v.max(0.0) as u32)
-        };
         Ok(Self {
-            width: size(videoio::CAP_PROP_FRAME_WIDTH)?,
-            height: size(videoio::CAP_PROP_FRAME_HEIGHT)?,
             fps: capture.get(videoio::CAP_PROP_FPS).during("video fps")?,
             capture,
             bgr: Mat::default(),
             rgb: Mat::default(),
         })
-    }
-
-    pub fn width(&self) -> u32 {
-        self.width
-    }
-
-    pub fn height(&self) -> u32 {
-        self.height
     }
 
     /// Frames per second as the container says (0 when it does not).
@@ -610,16 +591,8 @@ impl VideoReader {
         imgproc::cvt_color(&self.bgr, &mut self.rgb, imgproc::COLOR_BGR2RGB, 0)
             .during("video colour")?;
         let (w, h) = (self.rgb.cols() as u32, self.rgb.rows() as u32);
-        let data = if self.rgb.is_continuous() {
-            self.rgb.data_bytes().during("video frame")?.to_vec()
-        } else {
-            self.rgb
-                .try_clone()
-                .during("video frame")?
-                .data_bytes()
-                .during("video frame")?
-                .to_vec()
-        };
+        // cvtColor allocates its output whole, so it is continuous.
+        let data = self.rgb.data_bytes().during("video frame")?.to_vec();
         RgbImage::from_raw(w, h, data)
             .map(Some)
             .ok_or_else(|| VisionError::Input(format!("frame is not {w}x{h} RGB")))
