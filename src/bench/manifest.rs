@@ -239,12 +239,15 @@ fn stamp_of(path: &Path) -> String {
     }
 }
 
-/// Expands the manifest into runs under `out`, `build` identifying the binary.
+/// Expands the manifest into runs under `out`, `build` identifying the binary. Repeats
+/// are the outer loop: one at a time (`--jobs 1`, for timings), the variants of a repeat
+/// run back to back, so a drift in the machine's load between the first and the last
+/// run falls on every variant alike instead of on whichever ran last.
 pub fn plan(manifest: &Manifest, repeats: usize, out: &Path, build: &str) -> Vec<RunSpec> {
     let mut runs = Vec::new();
-    for s in &manifest.sequences {
-        for v in &manifest.variants {
-            for repeat in 0..repeats {
+    for repeat in 0..repeats {
+        for s in &manifest.sequences {
+            for v in &manifest.variants {
                 let vocabulary = s
                     .vocabulary
                     .clone()
@@ -383,6 +386,12 @@ args = ["--motion-removal", "semantic-flow", "--m-th", "0.3"]
             DEFAULT_VARIANTS
         );
         assert_eq!(m.sequences[0].sensor(), "stereo");
+        // Interleaved: every variant's first repeat before any second one.
+        let runs = plan(&m, 2, Path::new("/out"), "b");
+        let n = DEFAULT_VARIANTS.len();
+        assert!(runs[..n].iter().all(|r| r.repeat == 0));
+        assert!(runs[n..].iter().all(|r| r.repeat == 1));
+        assert_eq!(runs[0].variant.name, runs[n].variant.name);
         let p = write(
             dir.path(),
             "[[sequence]]\nname = \"w\"\nformat = \"tum\"\nsensor = \"mono\"\npath = \"k\"\nsettings = \"s\"\ngroundtruth = \"g\"\n",

@@ -219,7 +219,7 @@ fn write_frame(dir: &Path, out: &MaskOutput, overlay: bool) -> anyhow::Result<()
     let path = dir.join(format!("{stem}.png"));
     mask.save(&path)
         .with_context(|| format!("{}: cannot write", path.display()))?;
-    if let Some(inst) = &out.instances {
+    if let Some(inst) = &out.frame_instances() {
         let ids =
             image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_raw(w, h, inst.ids.clone())
                 .context("instance size")?;
@@ -252,7 +252,7 @@ fn write_frame(dir: &Path, out: &MaskOutput, overlay: bool) -> anyhow::Result<()
     if overlay {
         draw_overlay(&f.rgb, &f.gray, &out.mask)?
             .save(dir.join("overlay").join(format!("{stem}.png")))?;
-        if let Some(fm) = &out.flow_mask {
+        if let Some(fm) = &out.frame_flow_mask() {
             let raw = fm.iter().map(|&m| if m { 255 } else { 0 }).collect();
             GrayImage::from_raw(w, h, raw)
                 .context("flow mask size")?

@@ -14,7 +14,7 @@ use crate::motion::fusion::{
 use crate::motion::instances::DEFAULT_MOVABLE;
 use crate::motion::pipeline::{
     default_flow_gap, DepthSource, FlowDirection, MonoResidual, MotionRemoval, SegmentSchedule,
-    DEFAULT_MASK_DOWNSCALE, DEFAULT_SEGMENT_EVERY, FALLBACK_FRAME_DT_S,
+    DEFAULT_MASK_DOWNSCALE, DEFAULT_SEGMENT_EVERY, DEFAULT_SEGMENT_STRETCH, FALLBACK_FRAME_DT_S,
 };
 use crate::motion::semantic::{FolderSegmenter, Segmenter};
 use crate::motion::tracks::{TrackConfig, DEFAULT_RELEASE_S};
@@ -126,6 +126,12 @@ pub struct MotionArgs {
     /// read every frame
     #[arg(long, value_name = "K")]
     pub segment_every: Option<usize>,
+    /// The longest run of frames between network runs: while each run finds the objects
+    /// where the flow carried them, the next comes one frame later, up to this; any
+    /// disagreement goes back to --segment-every. Default: twice --segment-every (equal
+    /// to it: a fixed schedule; a folder of precomputed masks: --segment-every)
+    #[arg(long, value_name = "K")]
+    pub segment_longest: Option<usize>,
     /// DIS flow on images this many times smaller than the working image (1: the working
     /// size), the flow resized back
     #[arg(long, default_value_t = DEFAULT_FLOW_DOWNSCALE, value_parser = clap::value_parser!(u32).range(1..=8))]
@@ -160,6 +166,7 @@ impl Default for MotionArgs {
             noise_sigmas: DEFAULT_NOISE_SIGMAS,
             infer_threads: 2,
             segment_every: None,
+            segment_longest: None,
             flow_downscale: DEFAULT_FLOW_DOWNSCALE,
             mask_downscale: DEFAULT_MASK_DOWNSCALE,
         }
@@ -191,6 +198,18 @@ impl MotionArgs {
             DEFAULT_SEGMENT_EVERY
         };
         self.segment_every.unwrap_or(default).max(1)
+    }
+
+    /// The longest interval between runs (see `--segment-longest`).
+    pub fn segment_longest(&self) -> usize {
+        let every = self.segment_every();
+        // A folder of precomputed masks costs nothing to read: no reason to stretch.
+        let stretch = if self.instances.is_some() {
+            1
+        } else {
+            DEFAULT_SEGMENT_STRETCH
+        };
+        self.segment_longest.unwrap_or(every * stretch).max(every)
     }
 
     pub fn segmenter(&self) -> Result<Box<dyn Segmenter>, MotionError> {
@@ -265,7 +284,10 @@ impl MotionArgs {
         let mut removal =
             MotionRemoval::new(config, k, depth, self.flow_direction, gap, segmenter, flow)?
                 .with_tracks(tracks)
-                .with_schedule(SegmentSchedule::every(self.segment_every()))
+                .with_schedule(SegmentSchedule::stretching(
+                    self.segment_every(),
+                    self.segment_longest(),
+                ))
                 .with_downscale(self.mask_downscale);
         if let Some(model) = estimator {
             removal = removal.with_depth_estimator(Box::new(model));

@@ -85,6 +85,48 @@ impl InstanceMap {
         self.tentative.retain(present);
     }
 
+    /// Whether two maps of one frame hold the same objects: every confident instance of
+    /// either has one of the same class in the other overlapping it at IoU >= `min_iou`
+    /// (tentative ones are ignored on both sides). Maps of different sizes never agree.
+    pub fn agrees_with(&self, other: &InstanceMap, min_iou: f32) -> bool {
+        if (self.width, self.height) != (other.width, other.height) {
+            return false;
+        }
+        let areas_a = self.areas();
+        let areas_b = other.areas();
+        let mut inter: BTreeMap<(u16, u16), usize> = BTreeMap::new();
+        for (&a, &b) in self.ids.iter().zip(&other.ids) {
+            if a != 0 && b != 0 {
+                *inter.entry((a, b)).or_insert(0) += 1;
+            }
+        }
+        let iou = |a: u16, b: u16| {
+            let n = inter.get(&(a, b)).copied().unwrap_or(0) as f32;
+            let union =
+                areas_a.get(&a).copied().unwrap_or(0) + areas_b.get(&b).copied().unwrap_or(0);
+            n / (union as f32 - n).max(1.0)
+        };
+        let confident = |map: &InstanceMap, areas: &BTreeMap<u16, usize>| -> Vec<u16> {
+            areas
+                .keys()
+                .copied()
+                .filter(|id| !map.tentative.contains(id))
+                .collect()
+        };
+        let same_class = |a: u16, b: u16| self.classes.get(&a) == other.classes.get(&b);
+        let all_a = areas_a.keys().copied().collect::<Vec<_>>();
+        let all_b = areas_b.keys().copied().collect::<Vec<_>>();
+        confident(self, &areas_a).iter().all(|&a| {
+            all_b
+                .iter()
+                .any(|&b| same_class(a, b) && iou(a, b) >= min_iou)
+        }) && confident(other, &areas_b).iter().all(|&b| {
+            all_a
+                .iter()
+                .any(|&a| same_class(a, b) && iou(a, b) >= min_iou)
+        })
+    }
+
     /// Pixel count of every id present in the image.
     pub fn areas(&self) -> BTreeMap<u16, usize> {
         let mut a = BTreeMap::new();
@@ -244,6 +286,36 @@ mod tests {
         assert_eq!(m.classes.len(), 2);
         let a = m.areas();
         assert_eq!(a.values().copied().collect::<Vec<_>>(), vec![4, 8]);
+    }
+
+    fn boxes(list: &[(&str, [u32; 4])]) -> InstanceMap {
+        let mut m = InstanceMap::empty(40, 20);
+        for (class, b) in list {
+            m.add(class, |_, _| true, *b);
+        }
+        m
+    }
+
+    #[test]
+    fn maps_agree_when_every_confident_object_has_its_overlapping_twin() {
+        let a = boxes(&[("person", [0, 0, 10, 10]), ("car", [20, 0, 30, 10])]);
+        // Shifted by 2 px (IoU 0.67), ids in another order: the same objects.
+        let b = boxes(&[("car", [22, 0, 32, 10]), ("person", [2, 0, 12, 10])]);
+        assert!(a.agrees_with(&b, 0.5) && b.agrees_with(&a, 0.5));
+        // Shifted by 5 px (IoU 0.33): drifted.
+        let far = boxes(&[("person", [5, 0, 15, 10]), ("car", [20, 0, 30, 10])]);
+        assert!(!a.agrees_with(&far, 0.5));
+        // Same place, another class.
+        let class = boxes(&[("bicycle", [0, 0, 10, 10]), ("car", [20, 0, 30, 10])]);
+        assert!(!a.agrees_with(&class, 0.5));
+        // Someone new, either way round.
+        let mut more = a.clone();
+        let id = more.add("person", |_, _| true, [32, 10, 40, 20]);
+        assert!(!a.agrees_with(&more, 0.5) && !more.agrees_with(&a, 0.5));
+        // ... unless only faintly detected.
+        more.tentative.insert(id);
+        assert!(a.agrees_with(&more, 0.5) && more.agrees_with(&a, 0.5));
+        assert!(!a.agrees_with(&InstanceMap::empty(20, 20), 0.5));
     }
 
     #[test]

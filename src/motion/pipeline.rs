@@ -116,10 +116,15 @@ pub struct MaskOutput {
     pub frame: Frame,
     /// 255 on moving pixels (after dilation), 0 elsewhere.
     pub mask: Vec<u8>,
+    /// At the working resolution ([`MaskOutput::frame_instances`]: at the frame's): only
+    /// the masks command writes them, so tracking does not pay for enlarging them.
     pub instances: Option<InstanceMap>,
     pub decisions: Vec<InstanceDecision>,
-    /// The flow-guided mask M^f before fusion, when flow was computed.
+    /// The flow-guided mask M^f before fusion, when flow was computed; at the working
+    /// resolution as `instances`.
     pub flow_mask: Option<Vec<bool>>,
+    /// The working image is the frame shrunk this many times (see [`scale`]).
+    pub downscale: u32,
     pub motion: Option<MotionEstimate>,
     /// Wall time of the whole mask, in milliseconds.
     pub ms: f64,
@@ -127,6 +132,37 @@ pub struct MaskOutput {
     pub stages: StageTimes,
     /// The instance networks ran on this frame (else its instances were carried).
     pub segmented: bool,
+}
+
+impl MaskOutput {
+    /// The working image's size.
+    fn work_size(&self) -> (u32, u32) {
+        let (w, h) = self.frame.gray.dimensions();
+        scale::working_size(w, h, self.downscale)
+    }
+
+    /// [`MaskOutput::instances`] at the frame's size.
+    pub fn frame_instances(&self) -> Option<InstanceMap> {
+        let (fw, fh) = self.frame.gray.dimensions();
+        let inst = self.instances.as_ref()?;
+        Some(if self.downscale > 1 {
+            scale::enlarge_instances(inst, fw, fh, self.downscale)
+        } else {
+            inst.clone()
+        })
+    }
+
+    /// [`MaskOutput::flow_mask`] at the frame's size.
+    pub fn frame_flow_mask(&self) -> Option<Vec<bool>> {
+        let (fw, fh) = self.frame.gray.dimensions();
+        let (w, h) = self.work_size();
+        let fm = self.flow_mask.as_ref()?;
+        Some(if self.downscale > 1 {
+            scale::enlarge(fm, w, h, fw, fh, self.downscale)
+        } else {
+            fm.clone()
+        })
+    }
 }
 
 /// Milliseconds per stage of one mask: what a schedule or a thread budget acts on.
@@ -190,12 +226,28 @@ pub const DEFAULT_MASK_DOWNSCALE: u32 = 2;
 /// flow-carried instances are as good as the detector's own flickering ones.
 pub const DEFAULT_SEGMENT_EVERY: usize = 3;
 
-/// When the instance networks run: every `every`-th frame. Between, the last instances
-/// are pulled along the optical flow (the tracks' own warp), so a walker stays covered
-/// and the flow decision still runs on it every frame; a person coming in is found at
-/// most `every - 1` frames late (67 ms at 3 and 30 Hz), while a track's missed-detection
-/// carry and the unknown-mover components cover them meanwhile. Why not "run when the
-/// flow shows motion no instance covers": on the walking scenes the moving cluster holds
+/// How far agreement may stretch the networks' interval by default, as a multiple of
+/// [`DEFAULT_SEGMENT_EVERY`] (see [`SegmentSchedule`]).
+pub const DEFAULT_SEGMENT_STRETCH: usize = 2;
+
+/// When the instance networks run: every `every`-th frame, and up to every `longest`-th
+/// while the networks keep finding what the flow carried. Between runs, the last
+/// instances are pulled along the optical flow (the tracks' own warp), so a walker stays
+/// covered and the flow decision still runs on it every frame; a person coming in is found
+/// at most `longest - 1` frames late, while a track's missed-detection carry and the
+/// unknown-mover components cover them meanwhile.
+///
+/// The rule that stretches the interval: at each run, the fresh instances are compared
+/// with the carried ones ([`InstanceMap::agrees_with`], IoU >= [`AGREEMENT_MIN_IOU`]
+/// per object, both ways). Agreement means the carry alone would have done: the next
+/// interval is one frame longer, up to `longest`. Any disagreement (someone new, someone
+/// gone, a carried silhouette that drifted) resets it to `every`. So a scene whose people
+/// keep walking where the flow takes them costs fewer network runs, and a scene that
+/// changes gets the short interval back at its next run. Between runs, a moving region
+/// outside every instance and track (a new unknown-mover candidate of [`Tracker`], with
+/// its guards against walls and halos) also brings the short interval back: someone the
+/// networks have not seen is looked for within `every` frames. Why not "run when the flow
+/// shows motion no instance covers": on the walking scenes the moving cluster holds
 /// 15-75k pixels outside the people every frame (halos, texture-less walls), so that
 /// trigger fired on 100 of 100 frames.
 ///
@@ -206,15 +258,34 @@ pub const DEFAULT_SEGMENT_EVERY: usize = 3;
 pub struct SegmentSchedule {
     /// 1 = every frame (the paper).
     pub every: usize,
+    /// The longest interval agreement may stretch to (`every`: a fixed schedule).
+    pub longest: usize,
+    /// The interval now, in `every..=longest`.
+    interval: usize,
     since_segment: usize,
     /// The segmenter's [`Segmenter::spacing`] after its last run.
     spacing: usize,
 }
 
+/// IoU between a fresh instance and its flow-carried self at which the carry is taken
+/// to have held (see [`SegmentSchedule`]). Stricter than the tracks' association
+/// ([`super::tracks::TRACK_MIN_IOU`]): a silhouette carried over a few frames that
+/// still overlaps its detection by half has not drifted off the person.
+pub const AGREEMENT_MIN_IOU: f32 = 0.5;
+
 impl SegmentSchedule {
+    /// A fixed interval.
     pub fn every(every: usize) -> Self {
+        Self::stretching(every, every)
+    }
+
+    /// `every`, stretched up to `longest` while the carry agrees with the networks.
+    pub fn stretching(every: usize, longest: usize) -> Self {
+        let every = every.max(1);
         Self {
-            every: every.max(1),
+            every,
+            longest: longest.max(every),
+            interval: every,
             since_segment: 0,
             spacing: 1,
         }
@@ -222,7 +293,28 @@ impl SegmentSchedule {
 
     /// This frame can do with carried instances.
     fn skips(&self) -> bool {
-        self.every > 1 && self.since_segment + 1 < self.every.max(self.spacing)
+        self.interval > 1 && self.since_segment + 1 < self.interval.max(self.spacing)
+    }
+
+    /// Carried instances are kept for the frames between runs.
+    fn carries(&self) -> bool {
+        self.longest > 1
+    }
+
+    /// Motion no instance explains was seen: the short interval again.
+    fn unexplained(&mut self) {
+        self.interval = self.every;
+    }
+
+    /// After a run: `agreed` when the carried instances matched the fresh ones (None:
+    /// nothing was carried to compare).
+    fn ran(&mut self, agreed: Option<bool>, spacing: usize) {
+        self.since_segment = 0;
+        self.spacing = spacing;
+        self.interval = match agreed {
+            Some(true) => (self.interval + 1).min(self.longest),
+            _ => self.every,
+        };
     }
 }
 
@@ -409,22 +501,23 @@ impl MotionRemoval {
         let per_frame_flow = flow.as_ref().and_then(|(_, f, s)| s.map(|s| (f, s)));
         let mut instances = None;
         let mut segmented = false;
+        let mut agreed = None;
         if self.config.variant.needs_instances() {
             let carry_start = Instant::now();
-            match self.carried_instances(per_frame_flow) {
-                Some(carried) => {
-                    instances = Some(carried);
-                    stages.segment = ms_since(carry_start);
-                }
-                None => {
-                    let full = self.segment(&frame, &mut stages)?;
-                    instances = Some(if s > 1 && (full.width, full.height) != (w, h) {
-                        scale::shrink_instances(&full, s)
-                    } else {
-                        full
-                    });
-                    segmented = true;
-                }
+            let carried = self.carried_instances(per_frame_flow);
+            stages.segment = ms_since(carry_start);
+            if self.schedule.skips() && carried.is_some() {
+                instances = carried;
+            } else {
+                let full = self.segment(&frame, &mut stages)?;
+                let fresh = if s > 1 && (full.width, full.height) != (w, h) {
+                    scale::shrink_instances(&full, s)
+                } else {
+                    full
+                };
+                agreed = carried.map(|c| c.agrees_with(&fresh, AGREEMENT_MIN_IOU));
+                instances = Some(fresh);
+                segmented = true;
             }
         }
         let movable = self.movable_pixels(instances.as_ref(), w, h);
@@ -448,12 +541,12 @@ impl MotionRemoval {
             flow_m = Some(flow_mask(&residual, &self.config, movable.as_deref()));
         }
         if segmented {
-            self.schedule.since_segment = 0;
-            self.schedule.spacing = self.segmenter.as_ref().map_or(1, |s| s.spacing());
+            let spacing = self.segmenter.as_ref().map_or(1, |s| s.spacing());
+            self.schedule.ran(agreed, spacing);
         } else {
             self.schedule.since_segment += 1;
         }
-        if self.schedule.every > 1 {
+        if self.schedule.carries() {
             // Only a schedule that skips frames carries them (a full map per frame).
             self.last_instances = instances.clone();
         }
@@ -486,22 +579,23 @@ impl MotionRemoval {
                 flow_mask: flow_m.as_ref(),
                 dt,
             };
-            self.tracker.apply(
+            let unexplained = self.tracker.apply(
                 instances.as_ref(),
                 &mut decisions,
                 &mut moving,
                 &evidence,
                 &config,
             );
+            if unexplained > 0 {
+                self.schedule.unexplained();
+            }
         }
         let moving = dilate(&moving, w, h, self.config.dilation_px.div_ceil(s));
         let mask: Vec<u8> = moving.iter().map(|&m| if m { 255 } else { 0 }).collect();
-        let mut flow_mask = flow_m.map(|f: FlowMask| f.moving);
+        let flow_mask = flow_m.map(|f: FlowMask| f.moving);
         let mask = if s > 1 {
-            // Back to the frame's size, with what the masks command writes.
+            // Back to the frame's size.
             let (fw, fh) = frame.gray.dimensions();
-            instances = instances.map(|i| scale::enlarge_instances(&i, fw, fh, s));
-            flow_mask = flow_mask.map(|f| scale::enlarge(&f, w, h, fw, fh, s));
             let area = (s * s) as usize;
             decisions.iter_mut().for_each(|d| d.pixels *= area);
             scale::enlarge(&mask, w, h, fw, fh, s)
@@ -515,6 +609,7 @@ impl MotionRemoval {
             instances,
             decisions,
             flow_mask,
+            downscale: s,
             motion,
             ms,
             stages,
@@ -523,10 +618,9 @@ impl MotionRemoval {
         })
     }
 
-    /// The last frame's instances pulled along the flow, when the schedule skips the
-    /// networks this frame.
+    /// The last frame's instances pulled along the flow (on a schedule that carries).
     fn carried_instances(&self, flow: Option<(&FlowField, f32)>) -> Option<InstanceMap> {
-        if !self.schedule.skips() {
+        if !self.schedule.carries() {
             return None;
         }
         let (flow, scale) = flow?;
@@ -1260,9 +1354,16 @@ mod tests {
 
     /// Which frames the networks ran on, for 12 frames at `every`.
     fn network_frames(segmenter: Box<dyn Segmenter>, every: usize) -> Vec<usize> {
-        let mut m = square_scene(segmenter, Box::new(SquareFlow))
-            .with_schedule(SegmentSchedule::every(every));
-        (0..12)
+        scheduled_frames(segmenter, SegmentSchedule::every(every), 12)
+    }
+
+    fn scheduled_frames(
+        segmenter: Box<dyn Segmenter>,
+        schedule: SegmentSchedule,
+        frames: usize,
+    ) -> Vec<usize> {
+        let mut m = square_scene(segmenter, Box::new(SquareFlow)).with_schedule(schedule);
+        (0..frames)
             .filter(|&i| {
                 m.push(square_frame(i))
                     .ok()
@@ -1284,6 +1385,42 @@ mod tests {
         );
     }
 
+    /// The sliding square, and from frame `from` on a second, still one (someone who
+    /// comes into view).
+    struct Newcomer(SlidingSquare, usize);
+
+    impl Segmenter for Newcomer {
+        fn segment(&mut self, input: &SegmentInput<'_>) -> Result<InstanceMap, MotionError> {
+            let mut map = self.0.segment(input)?;
+            if input.stem.parse::<usize>().is_ok_and(|i| i >= self.1) {
+                map.add("person", |_, _| true, [90, 50, 110, 70]);
+            }
+            Ok(map)
+        }
+    }
+
+    #[test]
+    fn agreement_stretches_the_networks_interval_and_a_newcomer_resets_it() {
+        let log = || SlidingSquare(std::sync::Arc::new(std::sync::Mutex::new(Vec::new())));
+        let schedule = SegmentSchedule::stretching(2, 4);
+        // The flow carries the square exactly where the networks find it: 2, 3, 4, 4.
+        assert_eq!(
+            scheduled_frames(Box::new(log()), schedule, 16),
+            vec![0, 2, 5, 9, 13]
+        );
+        // A second person in frame 5: the carry missed them, back to 2, then stretching
+        // again once both are carried.
+        assert_eq!(
+            scheduled_frames(Box::new(Newcomer(log(), 5)), schedule, 16),
+            vec![0, 2, 5, 7, 10, 14]
+        );
+        // A fixed schedule does not stretch.
+        assert_eq!(
+            scheduled_frames(Box::new(log()), SegmentSchedule::every(2), 9),
+            vec![0, 2, 4, 6, 8]
+        );
+    }
+
     #[test]
     fn a_shrunk_working_image_gives_the_full_size_mask_of_the_same_object() {
         // The square moves 4 px per frame on a still background; at half size the mask
@@ -1296,7 +1433,7 @@ mod tests {
         for i in 0..4 {
             let out = m.push(square_frame(i)).unwrap().unwrap();
             assert_eq!(out.mask.len(), 120 * 80);
-            assert_eq!(out.instances.as_ref().map(|i| i.ids.len()), Some(120 * 80));
+            assert_eq!(out.frame_instances().map(|i| i.ids.len()), Some(120 * 80));
             if i == 0 {
                 continue; // no flow partner: the semantic decision
             }

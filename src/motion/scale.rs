@@ -12,7 +12,7 @@
 //! working pixel when scaled back), so its centre is `s x + (s - 1) / 2` and the
 //! intrinsics become `f / s`, `(c - (s - 1) / 2) / s`.
 
-use image::{GrayImage, Luma};
+use image::GrayImage;
 
 use super::instances::InstanceMap;
 use super::Intrinsics;
@@ -41,55 +41,68 @@ pub fn intrinsics(k: &Intrinsics, s: u32) -> Intrinsics {
     }
 }
 
+/// The source rows and columns of every working row and column: block `i` covers
+/// `s i .. s i + s`, clamped to the image (an image smaller than one block still gives
+/// its one pixel).
+fn block_taps(n: u32, s: u32) -> Vec<usize> {
+    let (out, last) = (n / s, n.saturating_sub(1));
+    (0..out.max(1) * s).map(|i| i.min(last) as usize).collect()
+}
+
 /// Box average of every `s x s` block (the area filter: no aliasing into the flow).
 pub fn shrink_gray(img: &GrayImage, s: u32) -> GrayImage {
     let (w, h) = working_size(img.width(), img.height(), s);
-    let area = s * s;
-    // Clamped: an image smaller than one block still gives its one pixel.
-    let (xm, ym) = (
-        img.width().saturating_sub(1),
-        img.height().saturating_sub(1),
-    );
-    GrayImage::from_fn(w, h, |x, y| {
-        let mut sum = 0u32;
-        for dy in 0..s {
-            for dx in 0..s {
-                sum += u32::from(img.get_pixel((x * s + dx).min(xm), (y * s + dy).min(ym)).0[0]);
+    let (su, area) = (s as usize, s * s);
+    let (cols, rows) = (block_taps(img.width(), s), block_taps(img.height(), s));
+    let src = img.as_raw();
+    let stride = img.width() as usize;
+    let mut sums = vec![0u32; w as usize];
+    let mut out = Vec::with_capacity((w * h) as usize);
+    for block in rows.chunks_exact(su) {
+        sums.fill(0);
+        for &y in block {
+            let row = &src[y * stride..][..stride];
+            for (sum, xs) in sums.iter_mut().zip(cols.chunks_exact(su)) {
+                *sum += xs.iter().map(|&x| u32::from(row[x])).sum::<u32>();
             }
         }
-        Luma([((sum + area / 2) / area) as u8])
-    })
+        out.extend(sums.iter().map(|&sum| ((sum + area / 2) / area) as u8));
+    }
+    GrayImage::from_raw(w, h, out).unwrap_or_else(|| GrayImage::new(w, h))
 }
 
 /// One depth per block: the mean of its valid depths when they agree (see
 /// [`DEPTH_AGREEMENT_RATIO`]), else the nearest; 0 where the block has none.
 pub fn shrink_depth(depth: &DepthImage, s: u32) -> DepthImage {
     let (w, h) = working_size(depth.width(), depth.height(), s);
-    let (xm, ym) = (
-        depth.width().saturating_sub(1),
-        depth.height().saturating_sub(1),
-    );
-    DepthImage::from_fn(w, h, |x, y| {
-        let (mut sum, mut n, mut lo, mut hi) = (0f32, 0u32, f32::INFINITY, 0f32);
-        for dy in 0..s {
-            for dx in 0..s {
-                let z = depth
-                    .get_pixel((x * s + dx).min(xm), (y * s + dy).min(ym))
-                    .0[0];
-                if z > 0.0 && z.is_finite() {
-                    sum += z;
-                    n += 1;
-                    lo = lo.min(z);
-                    hi = hi.max(z);
+    let su = s as usize;
+    let (cols, rows) = (block_taps(depth.width(), s), block_taps(depth.height(), s));
+    let src = depth.as_raw();
+    let stride = depth.width() as usize;
+    let mut out = Vec::with_capacity((w * h) as usize);
+    for block in rows.chunks_exact(su) {
+        for xs in cols.chunks_exact(su) {
+            let (mut sum, mut n, mut lo, mut hi) = (0f32, 0u32, f32::INFINITY, 0f32);
+            for &y in block {
+                let row = &src[y * stride..][..stride];
+                for &x in xs {
+                    let z = row[x];
+                    if z > 0.0 && z.is_finite() {
+                        sum += z;
+                        n += 1;
+                        lo = lo.min(z);
+                        hi = hi.max(z);
+                    }
                 }
             }
+            out.push(match n {
+                0 => 0.0,
+                _ if hi <= lo * DEPTH_AGREEMENT_RATIO => sum / n as f32,
+                _ => lo,
+            });
         }
-        Luma([match n {
-            0 => 0.0,
-            _ if hi <= lo * DEPTH_AGREEMENT_RATIO => sum / n as f32,
-            _ => lo,
-        }])
-    })
+    }
+    DepthImage::from_raw(w, h, out).unwrap_or_else(|| DepthImage::new(w, h))
 }
 
 /// The frame as the per-pixel stages see it: grey, right and depth shrunk; no colour
@@ -158,6 +171,7 @@ pub fn enlarge_instances(map: &InstanceMap, w: u32, h: u32, s: u32) -> InstanceM
 #[cfg(test)]
 mod tests {
     use super::*;
+    use image::Luma;
 
     #[test]
     fn intrinsics_map_block_centres_onto_the_same_rays() {

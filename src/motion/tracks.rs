@@ -198,7 +198,9 @@ impl Tracker {
     }
 
     /// Decides on tracks: marks held instances moving in `decisions`, appends carried and
-    /// unknown movers, and sets their pixels in `mask`.
+    /// unknown movers, and sets their pixels in `mask`. Returns how many moving regions
+    /// outside every instance and track started an unknown-mover track in this frame:
+    /// motion that nothing known explains (someone the networks have not seen yet).
     pub fn apply(
         &mut self,
         instances: Option<&InstanceMap>,
@@ -206,12 +208,13 @@ impl Tracker {
         mask: &mut [bool],
         evidence: &FrameEvidence,
         config: &MaskConfig,
-    ) {
+    ) -> usize {
         let (w, h) = evidence.gray.dimensions();
         let len = (w * h) as usize;
         if mask.len() != len {
-            return;
+            return 0;
         }
+        let mut unexplained = 0;
         if self.labels.len() != len {
             self.labels = vec![0; len];
             self.tracks.clear();
@@ -372,7 +375,10 @@ impl Tracker {
                 let c = ci as u16 + 1;
                 let mut track = match slot_of_comp.get(&c) {
                     Some(&slot) => self.tracks[slot].clone(),
-                    None => self.new_track(UNKNOWN_CLASS, false),
+                    None => {
+                        unexplained += 1;
+                        self.new_track(UNKNOWN_CLASS, false)
+                    }
                 };
                 track.missed = 0;
                 track.seen = track.seen.saturating_add(1);
@@ -496,6 +502,7 @@ impl Tracker {
         tracks.truncate(u16::MAX as usize - 1);
         self.tracks = tracks;
         self.labels = labels;
+        unexplained
     }
 
     fn new_track(&mut self, class: &str, confirmed: bool) -> Track {
