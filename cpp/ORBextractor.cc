@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <queue>
-#include <random>
 #include <stdexcept>
 
 #include <opencv2/features2d.hpp>
@@ -18,15 +17,14 @@ namespace {
 constexpr int kCellSize = 30;
 // FAST's own 3-pixel border: cells overlap by twice that so no pixel is skipped.
 constexpr int kFastBorder = 3;
-// The descriptor's point pairs are drawn from an isotropic Gaussian of variance S^2/25
-// (Calonder et al., BRIEF, sampling G II) and kept within this radius, so that any
-// rotation keeps them inside the 31x31 patch.
-constexpr float kPatternRadius = 13.0f;
-constexpr unsigned kPatternSeed = 0x0EB5EEDu;  // fixed: the pattern is part of the format
-constexpr int kDescriptorBits = 256;
-// Blur before the binary tests (ORB-SLAM2: 7x7 Gaussian, sigma 2).
-constexpr int kBlurSize = 7;
-constexpr double kBlurSigma = 2.0;
+// The descriptor is OpenCV's ORB (rBRIEF with the learned 256-pair pattern of Rublee et
+// al., the bit space of ORBvoc.txt and of every vocabulary trained on cv::ORB): computed
+// per pyramid level by a one-level cv::ORB on our own keypoints, so its bits equal
+// cv::ORB::compute's for the same keypoint on the same level. That ORB blurs the level
+// itself (7x7, sigma 2, as ORB-SLAM2). Its border filter: our keypoints lie at least
+// this far inside a level (FAST's own border inside the detection window).
+constexpr int kDescriptorBorder = ORBextractor::EDGE_THRESHOLD - kFastBorder;
+constexpr int kDescriptorBytes = 32;
 
 struct OctNode {
   int minX, maxX, minY, maxY;
@@ -103,26 +101,21 @@ ORBextractor::ORBextractor(int nfeatures_, float scaleFactor_, int nlevels_, int
     ++v0;
   }
 
-  std::mt19937 rng(kPatternSeed);
-  std::normal_distribution<float> gauss(0.0f, PATCH_SIZE / 5.0f);
-  pattern.reserve(2 * kDescriptorBits);
-  while (pattern.size() < 2 * static_cast<size_t>(kDescriptorBits)) {
-    const float x = gauss(rng), y = gauss(rng);
-    if (x * x + y * y > kPatternRadius * kPatternRadius) continue;
-    const cv::Point p(static_cast<int>(std::lround(x)), static_cast<int>(std::lround(y)));
-    // A pair of identical points would be a constant bit.
-    if (pattern.size() % 2 == 1 && pattern.back() == p) continue;
-    pattern.push_back(p);
-  }
+  // Only compute() is called: the detector settings are unused.
+  descriptorOrb = cv::ORB::create(nfeatures, scaleFactor, 1, kDescriptorBorder, 0, 2,
+                                  cv::ORB::HARRIS_SCORE, PATCH_SIZE);
 }
 
 void ORBextractor::ComputePyramid(const cv::Mat& image) {
+  // Each level resized from the one above, bilinear, at cv::ORB's sizes and with its
+  // bit-exact interpolation, so a level holds the pixels cv::ORB's own pyramid holds
+  // and a keypoint's descriptor equals cv::ORB::compute's on the whole image.
   mvImagePyramid.resize(nlevels);
   mvImagePyramid[0] = image;
   for (int l = 1; l < nlevels; l++) {
-    const cv::Size sz(static_cast<int>(std::lround(image.cols * mvInvScaleFactor[l])),
-                      static_cast<int>(std::lround(image.rows * mvInvScaleFactor[l])));
-    cv::resize(mvImagePyramid[l - 1], mvImagePyramid[l], sz, 0, 0, cv::INTER_LINEAR);
+    const float scale = static_cast<float>(std::pow(static_cast<double>(scaleFactor), l));
+    const cv::Size sz(cvRound(image.cols / scale), cvRound(image.rows / scale));
+    cv::resize(mvImagePyramid[l - 1], mvImagePyramid[l], sz, 0, 0, cv::INTER_LINEAR_EXACT);
   }
 }
 
@@ -145,24 +138,26 @@ float ORBextractor::ICAngle(const cv::Mat& image, cv::Point2f pt) const {
   return cv::fastAtan2(static_cast<float>(m01), static_cast<float>(m10));
 }
 
-void ORBextractor::ComputeDescriptor(const cv::Mat& blurred, const cv::KeyPoint& kp,
-                                     uchar* desc) const {
-  const float a = kp.angle * static_cast<float>(CV_PI / 180.0);
-  const float c = std::cos(a), s = std::sin(a);
-  const int cx = cvRound(kp.pt.x), cy = cvRound(kp.pt.y);
-  auto at = [&](const cv::Point& p) {
-    const int x = cx + cvRound(p.x * c - p.y * s);
-    const int y = cy + cvRound(p.x * s + p.y * c);
-    return blurred.at<uchar>(y, x);
-  };
-  for (int i = 0; i < kDescriptorBits / 8; ++i) {
-    uchar byte = 0;
-    for (int b = 0; b < 8; ++b) {
-      const int k = 2 * (8 * i + b);
-      byte |= static_cast<uchar>((at(pattern[k]) < at(pattern[k + 1])) << b);
-    }
-    desc[i] = byte;
+void ORBextractor::ComputeDescriptors(int level, std::vector<cv::KeyPoint>& keypoints,
+                                      cv::Mat& descriptors) const {
+  // cv::ORB drops keypoints it finds too near the border and may reorder the rest: the
+  // index rides along in class_id.
+  std::vector<cv::KeyPoint> atLevel(keypoints);
+  for (size_t i = 0; i < atLevel.size(); ++i) {
+    atLevel[i].octave = 0;
+    atLevel[i].class_id = static_cast<int>(i);
   }
+  cv::Mat rows;
+  descriptorOrb->compute(mvImagePyramid[level], atLevel, rows);
+  std::vector<cv::KeyPoint> kept;
+  kept.reserve(atLevel.size());
+  descriptors.create(static_cast<int>(atLevel.size()), kDescriptorBytes, CV_8U);
+  for (size_t j = 0; j < atLevel.size(); ++j) {
+    cv::KeyPoint k = keypoints[static_cast<size_t>(atLevel[j].class_id)];
+    rows.row(static_cast<int>(j)).copyTo(descriptors.row(static_cast<int>(j)));
+    kept.push_back(k);
+  }
+  keypoints.swap(kept);
 }
 
 void ORBextractor::DetectLevel(int level, std::vector<cv::KeyPoint>& out) const {
@@ -299,19 +294,22 @@ void ORBextractor::operator()(const cv::Mat& image, std::vector<cv::KeyPoint>& k
   }
   keypoints.clear();
   keypoints.reserve(total);
-  descriptors.create(static_cast<int>(total), kDescriptorBits / 8, CV_8U);
-  int row = 0;
-  cv::Mat blurred;
+  std::vector<cv::Mat> levelRows;
   for (int l = 0; l < nlevels; l++) {
     if (perLevel[l].empty()) continue;
-    cv::GaussianBlur(mvImagePyramid[l], blurred, cv::Size(kBlurSize, kBlurSize), kBlurSigma,
-                     kBlurSigma, cv::BORDER_REFLECT_101);
+    cv::Mat rows;
+    ComputeDescriptors(l, perLevel[l], rows);
     const float scale = mvScaleFactor[l];
     for (auto& k : perLevel[l]) {
-      ComputeDescriptor(blurred, k, descriptors.ptr<uchar>(row++));
       if (l != 0) k.pt *= scale;
       keypoints.push_back(k);
     }
+    levelRows.push_back(rows);
+  }
+  if (levelRows.empty()) {
+    descriptors.create(0, kDescriptorBytes, CV_8U);
+  } else {
+    cv::vconcat(levelRows, descriptors);
   }
 }
 

@@ -1,12 +1,14 @@
 // ORB feature extraction as ORB-SLAM2 does it: a scale pyramid with a per-level budget,
 // FAST on small cells with a fallback threshold, an octree that spreads the budget over
-// the image, intensity-centroid orientation and a 256-bit rotated BRIEF descriptor.
+// the image, intensity-centroid orientation and a 256-bit rotated BRIEF descriptor (the
+// learned pattern of cv::ORB, computed by OpenCV on our keypoints).
 // The even spread (not the detector) is what makes tracking robust.
 #pragma once
 
 #include <vector>
 
 #include <opencv2/core.hpp>
+#include <opencv2/features2d.hpp>
 
 namespace sfgslam {
 
@@ -42,7 +44,10 @@ class ORBextractor {
                                               int minX, int maxX, int minY, int maxY,
                                               int nFeatures) const;
   float ICAngle(const cv::Mat& image, cv::Point2f pt) const;
-  void ComputeDescriptor(const cv::Mat& blurred, const cv::KeyPoint& kp, uchar* desc) const;
+  // Descriptors of one level's keypoints (level coordinates); keypoints cv::ORB refuses
+  // are dropped from `keypoints`, so rows and keypoints stay aligned.
+  void ComputeDescriptors(int level, std::vector<cv::KeyPoint>& keypoints,
+                          cv::Mat& descriptors) const;
 
   int nfeatures;
   float scaleFactor;
@@ -52,7 +57,7 @@ class ORBextractor {
 
   std::vector<int> mnFeaturesPerLevel;
   std::vector<int> umax;  // half-width of the circular patch per row
-  std::vector<cv::Point> pattern;  // 256 point pairs (512 points) of the binary test
+  cv::Ptr<cv::ORB> descriptorOrb;  // one level: descriptors only
   std::vector<float> mvScaleFactor, mvInvScaleFactor, mvLevelSigma2, mvInvLevelSigma2;
 };
 

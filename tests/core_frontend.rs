@@ -1,12 +1,13 @@
 //! Front end of the C++ core on synthetic images with known geometry: keypoint spread
 //! against OpenCV's ORB, repeatability under rotation and scale, stereo disparity
-//! against the rendered one, RGB-D virtual right coordinate, and masked keypoints.
+//! against the rendered one, RGB-D virtual right coordinate, and masked keypoints; on a
+//! real photo, descriptors bit for bit against OpenCV's ORB.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sfgslam::bridge::features::ffi::{
-    build_frame_rgbd, build_frame_stereo, match_in_window, opencv_orb_keypoints, CameraConfig,
-    FrontKeyPoint, OrbConfig,
+    build_frame_rgbd, build_frame_stereo, match_in_window, opencv_orb_compute,
+    opencv_orb_keypoints, CameraConfig, FrontKeyPoint, OrbConfig,
 };
 
 const W: usize = 640;
@@ -382,4 +383,61 @@ fn bad_buffers_are_errors() {
         .err()
         .expect("must fail");
     assert!(err.what().contains("mask"), "{}", err.what());
+}
+
+/// A real photo from Debian's `opencv-doc` (the set-up installs it).
+const REAL_PHOTO: &str = "/usr/share/doc/opencv-doc/examples/data/graf1.png";
+
+#[test]
+fn descriptors_equal_opencv_orb_compute_on_a_real_photo() {
+    let img = image::open(REAL_PHOTO)
+        .unwrap_or_else(|e| panic!("{REAL_PHOTO}: {e} (apt install opencv-doc)"))
+        .into_luma8();
+    let (w, h) = img.dimensions();
+    let cam = CameraConfig {
+        width: w,
+        height: h,
+        cx: f64::from(w) / 2.0,
+        cy: f64::from(h) / 2.0,
+        ..camera()
+    };
+    let settings = orb(1000);
+    let depth = vec![0.0; (w * h) as usize];
+    let frame = build_frame_rgbd(&cam, &settings, img.as_raw(), &depth, &[]).unwrap();
+    let (kps, ours) = (frame.keypoints(), frame.descriptors());
+    let cv = opencv_orb_compute(
+        img.as_raw(),
+        w,
+        h,
+        &kps,
+        settings.scale_factor,
+        settings.n_levels,
+    )
+    .unwrap();
+    let mut equal = vec![0usize; 8];
+    let mut total = vec![0usize; 8];
+    for (i, &k) in cv.indices.iter().enumerate() {
+        let k = k as usize;
+        let level = kps[k].octave as usize;
+        total[level] += 1;
+        equal[level] +=
+            usize::from(ours[32 * k..32 * k + 32] == cv.descriptors[32 * i..32 * i + 32]);
+    }
+    let (n_equal, n_total): (usize, usize) = (equal.iter().sum(), total.iter().sum());
+    eprintln!(
+        "equal per level {equal:?} of {total:?}; OpenCV kept {n_total} of {}",
+        kps.len()
+    );
+    assert!(kps.len() > 900, "budget not met: {}", kps.len());
+    // OpenCV keeps every keypoint (all lie inside its border) and computes the same bits.
+    assert_eq!(n_total, kps.len());
+    assert!(
+        n_equal as f64 >= 0.95 * kps.len() as f64,
+        "{n_equal} of {} descriptors equal",
+        kps.len()
+    );
+    assert_eq!(
+        equal[0], total[0],
+        "level 0 is the image itself: all must be equal"
+    );
 }

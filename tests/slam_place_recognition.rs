@@ -1,16 +1,20 @@
 //! Place recognition end to end on `sfgslam synth tum` sequences: relocalisation after
 //! the camera goes blind, and loop closing on the `loop` preset (detected, reported in
-//! `stats.json`, and lowering the drift a run without it keeps).
+//! `stats.json`, and lowering the drift a run without it keeps); both again with a
+//! vocabulary trained on OpenCV's ORB instead of the shipped one (the descriptors must
+//! live in cv::ORB's bit space, as ORBvoc.txt's do).
 
 #[path = "support/ate.rs"]
 mod ate;
 #[path = "support/blackout.rs"]
 mod blackout;
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use blackout::black_out;
 
+use sfgslam::bridge::features::ffi::{opencv_orb_compute, opencv_orb_keypoints};
+use sfgslam::bridge::vocab::ffi::{save_vocabulary, train_vocabulary, vocabulary_info};
 use sfgslam::cli::motion_args::MotionArgs;
 use sfgslam::eval::align::Alignment;
 use sfgslam::motion::Variant;
@@ -31,6 +35,100 @@ fn options(out: &Path, loop_closing: bool) -> RunOptions {
 
 fn stats(out: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(out.join("stats.json")).unwrap()).unwrap()
+}
+
+/// Where Debian's `opencv-doc` keeps OpenCV's sample photos (the set-up installs it).
+const DOC_DATA: &str = "/usr/share/doc/opencv-doc/examples/data";
+
+/// A vocabulary (k = 10, L = 4, as the shipped one) trained on OpenCV's own ORB,
+/// detector and descriptor, over the photos of `opencv-doc`; written to `path`.
+fn opencv_orb_vocabulary(path: &Path) -> PathBuf {
+    let mut photos: Vec<PathBuf> = std::fs::read_dir(DOC_DATA)
+        .unwrap_or_else(|e| panic!("{DOC_DATA}: {e} (apt install opencv-doc)"))
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "jpg" || x == "png"))
+        .collect();
+    photos.sort();
+    let (mut rows, mut sizes) = (Vec::new(), Vec::new());
+    for photo in &photos {
+        // A few samples are not photos the image crate reads (palettes, 16-bit): skipped.
+        let Ok(img) = image::open(photo).map(|i| i.into_luma8()) else {
+            continue;
+        };
+        let (w, h) = img.dimensions();
+        let Ok(kps) = opencv_orb_keypoints(img.as_raw(), w, h, 1000) else {
+            continue;
+        };
+        let d = opencv_orb_compute(img.as_raw(), w, h, &kps, 1.2, 8).unwrap();
+        if !d.indices.is_empty() {
+            sizes.push(d.indices.len() as u32);
+            rows.extend(d.descriptors);
+        }
+    }
+    assert!(
+        sizes.len() >= 50,
+        "only {} photos in {DOC_DATA}",
+        sizes.len()
+    );
+    let voc = train_vocabulary(&rows, &sizes, 10, 4, 1).unwrap();
+    assert!(vocabulary_info(&voc).words > 5000);
+    save_vocabulary(&voc, path.to_str().unwrap()).unwrap();
+    path.to_path_buf()
+}
+
+#[test]
+fn place_recognition_works_with_a_vocabulary_trained_on_opencv_orb() {
+    let dir = tempfile::tempdir().unwrap();
+    let vocabulary = Some(opencv_orb_vocabulary(&dir.path().join("cv_orb.bin")));
+    // Relocalisation after 1 s of black frames (30 at 30 Hz).
+    let seq = dir.path().join("static");
+    let synth = render_tum(TumPreset::Static, 120, 5, &seq).unwrap();
+    const BLACK: std::ops::Range<usize> = 50..80;
+    black_out(&seq, &synth.stems, BLACK);
+    let out = dir.path().join("out-reloc");
+    run_rgbd_tum(
+        &synth.settings,
+        &seq,
+        &seq.join("associations.txt"),
+        &RunOptions {
+            vocabulary: vocabulary.clone(),
+            ..options(&out, false)
+        },
+    )
+    .unwrap();
+    let st = stats(&out);
+    let state = |i: usize| st["frames"][i]["state"].as_str().unwrap().to_string();
+    let back = (BLACK.end..120)
+        .find(|&i| state(i) == "ok")
+        .expect("tracking never came back");
+    assert!(back < BLACK.end + 5, "relocalised at frame {back}");
+    // The loop closes.
+    let seq = dir.path().join("loop");
+    let synth = render_tum(TumPreset::Loop, 600, 0, &seq).unwrap();
+    let out = dir.path().join("out-loop");
+    run_rgbd_tum(
+        &synth.settings,
+        &seq,
+        &seq.join("associations.txt"),
+        &RunOptions {
+            vocabulary,
+            ..options(&out, true)
+        },
+    )
+    .unwrap();
+    let loops = stats(&out)["loops"].as_array().unwrap().clone();
+    assert!(
+        !loops.is_empty(),
+        "no loop detected with the cv::ORB vocabulary"
+    );
+    let t0 = synth.groundtruth.stamps[0];
+    let span = synth.groundtruth.stamps[599] - t0;
+    assert!(
+        loops[0]["loop_stamp"].as_f64().unwrap() - t0 < 0.25 * span,
+        "{}",
+        loops[0]
+    );
 }
 
 #[test]

@@ -1,5 +1,6 @@
 #include "bridge/features.h"
 
+#include <cmath>
 #include <stdexcept>
 #include <string>
 
@@ -93,6 +94,31 @@ rust::Vec<FrontKeyPoint> opencv_orb_keypoints(rust::Slice<const uint8_t> gray, u
   rust::Vec<FrontKeyPoint> out;
   for (const auto& k : keypoints)
     out.push_back({k.pt.x, k.pt.y, k.pt.x, k.pt.y, k.octave, k.angle, k.response, -1.0f, -1.0f, false});
+  return out;
+}
+
+OrbRows opencv_orb_compute(rust::Slice<const uint8_t> gray, uint32_t width, uint32_t height,
+                           rust::Slice<const FrontKeyPoint> keypoints, float scale_factor,
+                           uint32_t n_levels) {
+  const cv::Mat image = GrayView(gray, width, height, "image");
+  std::vector<cv::KeyPoint> kps;
+  kps.reserve(keypoints.size());
+  for (size_t i = 0; i < keypoints.size(); ++i) {
+    const FrontKeyPoint& k = keypoints[i];
+    const float size = ORBextractor::PATCH_SIZE * std::pow(scale_factor, static_cast<float>(k.octave));
+    kps.emplace_back(k.x, k.y, size, k.angle, k.response, k.octave, static_cast<int>(i));
+  }
+  cv::Mat desc;
+  cv::ORB::create(static_cast<int>(kps.size()), scale_factor, static_cast<int>(n_levels),
+                  ORBextractor::EDGE_THRESHOLD, 0, 2, cv::ORB::HARRIS_SCORE,
+                  ORBextractor::PATCH_SIZE)
+      ->compute(image, kps, desc);
+  OrbRows out;
+  for (size_t j = 0; j < kps.size(); ++j) {
+    out.indices.push_back(static_cast<uint32_t>(kps[j].class_id));
+    const uint8_t* row = desc.ptr<uint8_t>(static_cast<int>(j));
+    for (int c = 0; c < desc.cols; ++c) out.descriptors.push_back(row[c]);
+  }
   return out;
 }
 

@@ -17,6 +17,7 @@ struct CameraConfig;
 struct OrbConfig;
 struct FrontKeyPoint;
 struct FrameMatch;
+struct OrbRows;
 
 // A Frame built from Rust images, for front-end tests.
 class FrontFrame {
@@ -31,6 +32,9 @@ MaskCount orb_mask_count(rust::Slice<const uint8_t> gray, uint32_t width, uint32
                          rust::Slice<const uint8_t> mask, uint32_t n_features);
 rust::Vec<FrontKeyPoint> opencv_orb_keypoints(rust::Slice<const uint8_t> gray, uint32_t width,
                                               uint32_t height, uint32_t n_features);
+OrbRows opencv_orb_compute(rust::Slice<const uint8_t> gray, uint32_t width, uint32_t height,
+                           rust::Slice<const FrontKeyPoint> keypoints, float scale_factor,
+                           uint32_t n_levels);
 std::unique_ptr<FrontFrame> build_frame_rgbd(const CameraConfig& camera, const OrbConfig& orb,
                                              rust::Slice<const uint8_t> gray,
                                              rust::Slice<const float> depth,

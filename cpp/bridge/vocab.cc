@@ -4,8 +4,9 @@
 #include <string>
 #include <vector>
 
-#include <opencv2/features2d.hpp>
 #include <opencv2/imgcodecs.hpp>
+
+#include "ORBextractor.h"
 
 #include "sfgslam/src/bridge/vocab.rs.h"
 
@@ -14,6 +15,11 @@ namespace sfgslam::bridge::vocab {
 namespace {
 
 constexpr int kBytes = ORBVocabulary::kDescriptorBytes;
+// ORB-SLAM2's example settings (ORBextractor.scaleFactor, nLevels, iniThFAST, minThFAST).
+constexpr float kTrainScaleFactor = 1.2f;
+constexpr int kTrainLevels = 8;
+constexpr int kTrainIniThFast = 20;
+constexpr int kTrainMinThFast = 7;
 
 // A view of packed rows as an N x 32 matrix (no copy).
 cv::Mat Rows(rust::Slice<const uint8_t> data) {
@@ -93,7 +99,11 @@ rust::Vec<uint8_t> orb_descriptors_from_file(rust::Str path, int32_t n_features)
   if (image.empty()) throw std::runtime_error(file + ": cannot read the image");
   std::vector<cv::KeyPoint> keypoints;
   cv::Mat descriptors;
-  cv::ORB::create(n_features)->detectAndCompute(image, cv::noArray(), keypoints, descriptors);
+  // The core's own extractor at ORB-SLAM2's default settings: a vocabulary trained on
+  // the keypoints (and spread) that tracking will look words up for.
+  ORBextractor extractor(n_features, kTrainScaleFactor, kTrainLevels, kTrainIniThFast,
+                         kTrainMinThFast);
+  extractor(image, keypoints, descriptors);
   rust::Vec<uint8_t> out;
   out.reserve(descriptors.total());
   for (int r = 0; r < descriptors.rows; ++r) {

@@ -61,6 +61,14 @@ pub mod ffi {
         masked: bool,
     }
 
+    /// Descriptors of the keypoints an OpenCV call kept: `indices[i]` is the input index
+    /// of rows `32 i .. 32 i + 32`.
+    #[derive(Debug, Clone, PartialEq, Eq)]
+    struct OrbRows {
+        indices: Vec<u32>,
+        descriptors: Vec<u8>,
+    }
+
     /// Keypoint `a` of the first frame matched to keypoint `b` of the second.
     #[derive(Debug, Clone, Copy, PartialEq, Eq)]
     struct FrameMatch {
@@ -89,6 +97,18 @@ pub mod ffi {
             height: u32,
             n_features: u32,
         ) -> Result<Vec<FrontKeyPoint>>;
+
+        /// `cv::ORB::compute` (OpenCV's pyramid at `scale_factor`, `n_levels`) on the
+        /// given keypoints' distorted positions, octaves and angles: the reference the
+        /// core's descriptors are held to.
+        fn opencv_orb_compute(
+            gray: &[u8],
+            width: u32,
+            height: u32,
+            keypoints: &[FrontKeyPoint],
+            scale_factor: f32,
+            n_levels: u32,
+        ) -> Result<OrbRows>;
 
         /// A C++ `Frame`.
         type FrontFrame;

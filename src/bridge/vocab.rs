@@ -61,7 +61,8 @@ pub mod ffi {
             levels: i32,
             seed: u32,
         ) -> Result<UniquePtr<ORBVocabulary>>;
-        /// OpenCV ORB descriptors (packed rows) of the image file, grey-converted.
+        /// The core extractor's ORB descriptors (packed rows; ORB-SLAM2's default scale
+        /// factor, levels and FAST thresholds) of the image file, grey-converted.
         fn orb_descriptors_from_file(path: &str, n_features: i32) -> Result<Vec<u8>>;
 
         /// BoW and feature vector (nodes `levels_up` above the leaves; ORB-SLAM2: 4).
