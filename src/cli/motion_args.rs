@@ -129,7 +129,8 @@ pub struct MotionArgs {
     /// The longest run of frames between network runs: while each run finds the objects
     /// where the flow carried them, the next comes one frame later, up to this; any
     /// disagreement goes back to --segment-every. Default: twice --segment-every (equal
-    /// to it: a fixed schedule; a folder of precomputed masks: --segment-every)
+    /// to it: a fixed schedule; --segment-every 1 and a folder of precomputed masks do not
+    /// stretch)
     #[arg(long, value_name = "K")]
     pub segment_longest: Option<usize>,
     /// DIS flow on images this many times smaller than the working image (1: the working
@@ -203,8 +204,9 @@ impl MotionArgs {
     /// The longest interval between runs (see `--segment-longest`).
     pub fn segment_longest(&self) -> usize {
         let every = self.segment_every();
-        // A folder of precomputed masks costs nothing to read: no reason to stretch.
-        let stretch = if self.instances.is_some() {
+        // A folder of precomputed masks costs nothing to read, and K = 1 asks for the
+        // paper's every frame: no reason to stretch either.
+        let stretch = if self.instances.is_some() || every == 1 {
             1
         } else {
             DEFAULT_SEGMENT_STRETCH
@@ -293,5 +295,35 @@ impl MotionArgs {
             removal = removal.with_depth_estimator(Box::new(model));
         }
         Ok(removal)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_schedule_stretches_only_where_the_networks_cost_something() {
+        let embedded = MotionArgs::default();
+        assert_eq!(
+            (embedded.segment_every(), embedded.segment_longest()),
+            (3, 6)
+        );
+        let paper = MotionArgs {
+            segment_every: Some(1),
+            ..MotionArgs::default()
+        };
+        assert_eq!(paper.segment_longest(), 1);
+        let folder = MotionArgs {
+            instances: Some("gt".into()),
+            ..MotionArgs::default()
+        };
+        assert_eq!((folder.segment_every(), folder.segment_longest()), (1, 1));
+        // Never below --segment-every.
+        let short = MotionArgs {
+            segment_longest: Some(2),
+            ..MotionArgs::default()
+        };
+        assert_eq!(short.segment_longest(), 3);
     }
 }
