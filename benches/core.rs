@@ -1,7 +1,7 @@
 //! C++ core timings on this machine (not a test: timings never gate).
 //!
 //! `cargo bench --bench core` prints the median over repeated runs of
-//! - ORB extraction (our ORBextractor, as a Frame is built) against OpenCV's
+//! - ORB extraction (our ORBextractor alone, and as a Frame is built) against OpenCV's
 //!   `cv::ORB::detectAndCompute` on the same image: 640x480 / 1000 features (a synthetic
 //!   TUM room frame) and 1241x376 / 2000 features (a synthetic KITTI street frame);
 //! - tracking ms/frame on a short synthetic RGB-D and stereo sequence (threaded local
@@ -10,7 +10,7 @@
 use std::time::Instant;
 
 use sfgslam::bridge::features::ffi::{
-    build_frame_rgbd, opencv_orb_keypoints, CameraConfig, OrbConfig,
+    build_frame_rgbd, extract_orb, opencv_orb_keypoints, CameraConfig, OrbConfig,
 };
 use sfgslam::cli::motion_args::MotionArgs;
 use sfgslam::motion::Variant;
@@ -62,12 +62,18 @@ fn extraction(name: &str, gray: &[u8], w: u32, h: u32, n: u32) {
     };
     let depth = vec![0.0f32; (w * h) as usize];
     let ours = time(|| {
+        extract_orb(gray, w, h, &orb).unwrap();
+    });
+    let frame = time(|| {
         build_frame_rgbd(&camera, &orb, gray, &depth, &[]).unwrap();
     });
     let cv = time(|| {
         opencv_orb_keypoints(gray, w, h, n).unwrap();
     });
-    println!("extraction {name} {w}x{h} / {n}: ours {ours:.1} ms, cv::ORB {cv:.1} ms");
+    println!(
+        "extraction {name} {w}x{h} / {n}: ORBextractor {ours:.1} ms (a whole Frame {frame:.1} ms), \
+         cv::ORB::detectAndCompute {cv:.1} ms"
+    );
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {

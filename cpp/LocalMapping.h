@@ -61,6 +61,7 @@ class LocalMapping {
   void RequestReset(bool threaded);
   // What the worker caught (see WorkerErrors.h).
   std::vector<std::string> Errors() const { return mErrors.Messages(); }
+  std::size_t ErrorCount() const { return mErrors.Count(); }
 
  private:
   bool CheckNewKeyFrames();

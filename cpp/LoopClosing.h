@@ -63,6 +63,7 @@ class LoopClosing {
   std::vector<LoopEvent> GetLoops();
   // What the worker and its global BA caught (see WorkerErrors.h).
   std::vector<std::string> Errors() const { return mErrors.Messages(); }
+  std::size_t ErrorCount() const { return mErrors.Count(); }
 
  private:
   bool CheckNewKeyFrames();

@@ -61,6 +61,10 @@ class MapPoint {
   float mTrackViewCos = 0;
   long mnTrackReferenceForFrame = -1;
   long mnLastFrameSeen = -1;
+  // The moving-mask rule (Tracking::CullMovingMapPoints): the last frame this point was
+  // seen carried by a mover, and how many consecutive frames it has been.
+  long mnLastMovingFrame = -1;
+  int mnMovingRun = 0;
   // Local mapping scratch.
   long mnBALocalForKF = -1;
   long mnFuseCandidateForKF = -1;

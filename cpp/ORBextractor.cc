@@ -5,6 +5,7 @@
 #include <queue>
 #include <stdexcept>
 
+#include <opencv2/core/utility.hpp>
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -102,8 +103,9 @@ ORBextractor::ORBextractor(int nfeatures_, float scaleFactor_, int nlevels_, int
   }
 
   // Only compute() is called: the detector settings are unused.
-  descriptorOrb = cv::ORB::create(nfeatures, scaleFactor, 1, kDescriptorBorder, 0, 2,
-                                  cv::ORB::HARRIS_SCORE, PATCH_SIZE);
+  for (int l = 0; l < nlevels; l++)
+    descriptorOrbs.push_back(cv::ORB::create(nfeatures, scaleFactor, 1, kDescriptorBorder, 0, 2,
+                                             cv::ORB::HARRIS_SCORE, PATCH_SIZE));
 }
 
 void ORBextractor::ComputePyramid(const cv::Mat& image) {
@@ -148,7 +150,7 @@ void ORBextractor::ComputeDescriptors(int level, std::vector<cv::KeyPoint>& keyp
     atLevel[i].class_id = static_cast<int>(i);
   }
   cv::Mat rows;
-  descriptorOrb->compute(mvImagePyramid[level], atLevel, rows);
+  descriptorOrbs[level]->compute(mvImagePyramid[level], atLevel, rows);
   std::vector<cv::KeyPoint> kept;
   kept.reserve(atLevel.size());
   descriptors.create(static_cast<int>(atLevel.size()), kDescriptorBytes, CV_8U);
@@ -172,26 +174,49 @@ void ORBextractor::DetectLevel(int level, std::vector<cv::KeyPoint>& out) const 
   const int nCols = std::max(1, width / kCellSize), nRows = std::max(1, height / kCellSize);
   const int wCell = (width + nCols - 1) / nCols, hCell = (height + nRows - 1) / nRows;
 
+  // FAST once over the level at the initial threshold, bucketed into the cells (a
+  // cell's window overlaps its neighbours by exactly FAST's borders, so every corner
+  // belongs to one cell); only the cells left empty run FAST again at the lower
+  // threshold, a row's run of empty cells in one call. ORB-SLAM2 calls FAST once or
+  // twice per cell, which made extraction twice as slow as cv::ORB's; a corner at the
+  // initial threshold is the same either way, only the non-maximum suppression now also
+  // sees across a cell's edge.
   std::vector<cv::KeyPoint> candidates;
-  candidates.reserve(static_cast<size_t>(mnFeaturesPerLevel[level]) * 10);
+  const cv::Mat window = img.rowRange(minBorderY, maxBorderY).colRange(minBorderX, maxBorderX);
+  cv::FAST(window, candidates, iniThFAST, true);
+  std::vector<char> filled(static_cast<size_t>(nRows) * nCols, 0);
+  for (auto& k : candidates) {
+    const int col = std::min(nCols - 1, std::max(0, (cvFloor(k.pt.x) - kFastBorder) / wCell));
+    const int row = std::min(nRows - 1, std::max(0, (cvFloor(k.pt.y) - kFastBorder) / hCell));
+    filled[static_cast<size_t>(row) * nCols + col] = 1;
+    k.pt.x += static_cast<float>(minBorderX);
+    k.pt.y += static_cast<float>(minBorderY);
+  }
   std::vector<cv::KeyPoint> cell;
   for (int i = 0; i < nRows; i++) {
     const int iniY = minBorderY + i * hCell;
     if (iniY >= maxBorderY - 2 * kFastBorder) continue;
     const int endY = std::min(iniY + hCell + 2 * kFastBorder, maxBorderY);
-    for (int j = 0; j < nCols; j++) {
+    for (int j = 0; j < nCols;) {
       const int iniX = minBorderX + j * wCell;
-      if (iniX >= maxBorderX - 2 * kFastBorder) continue;
-      const int endX = std::min(iniX + wCell + 2 * kFastBorder, maxBorderX);
-      const cv::Mat roi = img.rowRange(iniY, endY).colRange(iniX, endX);
+      if (iniX >= maxBorderX - 2 * kFastBorder) break;
+      if (filled[static_cast<size_t>(i) * nCols + j]) {
+        j++;
+        continue;
+      }
+      int last = j;
+      while (last + 1 < nCols && !filled[static_cast<size_t>(i) * nCols + last + 1] &&
+             minBorderX + (last + 1) * wCell < maxBorderX - 2 * kFastBorder)
+        last++;
+      const int endX = std::min(minBorderX + (last + 1) * wCell + 2 * kFastBorder, maxBorderX);
       cell.clear();
-      cv::FAST(roi, cell, iniThFAST, true);
-      if (cell.empty()) cv::FAST(roi, cell, minThFAST, true);
+      cv::FAST(img.rowRange(iniY, endY).colRange(iniX, endX), cell, minThFAST, true);
       for (auto& k : cell) {
         k.pt.x += static_cast<float>(iniX);
         k.pt.y += static_cast<float>(iniY);
         candidates.push_back(k);
       }
+      j = last + 1;
     }
   }
   out = DistributeOctTree(candidates, minBorderX, maxBorderX, minBorderY, maxBorderY,
@@ -287,25 +312,33 @@ void ORBextractor::operator()(const cv::Mat& image, std::vector<cv::KeyPoint>& k
     throw std::invalid_argument("ORBextractor: expected a non-empty 8-bit grey image");
   ComputePyramid(image);
   std::vector<std::vector<cv::KeyPoint>> perLevel(nlevels);
+  // Levels are independent once the pyramid exists: detect and describe them in
+  // OpenCV's thread pool (serial where the pool is busy or set to one thread), each
+  // level with its own cv::ORB so no object is shared across threads.
+  std::vector<cv::Mat> levelRows(nlevels);
+  cv::parallel_for_(
+      cv::Range(0, nlevels),
+      [&](const cv::Range& r) {
+        for (int l = r.start; l < r.end; l++) {
+          DetectLevel(l, perLevel[l]);
+          if (!perLevel[l].empty()) ComputeDescriptors(l, perLevel[l], levelRows[l]);
+        }
+      },
+      nlevels);
   size_t total = 0;
-  for (int l = 0; l < nlevels; l++) {
-    DetectLevel(l, perLevel[l]);
-    total += perLevel[l].size();
-  }
+  for (const auto& p : perLevel) total += p.size();
   keypoints.clear();
   keypoints.reserve(total);
-  std::vector<cv::Mat> levelRows;
   for (int l = 0; l < nlevels; l++) {
-    if (perLevel[l].empty()) continue;
-    cv::Mat rows;
-    ComputeDescriptors(l, perLevel[l], rows);
     const float scale = mvScaleFactor[l];
     for (auto& k : perLevel[l]) {
       if (l != 0) k.pt *= scale;
       keypoints.push_back(k);
     }
-    levelRows.push_back(rows);
   }
+  levelRows.erase(std::remove_if(levelRows.begin(), levelRows.end(),
+                                 [](const cv::Mat& m) { return m.empty(); }),
+                  levelRows.end());
   if (levelRows.empty()) {
     descriptors.create(0, kDescriptorBytes, CV_8U);
   } else {

@@ -57,7 +57,7 @@ class ORBextractor {
 
   std::vector<int> mnFeaturesPerLevel;
   std::vector<int> umax;  // half-width of the circular patch per row
-  cv::Ptr<cv::ORB> descriptorOrb;  // one level: descriptors only
+  std::vector<cv::Ptr<cv::ORB>> descriptorOrbs;  // per level, descriptors only
   std::vector<float> mvScaleFactor, mvInvScaleFactor, mvLevelSigma2, mvInvLevelSigma2;
 };
 

@@ -41,7 +41,14 @@ System::System(const SystemSettings& settings, std::shared_ptr<const ORBVocabula
   }
 }
 
-System::~System() { Shutdown(); }
+System::~System() {
+  // A destructor must not throw: a failed shutdown was already reported to whoever
+  // called Shutdown(); here it can only be dropped.
+  try {
+    Shutdown();
+  } catch (const std::exception&) {
+  }
+}
 
 void System::Shutdown() {
   if (mbShutdown) return;
@@ -77,6 +84,7 @@ TrackOutput System::Output(const Eigen::Matrix4d& Tcw) {
   out.masked = mpTracker->mCurrentFrame.nMasked;
   out.inliers = mpTracker->mnMatchesInliers;
   out.keyframe = mpTracker->mbNewKeyFrame;
+  out.movingCulled = mpTracker->mnMovingCulled;
   return out;
 }
 
@@ -138,6 +146,10 @@ std::vector<std::string> System::GetWorkerErrors() const {
   std::vector<std::string> out = mpLocalMapper->Errors();
   for (std::string& e : mpLoopCloser->Errors()) out.push_back(std::move(e));
   return out;
+}
+
+std::size_t System::GetWorkerErrorCount() const {
+  return mpLocalMapper->ErrorCount() + mpLoopCloser->ErrorCount();
 }
 
 std::vector<StampedPose> System::GetKeyFrameTrajectory() {

@@ -28,6 +28,7 @@ struct TrackOutput {
   int masked = 0;
   int inliers = 0;
   bool keyframe = false;
+  int movingCulled = 0;  // map points culled as carried by a mover (Tracking.cc's rule)
 };
 
 // A camera-to-world pose with its stamp.
@@ -56,6 +57,8 @@ class System {
   void Shutdown();
   // Exceptions the worker threads caught, "worker: step: message" (empty on a clean run).
   std::vector<std::string> GetWorkerErrors() const;
+  // How many exceptions the workers caught in all (GetWorkerErrors keeps the first).
+  std::size_t GetWorkerErrorCount() const;
 
   // Every input frame, through its reference keyframe (walking the spanning tree for
   // culled ones); lost frames repeat the last pose and are flagged.

@@ -85,6 +85,20 @@ constexpr float kLocalRadiusRGBD = 3.0f;
 constexpr size_t kMaxLocalKeyFrames = 80;
 constexpr int kMinLocalInliers = 30;
 constexpr float kViewingCosLimit = 0.5f;
+// The moving-mask rule (ours; ORB-SLAM2 has no mask). A map point made before its object
+// started moving is seen on the mover when a masked keypoint within
+// kMovingSearchRadius (times the octave's scale) of its projection matches its
+// descriptor under ORB-SLAM2's strict TH_LOW, better than the local map's ratio to the
+// second best, and lies at least kMovedMinPixels (scaled) from the projection: the
+// point is no longer where the static map puts it, and it is on a mover. A static point
+// merely hidden by a mover fails the descriptor test; a static point under the mask's
+// halo fails the displacement test. While seen on the mover it does not count in
+// tracking; after kMovingFramesToCull consecutive frames it is culled (out of tracking,
+// the map and bundle adjustment), so a point on a person who stands up cannot hold the
+// map.
+constexpr float kMovingSearchRadius = 20.0f;
+constexpr float kMovedMinPixels = 4.0f;
+constexpr int kMovingFramesToCull = 2;
 // A map with at most this many keyframes is reset when tracking is lost.
 constexpr long kResetKeyFrames = 5;
 // Keyframe decision constants.
@@ -151,6 +165,7 @@ Eigen::Matrix4d Tracking::GrabImageMonocular(const cv::Mat& gray, const cv::Mat&
 
 void Tracking::Track() {
   mbNewKeyFrame = false;
+  mnMovingCulled = 0;
   mnMatchesInliers = 0;
   const bool wasOK = mState == OK;
   if (mState == NO_IMAGES_YET) mState = NOT_INITIALIZED;
@@ -492,6 +507,49 @@ void Tracking::UpdateLocalPoints() {
     }
 }
 
+void Tracking::CullMovingMapPoints() {
+  if (mCurrentFrame.nMasked == 0) return;
+  std::vector<size_t> masked;
+  masked.reserve(static_cast<size_t>(mCurrentFrame.nMasked));
+  for (int i = 0; i < mCurrentFrame.N; i++)
+    if (mCurrentFrame.mvbMasked[i]) masked.push_back(static_cast<size_t>(i));
+  for (MapPoint* mp : mvpLocalMapPoints) {
+    if (!mp->mbTrackInView || mp->isBad()) continue;
+    const int level = mp->mnTrackScaleLevel;
+    const float scale = mCurrentFrame.mvScaleFactors[level];
+    const float r = kMovingSearchRadius * scale;
+    const cv::Mat desc = mp->GetDescriptor();
+    int best = 256, second = 256;
+    size_t bestIdx = 0;
+    for (size_t i : masked) {
+      const cv::KeyPoint& kp = mCurrentFrame.mvKeysUn[i];
+      if (kp.octave < level - 1 || kp.octave > level + 1) continue;
+      if (std::fabs(kp.pt.x - mp->mTrackProjX) >= r || std::fabs(kp.pt.y - mp->mTrackProjY) >= r)
+        continue;
+      const int d = ORBmatcher::DescriptorDistance(
+          desc.ptr<uint8_t>(), mCurrentFrame.mDescriptors.ptr<uint8_t>(static_cast<int>(i)));
+      if (d < best) {
+        second = best;
+        best = d;
+        bestIdx = i;
+      } else if (d < second) {
+        second = d;
+      }
+    }
+    if (best > ORBmatcher::TH_LOW || best > kLocalMapRatio * second) continue;
+    const cv::KeyPoint& kp = mCurrentFrame.mvKeysUn[bestIdx];
+    if (std::hypot(kp.pt.x - mp->mTrackProjX, kp.pt.y - mp->mTrackProjY) < kMovedMinPixels * scale)
+      continue;
+    mp->mnMovingRun = mp->mnLastMovingFrame == mCurrentFrame.mnId - 1 ? mp->mnMovingRun + 1 : 1;
+    mp->mnLastMovingFrame = mCurrentFrame.mnId;
+    mp->mbTrackInView = false;
+    if (mp->mnMovingRun >= kMovingFramesToCull) {
+      mp->SetBadFlag();
+      mnMovingCulled++;
+    }
+  }
+}
+
 void Tracking::SearchLocalPoints() {
   for (int i = 0; i < mCurrentFrame.N; i++) {
     MapPoint* mp = mCurrentFrame.mvpMapPoints[i];
@@ -512,6 +570,7 @@ void Tracking::SearchLocalPoints() {
       toMatch++;
     }
   }
+  CullMovingMapPoints();
   if (toMatch == 0) return;
   ORBmatcher matcher(kLocalMapRatio);
   float th = mSettings.sensor == Sensor::RGBD ? kLocalRadiusRGBD : kLocalRadiusStereo;

@@ -75,6 +75,7 @@ class Tracking {
   Frame mCurrentFrame;
   int mnMatchesInliers = 0;
   bool mbNewKeyFrame = false;  // set when the last frame created a keyframe
+  int mnMovingCulled = 0;      // map points the last frame culled as carried by a mover
   std::vector<FrameRecord> mRecords;
   // The keyframes of the maps before each reset, oldest first.
   std::vector<FrozenKeyFrame> mFrozenKeyFrames;
@@ -99,6 +100,8 @@ class Tracking {
   void UpdateLocalKeyFrames();
   void UpdateLocalPoints();
   void SearchLocalPoints();
+  // Culls the local map points a mover carries away (the rule is in Tracking.cc).
+  void CullMovingMapPoints();
   bool NeedNewKeyFrame();
   void CreateNewKeyFrame();
   int DiscardOutliers();

@@ -7,6 +7,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdio>
 #include <exception>
 #include <mutex>
 #include <string>
@@ -22,10 +23,21 @@ class WorkerErrors {
 
   explicit WorkerErrors(std::string worker) : mWorker(std::move(worker)) {}
 
+  // The first error of a worker is also printed on stderr when it happens (once: the
+  // rest would flood a long run; all are counted and the first kept for stats.json).
   void Record(const char* step, const char* what) {
     std::lock_guard<std::mutex> lock(mMutex);
     mCount++;
-    if (mKept.size() < kMaxKept) mKept.push_back(mWorker + ": " + step + ": " + what);
+    const std::string message = mWorker + ": " + step + ": " + what;
+    if (mCount == 1)
+      std::fprintf(stderr, "sfgslam: %s (further errors are counted in stats.json)\n",
+                   message.c_str());
+    if (mKept.size() < kMaxKept) mKept.push_back(message);
+  }
+
+  std::size_t Count() const {
+    std::lock_guard<std::mutex> lock(mMutex);
+    return mCount;
   }
 
   // Runs `step` and records what it throws instead of letting it leave the thread

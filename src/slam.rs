@@ -159,6 +159,8 @@ pub struct TrackResult {
     pub inliers: u32,
     /// The frame became a keyframe.
     pub keyframe: bool,
+    /// Map points culled because the mask showed a mover carrying them away.
+    pub moving_culled: u32,
     /// Wall time of the call, milliseconds.
     pub ms: f64,
 }
@@ -179,6 +181,7 @@ pub struct FrameStats {
     pub masked: u32,
     pub inliers: u32,
     pub keyframe: bool,
+    pub moving_culled: u32,
     pub ms: f64,
 }
 
@@ -244,6 +247,7 @@ impl System {
             masked: out.masked,
             inliers: out.inliers,
             keyframe: out.keyframe,
+            moving_culled: out.moving_culled,
             ms: start.elapsed().as_secs_f64() * 1e3,
         };
         self.stats.push(FrameStats {
@@ -253,6 +257,7 @@ impl System {
             masked: r.masked,
             inliers: r.inliers,
             keyframe: r.keyframe,
+            moving_culled: r.moving_culled,
             ms: r.ms,
         });
         r
@@ -384,7 +389,8 @@ impl System {
     }
 
     /// `stats.json`: `{"frames": [one object per frame], "loops": [one per closed loop],
-    /// "worker_errors": [what the worker threads caught]}`.
+    /// "worker_error_count": n, "worker_errors": [the first n the worker threads caught],
+    /// "moving_map_points_culled": n}`.
     pub fn save_stats(&mut self, path: &Path) -> Result<(), SlamError> {
         let io = |source| SlamError::Io {
             path: path.to_path_buf(),
@@ -395,7 +401,9 @@ impl System {
         let stats = RunStats {
             frames: &self.stats,
             loops,
+            worker_error_count: self.inner.worker_error_count(),
             worker_errors,
+            moving_map_points_culled: self.stats.iter().map(|f| u64::from(f.moving_culled)).sum(),
         };
         let text = serde_json::to_string_pretty(&stats).map_err(|e| io(e.into()))?;
         std::fs::write(path, text + "\n").map_err(io)
@@ -437,7 +445,9 @@ pub struct LoopClosure {
 struct RunStats<'a> {
     frames: &'a [FrameStats],
     loops: Vec<LoopClosure>,
+    worker_error_count: u64,
     worker_errors: Vec<String>,
+    moving_map_points_culled: u64,
 }
 
 /// ORB-SLAM2's output file names.

@@ -353,3 +353,46 @@ fn non_finite_depth_is_no_depth() {
     let ate = ate_rmse(&seq.join("groundtruth.txt"), &out);
     assert!(ate < 0.01, "ATE {ate} m");
 }
+
+fn moving_culled(dir: &Path, tag: &str) -> u64 {
+    let stats: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join(format!("out-{tag}/stats.json"))).unwrap(),
+    )
+    .unwrap();
+    stats["moving_map_points_culled"].as_u64().unwrap()
+}
+
+/// The moving-mask rule (Tracking::CullMovingMapPoints): map points made on an object
+/// before the mask covered it (the walkers in the first frames, before the flow has
+/// confirmed them; the seated person who stands up; the pushed box) are culled once a
+/// masked keypoint shows them carried away; seated people who stay put keep theirs.
+#[test]
+fn map_points_carried_off_by_movers_are_culled_and_still_ones_are_not() {
+    let dir = tempfile::tempdir().unwrap();
+    let varied = run(
+        dir.path(),
+        TumPreset::WalkingVaried,
+        150,
+        402,
+        Variant::SemanticFlow,
+        true,
+        "varied",
+    );
+    let culled = moving_culled(dir.path(), "varied");
+    assert!(culled >= 5, "{culled} map points culled as moving");
+    assert!(varied.ate < 0.02, "ATE {} m", varied.ate);
+    run(
+        dir.path(),
+        TumPreset::SittingXyz,
+        90,
+        402,
+        Variant::SemanticFlow,
+        true,
+        "sitting",
+    );
+    let still = moving_culled(dir.path(), "sitting");
+    assert!(
+        still <= 2,
+        "{still} map points of seated people culled as moving"
+    );
+}

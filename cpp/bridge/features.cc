@@ -97,6 +97,23 @@ rust::Vec<FrontKeyPoint> opencv_orb_keypoints(rust::Slice<const uint8_t> gray, u
   return out;
 }
 
+OrbFeatures extract_orb(rust::Slice<const uint8_t> gray, uint32_t width, uint32_t height,
+                        const OrbConfig& orb) {
+  const cv::Mat image = GrayView(gray, width, height, "image");
+  ORBextractor extractor = MakeExtractor(orb);
+  std::vector<cv::KeyPoint> keypoints;
+  cv::Mat desc;
+  extractor(image, keypoints, desc);
+  OrbFeatures out;
+  for (const auto& k : keypoints)
+    out.keypoints.push_back(
+        {k.pt.x, k.pt.y, k.pt.x, k.pt.y, k.octave, k.angle, k.response, -1.0f, -1.0f, false});
+  const uint8_t* bytes = desc.ptr<uint8_t>();
+  out.descriptors.reserve(desc.total());
+  for (size_t i = 0; i < desc.total(); ++i) out.descriptors.push_back(bytes[i]);
+  return out;
+}
+
 OrbRows opencv_orb_compute(rust::Slice<const uint8_t> gray, uint32_t width, uint32_t height,
                            rust::Slice<const FrontKeyPoint> keypoints, float scale_factor,
                            uint32_t n_levels) {

@@ -18,6 +18,7 @@ struct OrbConfig;
 struct FrontKeyPoint;
 struct FrameMatch;
 struct OrbRows;
+struct OrbFeatures;
 
 // A Frame built from Rust images, for front-end tests.
 class FrontFrame {
@@ -35,6 +36,8 @@ rust::Vec<FrontKeyPoint> opencv_orb_keypoints(rust::Slice<const uint8_t> gray, u
 OrbRows opencv_orb_compute(rust::Slice<const uint8_t> gray, uint32_t width, uint32_t height,
                            rust::Slice<const FrontKeyPoint> keypoints, float scale_factor,
                            uint32_t n_levels);
+OrbFeatures extract_orb(rust::Slice<const uint8_t> gray, uint32_t width, uint32_t height,
+                        const OrbConfig& orb);
 std::unique_ptr<FrontFrame> build_frame_rgbd(const CameraConfig& camera, const OrbConfig& orb,
                                              rust::Slice<const uint8_t> gray,
                                              rust::Slice<const float> depth,

@@ -22,6 +22,7 @@ TrackOutput Convert(const sfgslam::TrackOutput& o) {
   out.masked = static_cast<uint32_t>(o.masked);
   out.inliers = static_cast<uint32_t>(o.inliers);
   out.keyframe = o.keyframe;
+  out.moving_culled = static_cast<uint32_t>(o.movingCulled);
   return out;
 }
 
@@ -86,6 +87,8 @@ rust::Vec<rust::String> SlamSystem::worker_errors() {
   for (const std::string& e : system.GetWorkerErrors()) out.push_back(rust::String::lossy(e));
   return out;
 }
+
+uint64_t SlamSystem::worker_error_count() const { return system.GetWorkerErrorCount(); }
 
 rust::Vec<StampedPose> SlamSystem::camera_trajectory() { return Convert(system.GetCameraTrajectory()); }
 

@@ -69,6 +69,14 @@ pub mod ffi {
         descriptors: Vec<u8>,
     }
 
+    /// The keypoints of one image as the core's ORBextractor gives them (full-resolution
+    /// positions, `x_un == x`, no depth) and their descriptors, 32 bytes each in order.
+    #[derive(Debug, Clone, PartialEq)]
+    struct OrbFeatures {
+        keypoints: Vec<FrontKeyPoint>,
+        descriptors: Vec<u8>,
+    }
+
     /// Keypoint `a` of the first frame matched to keypoint `b` of the second.
     #[derive(Debug, Clone, Copy, PartialEq, Eq)]
     struct FrameMatch {
@@ -109,6 +117,14 @@ pub mod ffi {
             scale_factor: f32,
             n_levels: u32,
         ) -> Result<OrbRows>;
+
+        /// The core's ORBextractor alone on a grey image (no camera, no undistortion).
+        fn extract_orb(
+            gray: &[u8],
+            width: u32,
+            height: u32,
+            orb: &OrbConfig,
+        ) -> Result<OrbFeatures>;
 
         /// A C++ `Frame`.
         type FrontFrame;

@@ -34,6 +34,8 @@ pub mod ffi {
         masked: u32,
         inliers: u32,
         keyframe: bool,
+        /// Map points culled as carried by a mover in this frame.
+        moving_culled: u32,
     }
 
     /// A closed loop: the stamps and ids of the keyframe that closed it and of the keyframe
@@ -100,6 +102,8 @@ pub mod ffi {
         fn shutdown(self: Pin<&mut SlamSystem>) -> Result<()>;
         /// Exceptions the worker threads caught ("worker: step: message").
         fn worker_errors(self: Pin<&mut SlamSystem>) -> Vec<String>;
+        /// How many exceptions the workers caught in all (`worker_errors` keeps the first).
+        fn worker_error_count(self: &SlamSystem) -> u64;
         /// One pose per input frame (lost frames repeat the last pose, flagged).
         fn camera_trajectory(self: Pin<&mut SlamSystem>) -> Vec<StampedPose>;
         /// The keyframes in the map, by id.

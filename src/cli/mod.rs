@@ -3,6 +3,7 @@
 pub mod bench;
 pub mod demo;
 pub mod eval;
+pub mod features;
 pub mod masks;
 pub mod motion_args;
 pub mod run;
@@ -30,6 +31,8 @@ pub enum Command {
     Eval(eval::EvalArgs),
     /// Run sequences x variants x repeats and tabulate them like the paper.
     Bench(bench::BenchArgs),
+    /// The ORB keypoints and descriptors of one image, as the core extracts them.
+    Features(features::FeaturesArgs),
     /// Write the motion masks of a sequence (and overlays).
     Masks(masks::MasksArgs),
     /// Render synthetic dynamic-scene sequences with full ground truth.
@@ -47,6 +50,7 @@ pub fn main() -> anyhow::Result<()> {
         Command::Eval(args) => eval::run(&args),
         Command::Synth(args) => synth::run(&args),
         Command::Masks(args) => masks::run(&args),
+        Command::Features(args) => features::run(&args),
         Command::Bench(args) => bench::run(&args),
         Command::Run(args) => run::run(&args),
         Command::Vocab(args) => vocab::run(&args),
