@@ -174,49 +174,26 @@ void ORBextractor::DetectLevel(int level, std::vector<cv::KeyPoint>& out) const 
   const int nCols = std::max(1, width / kCellSize), nRows = std::max(1, height / kCellSize);
   const int wCell = (width + nCols - 1) / nCols, hCell = (height + nRows - 1) / nRows;
 
-  // FAST once over the level at the initial threshold, bucketed into the cells (a
-  // cell's window overlaps its neighbours by exactly FAST's borders, so every corner
-  // belongs to one cell); only the cells left empty run FAST again at the lower
-  // threshold, a row's run of empty cells in one call. ORB-SLAM2 calls FAST once or
-  // twice per cell, which made extraction twice as slow as cv::ORB's; a corner at the
-  // initial threshold is the same either way, only the non-maximum suppression now also
-  // sees across a cell's edge.
   std::vector<cv::KeyPoint> candidates;
-  const cv::Mat window = img.rowRange(minBorderY, maxBorderY).colRange(minBorderX, maxBorderX);
-  cv::FAST(window, candidates, iniThFAST, true);
-  std::vector<char> filled(static_cast<size_t>(nRows) * nCols, 0);
-  for (auto& k : candidates) {
-    const int col = std::min(nCols - 1, std::max(0, (cvFloor(k.pt.x) - kFastBorder) / wCell));
-    const int row = std::min(nRows - 1, std::max(0, (cvFloor(k.pt.y) - kFastBorder) / hCell));
-    filled[static_cast<size_t>(row) * nCols + col] = 1;
-    k.pt.x += static_cast<float>(minBorderX);
-    k.pt.y += static_cast<float>(minBorderY);
-  }
+  candidates.reserve(static_cast<size_t>(mnFeaturesPerLevel[level]) * 10);
   std::vector<cv::KeyPoint> cell;
   for (int i = 0; i < nRows; i++) {
     const int iniY = minBorderY + i * hCell;
     if (iniY >= maxBorderY - 2 * kFastBorder) continue;
     const int endY = std::min(iniY + hCell + 2 * kFastBorder, maxBorderY);
-    for (int j = 0; j < nCols;) {
+    for (int j = 0; j < nCols; j++) {
       const int iniX = minBorderX + j * wCell;
-      if (iniX >= maxBorderX - 2 * kFastBorder) break;
-      if (filled[static_cast<size_t>(i) * nCols + j]) {
-        j++;
-        continue;
-      }
-      int last = j;
-      while (last + 1 < nCols && !filled[static_cast<size_t>(i) * nCols + last + 1] &&
-             minBorderX + (last + 1) * wCell < maxBorderX - 2 * kFastBorder)
-        last++;
-      const int endX = std::min(minBorderX + (last + 1) * wCell + 2 * kFastBorder, maxBorderX);
+      if (iniX >= maxBorderX - 2 * kFastBorder) continue;
+      const int endX = std::min(iniX + wCell + 2 * kFastBorder, maxBorderX);
+      const cv::Mat roi = img.rowRange(iniY, endY).colRange(iniX, endX);
       cell.clear();
-      cv::FAST(img.rowRange(iniY, endY).colRange(iniX, endX), cell, minThFAST, true);
+      cv::FAST(roi, cell, iniThFAST, true);
+      if (cell.empty()) cv::FAST(roi, cell, minThFAST, true);
       for (auto& k : cell) {
         k.pt.x += static_cast<float>(iniX);
         k.pt.y += static_cast<float>(iniY);
         candidates.push_back(k);
       }
-      j = last + 1;
     }
   }
   out = DistributeOctTree(candidates, minBorderX, maxBorderX, minBorderY, maxBorderY,
