@@ -13,11 +13,8 @@ namespace sfgslam {
 
 namespace {
 
-// FAST runs on square cells of about this side so that every region gets keypoints,
-// even where contrast is low (ORB-SLAM2: W = 30).
-constexpr int kCellSize = 30;
-// FAST's own 3-pixel border: cells overlap by twice that so no pixel is skipped.
-constexpr int kFastBorder = 3;
+constexpr int kCellSize = ORBextractor::CELL_SIZE;
+constexpr int kFastBorder = ORBextractor::FAST_BORDER;
 // The descriptor is OpenCV's ORB (rBRIEF with the learned 256-pair pattern of Rublee et
 // al., the bit space of ORBvoc.txt and of every vocabulary trained on cv::ORB): computed
 // per pyramid level by a one-level cv::ORB on our own keypoints, so its bits equal
@@ -26,6 +23,37 @@ constexpr int kFastBorder = 3;
 // this far inside a level (FAST's own border inside the detection window).
 constexpr int kDescriptorBorder = ORBextractor::EDGE_THRESHOLD - kFastBorder;
 constexpr int kDescriptorBytes = 32;
+
+// cv::FAST's score of a corner: the highest threshold at which kFastArc contiguous
+// pixels of the 16-pixel circle are all brighter, or all darker, than the centre.
+constexpr int kFastArc = 9;
+constexpr int kCircle[16][2] = {{0, -3}, {1, -3}, {2, -2}, {3, -1}, {3, 0},  {3, 1},
+                                {2, 2},  {1, 3},  {0, 3},  {-1, 3}, {-2, 2}, {-3, 1},
+                                {-3, 0}, {-3, -1}, {-2, -2}, {-1, -3}};
+int FastScore(const uchar* p, size_t step) {
+  // Differences around the circle, repeated so every arc is a plain window; the arc's
+  // minimum (bright) and maximum (dark) by doubling windows 2, 4, 8, then one more.
+  int d[25], lo[24], hi[24];
+  const std::ptrdiff_t s = static_cast<std::ptrdiff_t>(step);
+  for (int k = 0; k < 16; k++) d[k] = p[kCircle[k][0] + kCircle[k][1] * s] - p[0];
+  for (int k = 16; k < 25; k++) d[k] = d[k - 16];
+  for (int k = 0; k < 24; k++) {
+    lo[k] = std::min(d[k], d[k + 1]);
+    hi[k] = std::max(d[k], d[k + 1]);
+  }
+  for (int k = 0; k < 22; k++) {
+    lo[k] = std::min(lo[k], lo[k + 2]);
+    hi[k] = std::max(hi[k], hi[k + 2]);
+  }
+  int best = 0;
+  for (int k = 0; k < 16; k++) {
+    const int l = std::min(std::min(lo[k], lo[k + 4]), d[k + 8]);
+    const int h = std::max(std::max(hi[k], hi[k + 4]), d[k + 8]);
+    best = std::max(best, std::max(l, -h));
+  }
+  // A corner at t when every difference on the arc exceeds t.
+  return best - 1;
+}
 
 struct OctNode {
   int minX, maxX, minY, maxY;
@@ -162,21 +190,31 @@ void ORBextractor::ComputeDescriptors(int level, std::vector<cv::KeyPoint>& keyp
   keypoints.swap(kept);
 }
 
-void ORBextractor::DetectLevel(int level, std::vector<cv::KeyPoint>& out) const {
-  const cv::Mat& img = mvImagePyramid[level];
+std::vector<cv::KeyPoint> ORBextractor::CellCorners(const cv::Mat& img, int iniThFAST,
+                                                   int minThFAST) {
   const int minBorderX = EDGE_THRESHOLD - kFastBorder, minBorderY = minBorderX;
   const int maxBorderX = img.cols - EDGE_THRESHOLD + kFastBorder;
   const int maxBorderY = img.rows - EDGE_THRESHOLD + kFastBorder;
-  out.clear();
   if (maxBorderX - minBorderX < 2 * kFastBorder + 1 || maxBorderY - minBorderY < 2 * kFastBorder + 1)
-    return;
+    return {};
   const int width = maxBorderX - minBorderX, height = maxBorderY - minBorderY;
   const int nCols = std::max(1, width / kCellSize), nRows = std::max(1, height / kCellSize);
   const int wCell = (width + nCols - 1) / nCols, hCell = (height + nRows - 1) / nRows;
 
-  std::vector<cv::KeyPoint> candidates;
-  candidates.reserve(static_cast<size_t>(mnFeaturesPerLevel[level]) * 10);
-  std::vector<cv::KeyPoint> cell;
+  // ORB-SLAM2 runs FAST with non-maximum suppression on each ~30 px cell (its window
+  // overlapping the neighbours' by FAST's border, so every pixel is tested in exactly
+  // one cell), and again at the lower threshold on a cell left empty. The same
+  // candidates come from cv::FAST without suppression over the whole level (the segment
+  // test does not depend on the window), scored and suppressed cell by cell here: one
+  // OpenCV call per level instead of one or two per cell, whose overhead made extraction
+  // twice as slow as cv::ORB's. (FastScore is cv::FAST's score; a test holds the
+  // candidates equal to cv::FAST cell by cell.)
+  struct Cell {
+    int x0, x1, y0, y1;  // tested pixels (level coordinates, half-open)
+    std::vector<cv::KeyPoint> keys;
+  };
+  std::vector<Cell> cells;
+  std::vector<int> rowOf, colOf;
   for (int i = 0; i < nRows; i++) {
     const int iniY = minBorderY + i * hCell;
     if (iniY >= maxBorderY - 2 * kFastBorder) continue;
@@ -185,17 +223,92 @@ void ORBextractor::DetectLevel(int level, std::vector<cv::KeyPoint>& out) const 
       const int iniX = minBorderX + j * wCell;
       if (iniX >= maxBorderX - 2 * kFastBorder) continue;
       const int endX = std::min(iniX + wCell + 2 * kFastBorder, maxBorderX);
-      const cv::Mat roi = img.rowRange(iniY, endY).colRange(iniX, endX);
-      cell.clear();
-      cv::FAST(roi, cell, iniThFAST, true);
-      if (cell.empty()) cv::FAST(roi, cell, minThFAST, true);
-      for (auto& k : cell) {
-        k.pt.x += static_cast<float>(iniX);
-        k.pt.y += static_cast<float>(iniY);
-        candidates.push_back(k);
-      }
+      cells.push_back({iniX + kFastBorder, endX - kFastBorder, iniY + kFastBorder,
+                       endY - kFastBorder, {}});
     }
   }
+  if (cells.empty()) return {};
+  const int usedCols = [&] {
+    int n = 0;
+    while (n < nCols && minBorderX + n * wCell < maxBorderX - 2 * kFastBorder) n++;
+    return n;
+  }();
+  // The cell of every tested pixel, by column and by row.
+  const int usedRows = static_cast<int>(cells.size()) / usedCols;
+  std::vector<int> colCell(img.cols, 0), rowCell(img.rows, 0);
+  for (int x = 0; x < img.cols; x++)
+    colCell[x] = std::clamp((x - minBorderX - kFastBorder) / wCell, 0, usedCols - 1);
+  for (int y = 0; y < img.rows; y++)
+    rowCell[y] = std::clamp((y - minBorderY - kFastBorder) / hCell, 0, usedRows - 1) * usedCols;
+  cv::Mat scores = cv::Mat::zeros(img.size(), CV_8U);
+  const size_t step = img.step1();
+  // Corners of `region` at `threshold` (no suppression), scored into `scores` and
+  // suppressed within their cell; the survivors go to their cell in raster order.
+  std::vector<cv::KeyPoint> raw;
+  auto detect = [&](const cv::Rect& region, int threshold) {
+    raw.clear();
+    cv::FAST(img(region), raw, threshold, false);
+    for (auto& k : raw) {
+      const int x = static_cast<int>(k.pt.x) + region.x, y = static_cast<int>(k.pt.y) + region.y;
+      k.pt.x = static_cast<float>(x);
+      k.pt.y = static_cast<float>(y);
+      const int score = FastScore(img.ptr<uchar>(y) + x, step);
+      k.response = static_cast<float>(score);
+      scores.ptr<uchar>(y)[x] = static_cast<uchar>(score);
+    }
+    for (const auto& k : raw) {
+      const int x = static_cast<int>(k.pt.x), y = static_cast<int>(k.pt.y);
+      Cell& c = cells[static_cast<size_t>(rowCell[y] + colCell[x])];
+      const uchar s = scores.ptr<uchar>(y)[x];
+      bool peak = true;
+      for (int dy = -1; dy <= 1 && peak; dy++) {
+        if (y + dy < c.y0 || y + dy >= c.y1) continue;
+        const uchar* row = scores.ptr<uchar>(y + dy);
+        for (int dx = -1; dx <= 1; dx++) {
+          if ((dx == 0 && dy == 0) || x + dx < c.x0 || x + dx >= c.x1) continue;
+          if (row[x + dx] >= s) {
+            peak = false;
+            break;
+          }
+        }
+      }
+      if (peak) c.keys.push_back(k);
+    }
+    for (const auto& k : raw)
+      scores.ptr<uchar>(static_cast<int>(k.pt.y))[static_cast<int>(k.pt.x)] = 0;
+  };
+  detect(cv::Rect(minBorderX, minBorderY, maxBorderX - minBorderX, maxBorderY - minBorderY),
+         iniThFAST);
+  // Cells left empty: again at the lower threshold, a row's run of them in one call.
+  for (size_t r = 0; r < cells.size(); r += usedCols) {
+    for (size_t j = r; j < r + usedCols;) {
+      if (!cells[j].keys.empty()) {
+        j++;
+        continue;
+      }
+      size_t last = j;
+      while (last + 1 < r + usedCols && cells[last + 1].keys.empty()) last++;
+      const Cell &a = cells[j], &b = cells[last];
+      detect(cv::Rect(a.x0 - kFastBorder, a.y0 - kFastBorder, b.x1 - a.x0 + 2 * kFastBorder,
+                      a.y1 - a.y0 + 2 * kFastBorder),
+             minThFAST);
+      j = last + 1;
+    }
+  }
+  std::vector<cv::KeyPoint> candidates;
+  for (const Cell& c : cells) candidates.insert(candidates.end(), c.keys.begin(), c.keys.end());
+  return candidates;
+}
+
+void ORBextractor::DetectLevel(int level, std::vector<cv::KeyPoint>& out) const {
+  const cv::Mat& img = mvImagePyramid[level];
+  const int minBorderX = EDGE_THRESHOLD - kFastBorder, minBorderY = minBorderX;
+  const int maxBorderX = img.cols - EDGE_THRESHOLD + kFastBorder;
+  const int maxBorderY = img.rows - EDGE_THRESHOLD + kFastBorder;
+  out.clear();
+  if (maxBorderX - minBorderX < 2 * kFastBorder + 1 || maxBorderY - minBorderY < 2 * kFastBorder + 1)
+    return;
+  const std::vector<cv::KeyPoint> candidates = CellCorners(img, iniThFAST, minThFAST);
   out = DistributeOctTree(candidates, minBorderX, maxBorderX, minBorderY, maxBorderY,
                           mnFeaturesPerLevel[level]);
   const float scaledPatch = PATCH_SIZE * mvScaleFactor[level];

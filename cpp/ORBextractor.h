@@ -19,6 +19,11 @@ class ORBextractor {
   static constexpr int HALF_PATCH_SIZE = 15;
   // Keypoints closer than this to a level's border have no full patch (ORB-SLAM2: 19).
   static constexpr int EDGE_THRESHOLD = 19;
+  // FAST runs on square cells of about this side so that every region gets keypoints,
+  // even where contrast is low (ORB-SLAM2: W = 30); each cell's window reaches FAST's
+  // own 3-pixel border into its neighbours, so no pixel is skipped.
+  static constexpr int CELL_SIZE = 30;
+  static constexpr int FAST_BORDER = 3;
 
   ORBextractor(int nfeatures, float scaleFactor, int nlevels, int iniThFAST, int minThFAST);
 
@@ -36,6 +41,12 @@ class ORBextractor {
   const std::vector<float>& GetInverseScaleSigmaSquares() const { return mvInvLevelSigma2; }
 
   std::vector<cv::Mat> mvImagePyramid;
+
+  // The FAST candidates of one pyramid level, ORB-SLAM2's way: FAST with non-maximum
+  // suppression cell by cell (~30 px cells inside the level's border) at iniThFAST, and
+  // at minThFAST in a cell that found none. Raster order within a cell, cells in raster
+  // order; response = cv::FAST's score.
+  static std::vector<cv::KeyPoint> CellCorners(const cv::Mat& level, int iniThFAST, int minThFAST);
 
  private:
   void ComputePyramid(const cv::Mat& image);

@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include <cmath>
+#include <memory>
 
 #include "Initializer.h"
 #include "KeyFrame.h"
@@ -56,15 +57,15 @@ constexpr float kMotionRatio = 0.9f;
 constexpr float kReferenceRatio = 0.7f;
 constexpr int kMinReferenceMatches = 15;
 // Relocalisation (ORB-SLAM2): BoW ratio 0.75 and >= 15 matches per candidate; EPnP RANSAC
-// (probability 0.99, 300 iterations, >= 10 inliers, threshold sqrt(5.991) px, the 2-dof
-// chi2 at the finest level); then projection searches at radius 10 (ORB distance 100) and
-// 3 (distance 64) until 50 inliers.
+// per candidate (solve/PnP.h), >= 10 inliers after pose optimisation; then projection
+// searches at radius 10 (ORB distance 100) and 3 (distance 64) until 50 inliers.
 constexpr float kRelocRatio = 0.75f;
 constexpr int kMinRelocMatches = 15;
-constexpr double kPnPProbability = 0.99;
-constexpr int kPnPIterations = 300;
+// PnP RANSAC iterations per candidate per round (ORB-SLAM2: 5); the solver's own
+// parameters (0.99, at least max(10, half the matches) inliers, 300 iterations, chi2
+// 5.991 x the octave's sigma^2) are ORB-SLAM2's, in solve/PnP.h.
+constexpr int kPnPIterationsPerRound = 5;
 constexpr int kMinPnPInliers = 10;
-const float kPnPReprojectionPx = std::sqrt(5.991f);
 constexpr float kRelocWideRadius = 10.0f;
 constexpr int kRelocWideDistance = 100;
 constexpr float kRelocNarrowRadius = 3.0f;
@@ -333,76 +334,99 @@ bool Tracking::Relocalization() {
   ORBmatcher bowMatcher(kRelocRatio, true);
   ORBmatcher projMatcher(0.9f, true);
   const cv::Matx33d K(mSettings.cam.fx, 0, mSettings.cam.cx, 0, mSettings.cam.fy, mSettings.cam.cy, 0, 0, 1);
+  // One PnP solver per candidate with enough bag-of-words matches.
+  struct Candidate {
+    KeyFrame* kf;
+    std::vector<MapPoint*> matches;
+    std::vector<int> index;  // keypoint of each PnP correspondence
+    std::unique_ptr<solve::PnPsolver> solver;
+  };
+  std::vector<Candidate> live;
   for (KeyFrame* kf : candidates) {
     if (kf->isBad()) continue;
-    std::vector<MapPoint*> matches;
-    if (bowMatcher.SearchByBoW(kf, mCurrentFrame, matches) < kMinRelocMatches) continue;
+    Candidate c{kf, {}, {}, nullptr};
+    if (bowMatcher.SearchByBoW(kf, mCurrentFrame, c.matches) < kMinRelocMatches) continue;
     std::vector<cv::Point3f> object;
     std::vector<cv::Point2f> image;
-    std::vector<int> index;
+    std::vector<float> sigma2;
     for (int i = 0; i < mCurrentFrame.N; i++) {
-      MapPoint* mp = matches[i];
+      MapPoint* mp = c.matches[i];
       if (!mp || mp->isBad()) continue;
       const Eigen::Vector3d X = mp->GetWorldPos();
       object.emplace_back(static_cast<float>(X.x()), static_cast<float>(X.y()), static_cast<float>(X.z()));
       image.push_back(mCurrentFrame.mvKeysUn[i].pt);
-      index.push_back(i);
+      sigma2.push_back(mCurrentFrame.mvLevelSigma2[mCurrentFrame.mvKeysUn[i].octave]);
+      c.index.push_back(i);
     }
     if (static_cast<int>(object.size()) < kMinRelocMatches) continue;
-    const solve::PnPSolution pnp =
-        solve::SolvePnPRansac(object, image, K, kPnPIterations, kPnPReprojectionPx, kPnPProbability,
-                               static_cast<uint64_t>(mCurrentFrame.mnId));
-    if (!pnp.ok || pnp.inliers < kMinPnPInliers) continue;
+    c.solver = std::make_unique<solve::PnPsolver>(
+        std::move(object), std::move(image), std::move(sigma2), K, solve::PnPRansacParams{},
+        static_cast<uint64_t>(mCurrentFrame.mnId) * 1000003u + kf->mnId);
+    live.push_back(std::move(c));
+  }
 
-    Eigen::Matrix4d Tcw = Eigen::Matrix4d::Identity();
-    for (int r = 0; r < 3; r++) {
-      for (int c = 0; c < 3; c++) Tcw(r, c) = pnp.R(r, c);
-      Tcw(r, 3) = pnp.t[r];
-    }
-    mCurrentFrame.SetPose(Tcw);
-    std::fill(mCurrentFrame.mvpMapPoints.begin(), mCurrentFrame.mvpMapPoints.end(), nullptr);
-    MapPointSet found;
-    for (size_t k = 0; k < index.size(); k++) {
-      if (!pnp.inlierMask[k]) continue;
-      mCurrentFrame.mvpMapPoints[index[k]] = matches[index[k]];
-      found.insert(matches[index[k]]);
-    }
-    int nGood = Optimizer::PoseOptimization(&mCurrentFrame);
-    if (nGood < kMinPnPInliers) continue;
-    auto dropOutliers = [&] {
-      for (int i = 0; i < mCurrentFrame.N; i++)
-        if (mCurrentFrame.mvbOutlier[i]) {
-          mCurrentFrame.mvpMapPoints[i] = nullptr;
-          mCurrentFrame.mvbOutlier[i] = false;
-        }
-    };
-    dropOutliers();
-    auto currentPoints = [&] {
-      MapPointSet s;
-      for (MapPoint* mp : mCurrentFrame.mvpMapPoints)
-        if (mp) s.insert(mp);
-      return s;
-    };
-    if (nGood < kMinRelocInliers) {
-      const int extra = projMatcher.SearchByProjection(mCurrentFrame, kf, currentPoints(),
-                                                       kRelocWideRadius, kRelocWideDistance);
-      if (extra + nGood >= kMinRelocInliers) {
-        nGood = Optimizer::PoseOptimization(&mCurrentFrame);
-        if (nGood > kMinRelocRetryInliers && nGood < kMinRelocInliers) {
-          // Once more from the refined pose, narrower and stricter.
-          dropOutliers();
-          const int more = projMatcher.SearchByProjection(mCurrentFrame, kf, currentPoints(),
-                                                          kRelocNarrowRadius, kRelocNarrowDistance);
-          if (nGood + more >= kMinRelocInliers) nGood = Optimizer::PoseOptimization(&mCurrentFrame);
-        }
-        dropOutliers();
+  auto dropOutliers = [&] {
+    for (int i = 0; i < mCurrentFrame.N; i++)
+      if (mCurrentFrame.mvbOutlier[i]) {
+        mCurrentFrame.mvpMapPoints[i] = nullptr;
+        mCurrentFrame.mvbOutlier[i] = false;
       }
-    }
-    if (nGood >= kMinRelocInliers) {
-      mnLastRelocFrameId = mCurrentFrame.mnId;
-      mpReferenceKF = kf;
-      mCurrentFrame.mpReferenceKF = kf;
-      return true;
+  };
+  auto currentPoints = [&] {
+    MapPointSet s;
+    for (MapPoint* mp : mCurrentFrame.mvpMapPoints)
+      if (mp) s.insert(mp);
+    return s;
+  };
+  // ORB-SLAM2's schedule: a few RANSAC iterations per candidate in turn, until one
+  // candidate's pose survives optimisation and the projection searches.
+  size_t remaining = live.size();
+  while (remaining > 0) {
+    for (Candidate& c : live) {
+      if (!c.solver) continue;
+      bool exhausted = false;
+      cv::Matx33d R;
+      cv::Vec3d t;
+      std::vector<uint8_t> inliers;
+      const bool found = c.solver->Iterate(kPnPIterationsPerRound, exhausted, R, t, inliers);
+      if (exhausted) {
+        c.solver.reset();
+        remaining--;
+      }
+      if (!found) continue;
+      Eigen::Matrix4d Tcw = Eigen::Matrix4d::Identity();
+      for (int r = 0; r < 3; r++) {
+        for (int col = 0; col < 3; col++) Tcw(r, col) = R(r, col);
+        Tcw(r, 3) = t[r];
+      }
+      mCurrentFrame.SetPose(Tcw);
+      std::fill(mCurrentFrame.mvpMapPoints.begin(), mCurrentFrame.mvpMapPoints.end(), nullptr);
+      for (size_t k = 0; k < c.index.size(); k++)
+        if (inliers[k]) mCurrentFrame.mvpMapPoints[c.index[k]] = c.matches[c.index[k]];
+      int nGood = Optimizer::PoseOptimization(&mCurrentFrame);
+      if (nGood < kMinPnPInliers) continue;
+      dropOutliers();
+      if (nGood < kMinRelocInliers) {
+        const int extra = projMatcher.SearchByProjection(mCurrentFrame, c.kf, currentPoints(),
+                                                         kRelocWideRadius, kRelocWideDistance);
+        if (extra + nGood >= kMinRelocInliers) {
+          nGood = Optimizer::PoseOptimization(&mCurrentFrame);
+          if (nGood > kMinRelocRetryInliers && nGood < kMinRelocInliers) {
+            // Once more from the refined pose, narrower and stricter.
+            dropOutliers();
+            const int more = projMatcher.SearchByProjection(mCurrentFrame, c.kf, currentPoints(),
+                                                            kRelocNarrowRadius, kRelocNarrowDistance);
+            if (nGood + more >= kMinRelocInliers) nGood = Optimizer::PoseOptimization(&mCurrentFrame);
+          }
+          dropOutliers();
+        }
+      }
+      if (nGood >= kMinRelocInliers) {
+        mnLastRelocFrameId = mCurrentFrame.mnId;
+        mpReferenceKF = c.kf;
+        mCurrentFrame.mpReferenceKF = c.kf;
+        return true;
+      }
     }
   }
   std::fill(mCurrentFrame.mvpMapPoints.begin(), mCurrentFrame.mvpMapPoints.end(), nullptr);

@@ -1,14 +1,16 @@
 //! Front end of the C++ core on synthetic images with known geometry: keypoint spread
 //! against OpenCV's ORB, repeatability under rotation and scale, stereo disparity
 //! against the rendered one, RGB-D virtual right coordinate, and masked keypoints; on a
-//! real photo, descriptors bit for bit against OpenCV's ORB.
+//! real photo, descriptors bit for bit against OpenCV's ORB, and the per-level FAST
+//! candidates against `cv::FAST` run cell by cell.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sfgslam::bridge::features::ffi::{
-    build_frame_rgbd, build_frame_stereo, match_in_window, opencv_orb_compute,
+    build_frame_rgbd, build_frame_stereo, fast_cell_corners, match_in_window, opencv_orb_compute,
     opencv_orb_keypoints, CameraConfig, FrontKeyPoint, OrbConfig,
 };
+use sfgslam::synth::{TumPreset, TumScene};
 
 const W: usize = 640;
 const H: usize = 480;
@@ -440,4 +442,53 @@ fn descriptors_equal_opencv_orb_compute_on_a_real_photo() {
         equal[0], total[0],
         "level 0 is the image itself: all must be equal"
     );
+}
+
+/// The extractor's one-call-per-level FAST (`ORBextractor::CellCorners`) gives exactly
+/// ORB-SLAM2's candidates, `cv::FAST` with suppression cell by cell and the low threshold
+/// in empty cells: same corners, scores and order, on real photos and on a room frame,
+/// at ORB-SLAM2's thresholds and at high ones that leave many cells to the fallback.
+#[test]
+fn cell_corners_equal_fast_run_cell_by_cell() {
+    let mut images: Vec<(String, image::GrayImage)> = ["graf1.png", "baboon.jpg", "box.png"]
+        .iter()
+        .map(|n| {
+            let path = format!("/usr/share/doc/opencv-doc/examples/data/{n}");
+            let img = image::open(&path)
+                .unwrap_or_else(|e| panic!("{path}: {e} (apt install opencv-doc)"))
+                .into_luma8();
+            (path, img)
+        })
+        .collect();
+    let room = TumScene::new(TumPreset::Static, 10, 3)
+        .unwrap()
+        .render(0)
+        .unwrap();
+    let gray: Vec<u8> = room
+        .rgb
+        .chunks(3)
+        .map(|p| {
+            ((u32::from(p[0]) * 299 + u32::from(p[1]) * 587 + u32::from(p[2]) * 114) / 1000) as u8
+        })
+        .collect();
+    images.push((
+        "room".into(),
+        image::GrayImage::from_raw(640, 480, gray).unwrap(),
+    ));
+    for (name, img) in &images {
+        let (w, h) = img.dimensions();
+        for (ini, min) in [(20, 7), (60, 25)] {
+            let ours = fast_cell_corners(img.as_raw(), w, h, ini, min, false).unwrap();
+            let reference = fast_cell_corners(img.as_raw(), w, h, ini, min, true).unwrap();
+            assert!(reference.len() > 100, "{name}: {} corners", reference.len());
+            assert_eq!(ours.len(), reference.len(), "{name} at {ini}/{min}");
+            for (a, b) in ours.iter().zip(&reference) {
+                assert_eq!(
+                    (a.x, a.y, a.response),
+                    (b.x, b.y, b.response),
+                    "{name} at {ini}/{min}"
+                );
+            }
+        }
+    }
 }

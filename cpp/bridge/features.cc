@@ -1,5 +1,6 @@
 #include "bridge/features.h"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -93,6 +94,56 @@ rust::Vec<FrontKeyPoint> opencv_orb_keypoints(rust::Slice<const uint8_t> gray, u
   cv::ORB::create(static_cast<int>(n_features))->detectAndCompute(image, cv::noArray(), keypoints, desc);
   rust::Vec<FrontKeyPoint> out;
   for (const auto& k : keypoints)
+    out.push_back({k.pt.x, k.pt.y, k.pt.x, k.pt.y, k.octave, k.angle, k.response, -1.0f, -1.0f, false});
+  return out;
+}
+
+namespace {
+
+// ORB-SLAM2's candidate search as published, the oracle for ORBextractor::CellCorners:
+// cv::FAST with suppression on each cell's window, again at the low threshold when a
+// cell found nothing.
+std::vector<cv::KeyPoint> FastCellByCell(const cv::Mat& img, int iniTh, int minTh) {
+  constexpr int kBorder = ORBextractor::FAST_BORDER;
+  const int minB = ORBextractor::EDGE_THRESHOLD - kBorder;
+  const int maxX = img.cols - ORBextractor::EDGE_THRESHOLD + kBorder;
+  const int maxY = img.rows - ORBextractor::EDGE_THRESHOLD + kBorder;
+  std::vector<cv::KeyPoint> out;
+  if (maxX - minB < 2 * kBorder + 1 || maxY - minB < 2 * kBorder + 1) return out;
+  const int nCols = std::max(1, (maxX - minB) / ORBextractor::CELL_SIZE);
+  const int nRows = std::max(1, (maxY - minB) / ORBextractor::CELL_SIZE);
+  const int wCell = (maxX - minB + nCols - 1) / nCols, hCell = (maxY - minB + nRows - 1) / nRows;
+  for (int i = 0; i < nRows; i++) {
+    const int y0 = minB + i * hCell;
+    if (y0 >= maxY - 2 * kBorder) continue;
+    for (int j = 0; j < nCols; j++) {
+      const int x0 = minB + j * wCell;
+      if (x0 >= maxX - 2 * kBorder) continue;
+      const cv::Mat roi = img.rowRange(y0, std::min(y0 + hCell + 2 * kBorder, maxY))
+                              .colRange(x0, std::min(x0 + wCell + 2 * kBorder, maxX));
+      std::vector<cv::KeyPoint> cell;
+      cv::FAST(roi, cell, iniTh, true);
+      if (cell.empty()) cv::FAST(roi, cell, minTh, true);
+      for (auto& k : cell) {
+        k.pt += cv::Point2f(static_cast<float>(x0), static_cast<float>(y0));
+        out.push_back(k);
+      }
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+rust::Vec<FrontKeyPoint> fast_cell_corners(rust::Slice<const uint8_t> gray, uint32_t width,
+                                           uint32_t height, uint32_t ini_th_fast,
+                                           uint32_t min_th_fast, bool reference) {
+  const cv::Mat image = GrayView(gray, width, height, "image");
+  const int ini = static_cast<int>(ini_th_fast), min = static_cast<int>(min_th_fast);
+  const std::vector<cv::KeyPoint> corners =
+      reference ? FastCellByCell(image, ini, min) : ORBextractor::CellCorners(image, ini, min);
+  rust::Vec<FrontKeyPoint> out;
+  for (const auto& k : corners)
     out.push_back({k.pt.x, k.pt.y, k.pt.x, k.pt.y, k.octave, k.angle, k.response, -1.0f, -1.0f, false});
   return out;
 }

@@ -36,6 +36,9 @@ rust::Vec<FrontKeyPoint> opencv_orb_keypoints(rust::Slice<const uint8_t> gray, u
 OrbRows opencv_orb_compute(rust::Slice<const uint8_t> gray, uint32_t width, uint32_t height,
                            rust::Slice<const FrontKeyPoint> keypoints, float scale_factor,
                            uint32_t n_levels);
+rust::Vec<FrontKeyPoint> fast_cell_corners(rust::Slice<const uint8_t> gray, uint32_t width,
+                                           uint32_t height, uint32_t ini_th_fast,
+                                           uint32_t min_th_fast, bool reference);
 OrbFeatures extract_orb(rust::Slice<const uint8_t> gray, uint32_t width, uint32_t height,
                         const OrbConfig& orb);
 std::unique_ptr<FrontFrame> build_frame_rgbd(const CameraConfig& camera, const OrbConfig& orb,

@@ -126,6 +126,19 @@ pub mod ffi {
             orb: &OrbConfig,
         ) -> Result<OrbFeatures>;
 
+        /// The FAST candidates of one image (as one pyramid level) with the extractor's
+        /// cell rule: `ORBextractor::CellCorners` (`reference` false), or ORB-SLAM2's
+        /// procedure itself, `cv::FAST` with suppression called cell by cell
+        /// (`reference` true), which the first must equal.
+        fn fast_cell_corners(
+            gray: &[u8],
+            width: u32,
+            height: u32,
+            ini_th_fast: u32,
+            min_th_fast: u32,
+            reference: bool,
+        ) -> Result<Vec<FrontKeyPoint>>;
+
         /// A C++ `Frame`.
         type FrontFrame;
 
