@@ -3,9 +3,10 @@
 #include <algorithm>
 #include <cmath>
 #include <queue>
+#include <exception>
 #include <stdexcept>
+#include <thread>
 
-#include <opencv2/core/utility.hpp>
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -23,6 +24,10 @@ constexpr int kFastBorder = ORBextractor::FAST_BORDER;
 // this far inside a level (FAST's own border inside the detection window).
 constexpr int kDescriptorBorder = ORBextractor::EDGE_THRESHOLD - kFastBorder;
 constexpr int kDescriptorBytes = 32;
+// Pyramid levels the calling thread extracts; the rest go to a helper thread. Level l
+// has 1.2^-2l of the image's pixels, so levels 0-1 (1.69) against 2-7 (1.58) is the
+// even split at ORB-SLAM2's scale factor.
+constexpr int kLevelsOnCaller = 2;
 
 // cv::FAST's score of a corner: the highest threshold at which kFastArc contiguous
 // pixels of the 16-pixel circle are all brighter, or all darker, than the centre.
@@ -240,7 +245,8 @@ std::vector<cv::KeyPoint> ORBextractor::CellCorners(const cv::Mat& img, int iniT
     colCell[x] = std::clamp((x - minBorderX - kFastBorder) / wCell, 0, usedCols - 1);
   for (int y = 0; y < img.rows; y++)
     rowCell[y] = std::clamp((y - minBorderY - kFastBorder) / hCell, 0, usedRows - 1) * usedCols;
-  cv::Mat scores = cv::Mat::zeros(img.size(), CV_8U);
+  // Not Mat::zeros: its lazily made global is not safe across threads.
+  cv::Mat scores(img.size(), CV_8U, cv::Scalar(0));
   const size_t step = img.step1();
   // Corners of `region` at `threshold` (no suppression), scored into `scores` and
   // suppressed within their cell; the survivors go to their cell in raster order.
@@ -402,19 +408,35 @@ void ORBextractor::operator()(const cv::Mat& image, std::vector<cv::KeyPoint>& k
     throw std::invalid_argument("ORBextractor: expected a non-empty 8-bit grey image");
   ComputePyramid(image);
   std::vector<std::vector<cv::KeyPoint>> perLevel(nlevels);
-  // Levels are independent once the pyramid exists: detect and describe them in
-  // OpenCV's thread pool (serial where the pool is busy or set to one thread), each
-  // level with its own cv::ORB so no object is shared across threads.
+  // Levels are independent once the pyramid exists: the finest two (about half the
+  // pixels) here, the rest on a helper thread, each level with its own cv::ORB so no
+  // object is shared. A plain std::thread, as ORB-SLAM2 runs the right image of a
+  // stereo pair: its start and join are what ThreadSanitizer and the C++ memory model
+  // see, unlike a pool's hand-over. An exception on the helper is rethrown here.
   std::vector<cv::Mat> levelRows(nlevels);
-  cv::parallel_for_(
-      cv::Range(0, nlevels),
-      [&](const cv::Range& r) {
-        for (int l = r.start; l < r.end; l++) {
-          DetectLevel(l, perLevel[l]);
-          if (!perLevel[l].empty()) ComputeDescriptors(l, perLevel[l], levelRows[l]);
-        }
-      },
-      nlevels);
+  auto work = [&](int from, int to) {
+    for (int l = from; l < to; l++) {
+      DetectLevel(l, perLevel[l]);
+      if (!perLevel[l].empty()) ComputeDescriptors(l, perLevel[l], levelRows[l]);
+    }
+  };
+  const int split = std::min(nlevels, kLevelsOnCaller);
+  std::exception_ptr helperError;
+  std::thread helper([&] {
+    try {
+      work(split, nlevels);
+    } catch (...) {
+      helperError = std::current_exception();
+    }
+  });
+  try {
+    work(0, split);
+  } catch (...) {
+    helper.join();
+    throw;
+  }
+  helper.join();
+  if (helperError) std::rethrow_exception(helperError);
   size_t total = 0;
   for (const auto& p : perLevel) total += p.size();
   keypoints.clear();
