@@ -219,7 +219,6 @@ std::vector<cv::KeyPoint> ORBextractor::CellCorners(const cv::Mat& img, int iniT
     std::vector<cv::KeyPoint> keys;
   };
   std::vector<Cell> cells;
-  std::vector<int> rowOf, colOf;
   for (int i = 0; i < nRows; i++) {
     const int iniY = minBorderY + i * hCell;
     if (iniY >= maxBorderY - 2 * kFastBorder) continue;
