@@ -5,7 +5,7 @@
 //! are `cv::ORB::compute`'s bits for the same keypoint, so a descriptor written here can
 //! be compared with OpenCV's, or looked up in a vocabulary trained on `cv::ORB`.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::Context;
 use image::{Rgb, RgbImage};
@@ -137,22 +137,13 @@ fn draw_overlay(gray: &image::GrayImage, keypoints: &[KeyPointRecord], scale: f6
     img
 }
 
-fn load_gray(path: &Path) -> anyhow::Result<image::GrayImage> {
-    if !path.exists() {
-        anyhow::bail!("{}: no such image", path.display());
-    }
-    Ok(image::open(path)
-        .with_context(|| format!("{}: cannot read the image", path.display()))?
-        .into_luma8())
-}
-
 /// Runs `sfgslam features`.
 pub fn run(args: &FeaturesArgs) -> anyhow::Result<()> {
     let orb = match &args.settings {
         Some(s) => Settings::load(s)?.orb,
         None => OrbSettings::default(),
     };
-    let gray = load_gray(&args.image)?;
+    let gray = crate::dataset::open_image(&args.image)?.into_luma8();
     let keypoints = extract(&gray, &orb)
         .with_context(|| format!("{}: ORB extraction failed", args.image.display()))?;
     let file = FeaturesFile {

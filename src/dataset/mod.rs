@@ -222,7 +222,8 @@ pub fn open(dir: &Path, sensor: SensorKind) -> Result<Sequence, DatasetError> {
     }
 }
 
-fn open_image(path: &Path) -> Result<image::DynamicImage, DatasetError> {
+/// Reads an image file; a missing or undecodable file is an error naming it.
+pub fn open_image(path: &Path) -> Result<image::DynamicImage, DatasetError> {
     if !path.exists() {
         return Err(DatasetError::Missing {
             path: path.to_path_buf(),
