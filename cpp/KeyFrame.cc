@@ -151,17 +151,23 @@ void KeyFrame::UpdateConnections() {
   std::sort(pairs.begin(), pairs.end(), [](const auto& a, const auto& b) {
     return a.first != b.first ? a.first > b.first : a.second->mnId < b.second->mnId;
   });
-  std::lock_guard<std::mutex> lock(mMutexConnections);
-  mConnectedKeyFrameWeights = counter;
-  mvpOrderedConnectedKeyFrames.clear();
-  for (auto& [w, kf] : pairs) {
-    mvpOrderedConnectedKeyFrames.push_back(kf);
+  KeyFrame* newParent = nullptr;
+  {
+    std::lock_guard<std::mutex> lock(mMutexConnections);
+    mConnectedKeyFrameWeights = counter;
+    mvpOrderedConnectedKeyFrames.clear();
+    for (auto& [w, kf] : pairs) {
+      mvpOrderedConnectedKeyFrames.push_back(kf);
+    }
+    if (mbFirstConnection && mnId != 0) {
+      mpParent = newParent = mvpOrderedConnectedKeyFrames.front();
+      mbFirstConnection = false;
+    }
   }
-  if (mbFirstConnection && mnId != 0) {
-    mpParent = mvpOrderedConnectedKeyFrames.front();
-    mpParent->AddChild(this);
-    mbFirstConnection = false;
-  }
+  // The parent's lock only after ours is released: SetBadFlag takes a parent's and then
+  // its children's, so holding ours here would be the opposite order (ThreadSanitizer
+  // reports the cycle; a deadlock once two threads change the graph at once).
+  if (newParent) newParent->AddChild(this);
 }
 
 void KeyFrame::AddChild(KeyFrame* kf) {
@@ -295,12 +301,6 @@ bool KeyFrame::IsInImage(float x, float y) const {
 bool KeyFrame::isBad() {
   std::lock_guard<std::mutex> lock(mMutexConnections);
   return mbBad;
-}
-
-void KeyFrame::ComputeBoW(const ORBVocabulary& vocabulary) {
-  std::lock_guard<std::mutex> lock(mMutexFeatures);
-  if (!mBowVec.empty()) return;
-  vocabulary.Transform(mDescriptors, mvbMasked, mBowVec, mFeatVec, vocabulary.FeatureLevelsUp());
 }
 
 void KeyFrame::SetNotErase() {

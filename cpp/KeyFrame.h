@@ -61,10 +61,6 @@ class KeyFrame {
   bool UnprojectStereo(int i, Eigen::Vector3d& x3D);
   bool IsInImage(float x, float y) const;
 
-  // Removes the keyframe from the graph, reattaching its children (never the first).
-  // Needs the frame's BoW computed first (Tracking does, before making a keyframe).
-  void ComputeBoW(const ORBVocabulary& vocabulary);
-
   // Loop closing pins the keyframes it works with: culling marks them and SetErase
   // carries the culling out once loop closing lets go.
   void SetNotErase();
@@ -73,6 +69,7 @@ class KeyFrame {
   KeyFrameSet GetLoopEdges();
   KeyFrameSet GetConnectedKeyFrames();
 
+  // Removes the keyframe from the graph, reattaching its children (never the first).
   void SetBadFlag();
   bool isBad();
 

@@ -181,6 +181,10 @@ void LocalMapping::RunOnce() {
   while (CheckNewKeyFrames()) mErrors.Guard("keyframe", [this] { ProcessKeyFrame(); });
 }
 
+// Lock scope as ORB-SLAM2's: the steps below change keyframes and map points through
+// their own mutexes and take no map-wide lock, so tracking runs while a keyframe is
+// processed; only local BA's write-back holds the map-update mutex (Optimizer), which
+// keeps a tracked frame from seeing half of an optimisation.
 void LocalMapping::ProcessKeyFrame() {
   std::lock_guard<std::mutex> processing(mMutexProcessing);
   ProcessNewKeyFrame();
@@ -205,7 +209,6 @@ void LocalMapping::ProcessNewKeyFrame() {
     mpCurrentKeyFrame = mlNewKeyFrames.front();
     mlNewKeyFrames.pop_front();
   }
-  std::lock_guard<std::mutex> lock(mpMap->mMutexMapUpdate);
   const std::vector<MapPoint*> mps = mpCurrentKeyFrame->GetMapPointMatches();
   for (size_t i = 0; i < mps.size(); i++) {
     MapPoint* mp = mps[i];
@@ -224,7 +227,6 @@ void LocalMapping::ProcessNewKeyFrame() {
 }
 
 void LocalMapping::MapPointCulling() {
-  std::lock_guard<std::mutex> lock(mpMap->mMutexMapUpdate);
   const long current = mpCurrentKeyFrame->mnId;
   const int minObservations = mbMonocular ? kMinObservationsMono : kMinObservationsStereo;
   for (auto it = mlpRecentAddedMapPoints.begin(); it != mlpRecentAddedMapPoints.end();) {
@@ -288,7 +290,6 @@ void LocalMapping::CreateNewMapPoints() {
     const Eigen::Vector3d tcw2 = T2.block<3, 1>(0, 3);
     const Camera& c2 = kf2->mCam;
 
-    std::lock_guard<std::mutex> lock(mpMap->mMutexMapUpdate);
     for (auto [i1, i2] : matches) {
       const cv::KeyPoint& kp1 = kf1->mvKeysUn[i1];
       const cv::KeyPoint& kp2 = kf2->mvKeysUn[i2];
@@ -378,7 +379,6 @@ void LocalMapping::SearchInNeighbors() {
       kf2->mnFuseTargetForKF = cur->mnId;
     }
 
-  std::lock_guard<std::mutex> lock(mpMap->mMutexMapUpdate);
   ORBmatcher matcher;
   const std::vector<MapPoint*> curPoints = cur->GetMapPointMatches();
   for (KeyFrame* kf : targets) matcher.Fuse(kf, curPoints);
@@ -401,7 +401,6 @@ void LocalMapping::SearchInNeighbors() {
 }
 
 void LocalMapping::KeyFrameCulling() {
-  std::lock_guard<std::mutex> lock(mpMap->mMutexMapUpdate);
   for (KeyFrame* kf : mpCurrentKeyFrame->GetVectorCovisibleKeyFrames()) {
     if (kf->mnId == 0 || kf->isBad()) continue;
     const std::vector<MapPoint*> mps = kf->GetMapPointMatches();

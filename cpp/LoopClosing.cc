@@ -325,65 +325,67 @@ void LoopClosing::CorrectLoop() {
   StopGlobalBA();  // before pausing: its merge pauses local mapping too
   std::optional<LocalMapping::Pause> paused;
   if (mpLocalMapper && mbThreaded) paused.emplace(mpLocalMapper);
-  {
-    std::lock_guard<std::mutex> lock(mpMap->mMutexMapUpdate);
-    cur->UpdateConnections();
-    std::vector<KeyFrame*> connected = cur->GetVectorCovisibleKeyFrames();
-    connected.push_back(cur);
+  std::unique_lock<std::mutex> mapLock(mpMap->mMutexMapUpdate);
+  cur->UpdateConnections();
+  std::vector<KeyFrame*> connected = cur->GetVectorCovisibleKeyFrames();
+  connected.push_back(cur);
 
-    KeyFrameAndPose corrected, nonCorrected;
-    corrected[cur] = mScw;
-    const Eigen::Matrix4d Twc = cur->GetPoseInverse();
-    for (KeyFrame* kf : connected) {
-      const Eigen::Matrix4d Tiw = kf->GetPose();
-      if (kf != cur) corrected[kf] = Sim3Solver::Sim3::FromPose(Tiw * Twc) * mScw;
-      nonCorrected[kf] = Sim3Solver::Sim3::FromPose(Tiw);
-    }
-    // Points first (through their keyframe's old and new pose), then the poses.
-    for (auto& [kf, Siw] : corrected) {
-      const Sim3Solver::Sim3 Swi = Siw.Inverse();
-      const Sim3Solver::Sim3& Siw0 = nonCorrected[kf];
-      for (MapPoint* mp : kf->GetMapPointMatches()) {
-        if (!mp || mp->isBad() || mp->mnCorrectedByKF == cur->mnId) continue;
-        mp->SetWorldPos(Swi.Map(Siw0.Map(mp->GetWorldPos())));
-        mp->mnCorrectedByKF = cur->mnId;
-        mp->mnCorrectedReference = kf->mnId;
-        mp->UpdateNormalAndDepth();
-      }
-      kf->SetPose(Siw.ToPose());
-      kf->UpdateConnections();
-    }
-    // The matched loop points replace the current keyframe's duplicates.
-    for (size_t i = 0; i < mvpCurrentMatchedPoints.size(); i++) {
-      MapPoint* loopMP = mvpCurrentMatchedPoints[i];
-      if (!loopMP || loopMP->isBad()) continue;
-      MapPoint* curMP = cur->GetMapPoint(i);
-      if (curMP) {
-        if (curMP != loopMP) curMP->Replace(loopMP);
-      } else {
-        cur->AddMapPoint(loopMP, i);
-        loopMP->AddObservation(cur, i);
-        loopMP->ComputeDistinctiveDescriptors();
-      }
-    }
-    SearchAndFuse(corrected);
-
-    // The new links the fusion made across the loop (not the old neighbourhood).
-    std::map<KeyFrame*, KeyFrameSet, ById> loopConnections;
-    const KeyFrameSet connectedBefore(connected.begin(), connected.end());
-    for (KeyFrame* kf : connected) {
-      const std::vector<KeyFrame*> previous = kf->GetVectorCovisibleKeyFrames();
-      kf->UpdateConnections();
-      KeyFrameSet links = kf->GetConnectedKeyFrames();
-      for (KeyFrame* p : previous) links.erase(p);
-      for (KeyFrame* c : connectedBefore) links.erase(c);
-      loopConnections[kf] = std::move(links);
-    }
-    Optimizer::OptimizeEssentialGraph(mpMap, mpMatchedKF, cur, nonCorrected, corrected,
-                                      loopConnections, mbFixScale);
-    mpMatchedKF->AddLoopEdge(cur);
-    cur->AddLoopEdge(mpMatchedKF);
+  KeyFrameAndPose corrected, nonCorrected;
+  corrected[cur] = mScw;
+  const Eigen::Matrix4d Twc = cur->GetPoseInverse();
+  for (KeyFrame* kf : connected) {
+    const Eigen::Matrix4d Tiw = kf->GetPose();
+    if (kf != cur) corrected[kf] = Sim3Solver::Sim3::FromPose(Tiw * Twc) * mScw;
+    nonCorrected[kf] = Sim3Solver::Sim3::FromPose(Tiw);
   }
+  // Points first (through their keyframe's old and new pose), then the poses.
+  for (auto& [kf, Siw] : corrected) {
+    const Sim3Solver::Sim3 Swi = Siw.Inverse();
+    const Sim3Solver::Sim3& Siw0 = nonCorrected[kf];
+    for (MapPoint* mp : kf->GetMapPointMatches()) {
+      if (!mp || mp->isBad() || mp->mnCorrectedByKF == cur->mnId) continue;
+      mp->SetWorldPos(Swi.Map(Siw0.Map(mp->GetWorldPos())));
+      mp->mnCorrectedByKF = cur->mnId;
+      mp->mnCorrectedReference = kf->mnId;
+      mp->UpdateNormalAndDepth();
+    }
+    kf->SetPose(Siw.ToPose());
+    kf->UpdateConnections();
+  }
+  // The matched loop points replace the current keyframe's duplicates.
+  for (size_t i = 0; i < mvpCurrentMatchedPoints.size(); i++) {
+    MapPoint* loopMP = mvpCurrentMatchedPoints[i];
+    if (!loopMP || loopMP->isBad()) continue;
+    MapPoint* curMP = cur->GetMapPoint(i);
+    if (curMP) {
+      if (curMP != loopMP) curMP->Replace(loopMP);
+    } else {
+      cur->AddMapPoint(loopMP, i);
+      loopMP->AddObservation(cur, i);
+      loopMP->ComputeDistinctiveDescriptors();
+    }
+  }
+  SearchAndFuse(corrected);
+
+  // The new links the fusion made across the loop (not the old neighbourhood).
+  std::map<KeyFrame*, KeyFrameSet, ById> loopConnections;
+  const KeyFrameSet connectedBefore(connected.begin(), connected.end());
+  for (KeyFrame* kf : connected) {
+    const std::vector<KeyFrame*> previous = kf->GetVectorCovisibleKeyFrames();
+    kf->UpdateConnections();
+    KeyFrameSet links = kf->GetConnectedKeyFrames();
+    for (KeyFrame* p : previous) links.erase(p);
+    for (KeyFrame* c : connectedBefore) links.erase(c);
+    loopConnections[kf] = std::move(links);
+  }
+  mapLock.unlock();
+  // Outside the map lock, as ORB-SLAM2: tracking goes on over the corrected map while the
+  // pose graph is optimised (local mapping is paused, so no keyframe comes or moves);
+  // the optimiser takes the lock for its write-back.
+  Optimizer::OptimizeEssentialGraph(mpMap, mpMatchedKF, cur, nonCorrected, corrected,
+                                    loopConnections, mbFixScale);
+  mpMatchedKF->AddLoopEdge(cur);
+  cur->AddLoopEdge(mpMatchedKF);
   {
     std::lock_guard<std::mutex> lock(mMutexLoops);
     LoopEvent e;

@@ -39,7 +39,8 @@ class Map {
   // Frees everything (reset after an early loss).
   void clear();
 
-  // Held by tracking for a whole frame and by local mapping when it changes the map.
+  // Held by tracking for a whole frame, and by the writers of an optimisation's result
+  // (local and global BA, the loop correction) while they write it (ORB-SLAM2's scope).
   std::mutex mMutexMapUpdate;
 
  private:

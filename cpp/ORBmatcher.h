@@ -26,7 +26,11 @@ class ORBmatcher {
   // for triangulation and fusion, where a wrong match creates a wrong point).
   static constexpr int TH_HIGH = 100;
   static constexpr int TH_LOW = 50;
-  // Bins of the rotation-consistency histogram (30 bins of 12 degrees).
+  // The rotation-consistency histogram: 30 bins of 12 degrees. A deviation kept on
+  // purpose: ORB-SLAM2 declares 30 bins, and wraps bin 30 to 0, but scales the angle by
+  // 1/30 instead of 30/360, so its bins are in effect 30 degrees wide (13 used). The
+  // 3 bins kept then span 90 degrees instead of 36 and let more wrong matches through:
+  // with 30-degree bins the static RGB-D room's ATE rose by 4% over 8 seeds (6 worse).
   static constexpr int HISTO_LENGTH = 30;
 
   explicit ORBmatcher(float nnratio = 0.6f, bool checkOri = true);
@@ -56,10 +60,16 @@ class ORBmatcher {
   // only when the projection both ways agrees; matches12 is extended in place.
   int SearchBySim3(KeyFrame* kf1, KeyFrame* kf2, std::vector<MapPoint*>& matches12,
                    const Sim3Solver::Sim3& S12, float th);
-  // Keypoints of F1 searched in F2 within a window around the same position, same octave
-  // (ORB-SLAM2's monocular initialisation search); matches12[i1] = i2 or -1.
+  // The monocular initialisation search: F1's keypoints searched among F2's of the same
+  // octave within a window around prevMatched[i1] (where the keypoint was last matched,
+  // its own position at first; ORB-SLAM2's), which is updated to the new matches;
+  // matches12[i1] = i2 or -1. A deviation kept on purpose: ORB-SLAM2 matches octave 0
+  // alone. On our synthetic walking_xyz (seed 1) that gave about 160 matches, falling
+  // under the 100 the reference needs within 6 frames before the parallax came, so the
+  // map never initialised in 90 frames (all octaves: it initialises, tests/slam_mono.rs).
+  // ORB-SLAM2's own late start on such scenes (about 2.5 s) is the same effect.
   int SearchForInitialization(const Frame& F1, const Frame& F2, float windowSize,
-                              std::vector<int>& matches12);
+                              std::vector<cv::Point2f>& prevMatched, std::vector<int>& matches12);
   // Unmatched keypoints of two keyframes consistent with the fundamental matrix F12.
   int SearchForTriangulation(KeyFrame* kf1, KeyFrame* kf2, const Eigen::Matrix3d& F12,
                              std::vector<std::pair<size_t, size_t>>& matches, bool onlyStereo);

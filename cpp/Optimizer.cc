@@ -351,7 +351,9 @@ void Optimizer::OptimizeEssentialGraph(Map* map, KeyFrame* loopKF, KeyFrame* cur
   } catch (const std::exception&) {
     return;  // a degenerate graph: keep the loop-corrected poses
   }
-  // New poses, and each point moved rigidly with its correcting / reference keyframe.
+  // New poses, and each point moved rigidly with its correcting / reference keyframe,
+  // under the map lock: a tracked frame sees the map before or after, never between.
+  std::lock_guard<std::mutex> lock(map->mMutexMapUpdate);
   std::vector<Sim3> finalS(keyframes.size());
   for (size_t i = 0; i < keyframes.size(); i++) {
     // Tcw = [R | t / s] back to the similarity [s R | t].

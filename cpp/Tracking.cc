@@ -27,7 +27,8 @@ constexpr int kMinInitKeyPoints = 500;
 constexpr float kMotionRadiusStereo = 7.0f;
 constexpr float kMotionRadiusRGBD = 15.0f;
 // Monocular initialisation (ORB-SLAM2): a reference frame needs more than 100 unmasked
-// keypoints; its keypoints are searched in a 100 px window with ratio 0.9, and at least
+// keypoints; its keypoints are searched in a 100 px window around where they were last
+// matched (ORBmatcher::SearchForInitialization, all octaves) with ratio 0.9, and at least
 // 100 matches keep it, else the next frame becomes the reference. The initialiser runs
 // 200 RANSAC iterations with sigma 1 px; the initial map gets 20 global BA iterations
 // and is rejected when the second keyframe tracks fewer than 100 points.
@@ -499,9 +500,11 @@ void Tracking::UpdateLocalKeyFrames() {
     mvpLocalKeyFrames.push_back(kf);
     kf->mnTrackReferenceForFrame = mCurrentFrame.mnId;
   }
-  // Neighbours of the first ring: one best covisible, one child and the parent each.
+  // Neighbours of the first ring, as ORB-SLAM2 adds them: per keyframe one best
+  // covisible and one child, and the whole expansion stops at the first parent it adds
+  // (ORB-SLAM2's `break` leaves the outer loop there), or past kMaxLocalKeyFrames.
   const size_t firstRing = mvpLocalKeyFrames.size();
-  for (size_t i = 0; i < firstRing && mvpLocalKeyFrames.size() < kMaxLocalKeyFrames; i++) {
+  for (size_t i = 0; i < firstRing && mvpLocalKeyFrames.size() <= kMaxLocalKeyFrames; i++) {
     KeyFrame* kf = mvpLocalKeyFrames[i];
     auto tryAdd = [&](KeyFrame* k) {
       if (!k || k->isBad() || k->mnTrackReferenceForFrame == mCurrentFrame.mnId) return false;
@@ -513,7 +516,7 @@ void Tracking::UpdateLocalKeyFrames() {
       if (tryAdd(n)) break;
     for (KeyFrame* c : kf->GetChilds())
       if (tryAdd(c)) break;
-    tryAdd(kf->GetParent());
+    if (tryAdd(kf->GetParent())) break;
   }
   if (maxKF) {
     mpReferenceKF = maxKF;
@@ -533,6 +536,8 @@ void Tracking::UpdateLocalPoints() {
 
 void Tracking::CullMovingMapPoints() {
   if (mCurrentFrame.nMasked == 0) return;
+  // Masked keypoints are not in the frame's grid (no search may match them), so they
+  // are scanned here.
   std::vector<size_t> masked;
   masked.reserve(static_cast<size_t>(mCurrentFrame.nMasked));
   for (int i = 0; i < mCurrentFrame.N; i++)
@@ -736,6 +741,7 @@ void Tracking::AnchorInitialMap(KeyFrame* first, KeyFrame* second) {
 void Tracking::ResetMonocularInitializer() {
   mpInitializer.reset();
   mvIniMatches.clear();
+  mvIniPrevMatched.clear();
 }
 
 void Tracking::MonocularInitialization() {
@@ -747,6 +753,7 @@ void Tracking::MonocularInitialization() {
     mLastFrame = mCurrentFrame;
     std::vector<cv::Point2f> keys(mCurrentFrame.N);
     for (int i = 0; i < mCurrentFrame.N; i++) keys[i] = mCurrentFrame.mvKeysUn[i].pt;
+    mvIniPrevMatched = keys;
     const Camera& c = mSettings.cam;
     Eigen::Matrix3d K;
     K << c.fx, 0, c.cx, 0, c.fy, c.cy, 0, 0, 1;
@@ -763,7 +770,8 @@ void Tracking::MonocularInitialization() {
   }
   ORBmatcher matcher(kMonoInitRatio, true);
   const int nmatches =
-      matcher.SearchForInitialization(mInitialFrame, mCurrentFrame, kMonoInitWindow, mvIniMatches);
+      matcher.SearchForInitialization(mInitialFrame, mCurrentFrame, kMonoInitWindow,
+                                      mvIniPrevMatched, mvIniMatches);
   if (nmatches < kMinMonoInitMatches) {
     ResetMonocularInitializer();
     return;

@@ -122,6 +122,8 @@ class Tracking {
   Frame mInitialFrame;
   std::unique_ptr<Initializer> mpInitializer;
   std::vector<int> mvIniMatches;
+  // Where each reference keypoint was last matched: the next search window's centre.
+  std::vector<cv::Point2f> mvIniPrevMatched;
   long mnNextFrameId = 0;
 
   Frame mLastFrame;

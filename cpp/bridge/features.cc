@@ -238,7 +238,9 @@ rust::Vec<uint8_t> FrontFrame::descriptors() const {
 rust::Vec<FrameMatch> match_in_window(const FrontFrame& a, const FrontFrame& b, float window) {
   ORBmatcher matcher(kWindowRatio, true);
   std::vector<int> m12;
-  matcher.SearchForInitialization(a.frame, b.frame, window, m12);
+  std::vector<cv::Point2f> around(a.frame.mvKeysUn.size());
+  for (size_t i = 0; i < around.size(); i++) around[i] = a.frame.mvKeysUn[i].pt;
+  matcher.SearchForInitialization(a.frame, b.frame, window, around, m12);
   rust::Vec<FrameMatch> out;
   for (size_t i = 0; i < m12.size(); i++)
     if (m12[i] >= 0) out.push_back({static_cast<uint32_t>(i), static_cast<uint32_t>(m12[i])});

@@ -164,8 +164,8 @@ pub mod ffi {
         /// 32 bytes per keypoint, in keypoint order.
         fn descriptors(self: &FrontFrame) -> Vec<u8>;
 
-        /// ORBmatcher's window search (same octave, ratio 0.9, rotation check) of the
-        /// keypoints of `a` around the same positions in `b`.
+        /// ORBmatcher's monocular initialisation search (same octave, ratio 0.9, rotation
+        /// check) of the keypoints of `a` around the same positions in `b`.
         fn match_in_window(a: &FrontFrame, b: &FrontFrame, window: f32) -> Vec<FrameMatch>;
     }
 }
