@@ -33,18 +33,18 @@ fn nanodet_finds_the_people_and_the_van_of_frame_100() {
     let dets = det.detect(frame).unwrap();
     let persons = dets.iter().filter(|d| d.class == "person").count();
     assert!(persons >= 4, "{dets:#?}");
-    // The models README: the van as class 7 (truck) at about (646,39)-(715,92).
+    // The models README: the van as class 7 (truck) at about (653,45)-(722,98).
     let van = dets
         .iter()
         .find(|d| d.class == "truck")
         .expect("van detected");
     let [x0, y0, x1, y1] = van.bbox;
     assert!(
-        (x0 - 646.0).abs() < 15.0 && (y0 - 39.0).abs() < 15.0,
+        (x0 - 653.0).abs() < 8.0 && (y0 - 45.0).abs() < 8.0,
         "{van:?}"
     );
     assert!(
-        (x1 - 715.0).abs() < 15.0 && (y1 - 92.0).abs() < 15.0,
+        (x1 - 722.0).abs() < 8.0 && (y1 - 98.0).abs() < 8.0,
         "{van:?}"
     );
 }

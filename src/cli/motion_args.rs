@@ -6,6 +6,9 @@ use std::path::PathBuf;
 use clap::{Args, ValueEnum};
 
 use crate::infer::depth_onnx::{DepthKind, OnnxDepth, OnnxDepthOptions};
+use crate::infer::embedded::PersonFallback;
+use crate::infer::movenet::MoveNet;
+use crate::infer::rvm::Rvm;
 use crate::infer::EmbeddedSegmenter;
 use crate::motion::flow::{DisFlow, DisPreset, FlowEstimator, DEFAULT_FLOW_DOWNSCALE};
 use crate::motion::fusion::{
@@ -28,6 +31,19 @@ pub enum DepthOutput {
     Inverse,
     /// Depth (any unit).
     Metric,
+}
+
+/// The second person source of the embedded segmenter (see `infer::embedded`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ValueEnum)]
+pub enum PersonFallbackKind {
+    /// NanoDet alone: the default, since the other two cost the mask thread more than
+    /// they gain on average (README, "Which person models").
+    #[default]
+    None,
+    /// MoveNet MultiPose boxes NanoDet does not have (Apache-2.0).
+    Movenet,
+    /// Blobs of Robust Video Matting's matte no detected person covers (GPL-3.0).
+    Rvm,
 }
 
 /// Missed-detection compensation, in seconds (see `motion::tracks`).
@@ -119,6 +135,10 @@ pub struct MotionArgs {
     /// 640x480 on 2 cores; the pool sleeps while tracking runs).
     #[arg(long, default_value_t = 2)]
     pub infer_threads: usize,
+    /// Where the embedded segmenter finds the people NanoDet misses (measured on real
+    /// video in the README).
+    #[arg(long, value_enum, default_value_t = PersonFallbackKind::default())]
+    pub person_fallback: PersonFallbackKind,
     /// Run the instance networks on every K-th frame only; in between the last instances
     /// are carried along the optical flow (1: every frame, as the paper). A run on a
     /// crowd waits longer: the embedded segmenter's cost grows with the people it
@@ -166,6 +186,7 @@ impl Default for MotionArgs {
             unknown_movers: UnknownMovers::Auto,
             noise_sigmas: DEFAULT_NOISE_SIGMAS,
             infer_threads: 2,
+            person_fallback: PersonFallbackKind::default(),
             segment_every: None,
             segment_longest: None,
             flow_downscale: DEFAULT_FLOW_DOWNSCALE,
@@ -217,10 +238,21 @@ impl MotionArgs {
     pub fn segmenter(&self) -> Result<Box<dyn Segmenter>, MotionError> {
         Ok(match &self.instances {
             Some(dir) => Box::new(FolderSegmenter::new(dir)?),
-            None => Box::new(EmbeddedSegmenter::shipped(
-                self.infer_threads,
-                &self.movable,
-            )?),
+            None => {
+                let fallback = match self.person_fallback {
+                    PersonFallbackKind::None => PersonFallback::None,
+                    PersonFallbackKind::Movenet => {
+                        PersonFallback::MoveNet(MoveNet::shipped(self.infer_threads)?)
+                    }
+                    PersonFallbackKind::Rvm => {
+                        PersonFallback::Rvm(Box::new(Rvm::shipped(self.infer_threads)?))
+                    }
+                };
+                Box::new(
+                    EmbeddedSegmenter::shipped(self.infer_threads, &self.movable)?
+                        .with_fallback(fallback),
+                )
+            }
         })
     }
 

@@ -2,11 +2,19 @@
 //! movable classes; inside each person box (grown a little) the person-segmentation
 //! model's silhouette; for other classes (cars, bicycles, ...) the box cut down to its
 //! foreground by depth where depth exists, the whole box otherwise.
+//!
+//! A second person source ([`PersonFallback`]) adds the people NanoDet misses: MoveNet
+//! boxes that overlap no NanoDet person (segmented like NanoDet's), or blobs of RVM's
+//! video matte that no detected person covers (masked as the blob). Why: on real video
+//! NanoDet misses sharp, visible people for runs of frames, and a frame without an
+//! instance has no flow decision at all.
 
 use image::RgbImage;
 
+use super::movenet::MoveNet;
 use super::nanodet::{Detection, NanoDet};
 use super::person_seg::PersonSegmenter;
+use super::rvm::Rvm;
 use super::InferError;
 use crate::dataset::DepthImage;
 use crate::motion::instances::InstanceMap;
@@ -38,9 +46,44 @@ pub const DETECTOR_COST_IN_CROPS: f32 = 4.0;
 /// people keeps K = 3; `vtest.avi`'s 8-10 get 4).
 pub const CROPS_PER_FRAME: f32 = 3.5;
 
+/// A fallback person's box overlapping a detected person's at least this much is the
+/// same person (the overlap at which independent models' boxes of one person meet on
+/// `vtest.avi`, `benches/person_recall.rs`).
+pub const SAME_PERSON_IOU: f32 = 0.3;
+/// Share of an RVM blob's box inside detected person boxes above which the blob is
+/// already covered (a blob can merge two people who walk side by side).
+pub const BLOB_COVERED_SHARE: f32 = 0.5;
+/// RVM blobs smaller than this share of the frame are specks, not people (a 20x40 px
+/// person in a 640x480 frame is 0.26%).
+pub const MIN_BLOB_SHARE: f32 = 0.0005;
+/// MoveNet-only people scoring below this are tentative (they continue a track and
+/// never start one): the people of `vtest.avi` score 0.2-0.45 there.
+pub const MOVENET_CONFIDENT: f32 = 0.3;
+/// The fallbacks' cost in person crops (see [`DETECTOR_COST_IN_CROPS`]).
+pub const MOVENET_COST_IN_CROPS: f32 = 2.0;
+pub const RVM_COST_IN_CROPS: f32 = 4.0;
+
+/// Where the people NanoDet misses come from.
+pub enum PersonFallback {
+    None,
+    MoveNet(MoveNet),
+    Rvm(Box<Rvm>),
+}
+
+impl PersonFallback {
+    fn cost_in_crops(&self) -> f32 {
+        match self {
+            Self::None => 0.0,
+            Self::MoveNet(_) => MOVENET_COST_IN_CROPS,
+            Self::Rvm(_) => RVM_COST_IN_CROPS,
+        }
+    }
+}
+
 pub struct EmbeddedSegmenter {
     detector: NanoDet,
     person: PersonSegmenter,
+    fallback: PersonFallback,
     movable: Vec<String>,
     /// Scores at or above this are confident; between [`TENTATIVE_SCORE`] and it,
     /// tentative.
@@ -58,10 +101,17 @@ impl EmbeddedSegmenter {
         Ok(Self {
             detector,
             person: PersonSegmenter::shipped(1)?,
+            fallback: PersonFallback::None,
             movable: movable.to_vec(),
             confident,
             last_crops: 0,
         })
+    }
+
+    /// With a second person source (see [`PersonFallback`]).
+    pub fn with_fallback(mut self, fallback: PersonFallback) -> Self {
+        self.fallback = fallback;
+        self
     }
 
     /// Instances of the movable classes in `rgb`.
@@ -73,6 +123,29 @@ impl EmbeddedSegmenter {
         let (w, h) = rgb.dimensions();
         let mut dets = self.detector.detect(rgb)?;
         dets.retain(|d| self.movable.iter().any(|c| c == d.class));
+        let persons_movable = self.movable.iter().any(|c| c == "person");
+        let mut matte = None;
+        if persons_movable {
+            match &mut self.fallback {
+                PersonFallback::None => {}
+                PersonFallback::MoveNet(net) => {
+                    for p in net.detect(rgb)? {
+                        let known = dets
+                            .iter()
+                            .any(|d| d.class == "person" && d.iou(&p) >= SAME_PERSON_IOU);
+                        if !known {
+                            let score = if p.score >= MOVENET_CONFIDENT {
+                                self.confident
+                            } else {
+                                TENTATIVE_SCORE
+                            };
+                            dets.push(Detection { score, ..p });
+                        }
+                    }
+                }
+                PersonFallback::Rvm(net) => matte = Some(net.matte(rgb)?),
+            }
+        }
         // Paint far objects first so nearer (usually larger, lower) ones win overlaps.
         dets.sort_by(|a, b| a.bbox[3].total_cmp(&b.bbox[3]));
         let mut map = InstanceMap::empty(w, h);
@@ -125,8 +198,49 @@ impl EmbeddedSegmenter {
                 map.tentative.insert(id);
             }
         }
+        if let Some(matte) = matte {
+            let min_px = (MIN_BLOB_SHARE * (w * h) as f32) as usize;
+            let (blobs, label) = matte.blobs(min_px);
+            let person_boxes: Vec<[f32; 4]> = dets
+                .iter()
+                .filter(|d| d.class == "person")
+                .map(|d| d.bbox)
+                .collect();
+            for (k, blob) in blobs.iter().enumerate() {
+                let bbox = blob.bbox.map(|v| v as f32);
+                if covered_share(&bbox, &person_boxes) > BLOB_COVERED_SHARE {
+                    continue;
+                }
+                map.add(
+                    "person",
+                    |x, y| label[(y * w + x) as usize] == k as u32,
+                    blob.bbox,
+                );
+                dets.push(Detection {
+                    class_id: 0,
+                    class: "person",
+                    score: self.confident,
+                    bbox,
+                });
+            }
+        }
         Ok((map, dets))
     }
+}
+
+/// Share of `b`'s area inside the union of `boxes` (upper bound: overlaps counted once
+/// per box, capped at 1).
+fn covered_share(b: &[f32; 4], boxes: &[[f32; 4]]) -> f32 {
+    let area = ((b[2] - b[0]) * (b[3] - b[1])).max(f32::MIN_POSITIVE);
+    let inside: f32 = boxes
+        .iter()
+        .map(|o| {
+            let iw = (b[2].min(o[2]) - b[0].max(o[0])).max(0.0);
+            let ih = (b[3].min(o[3]) - b[1].max(o[1])).max(0.0);
+            iw * ih
+        })
+        .sum();
+    (inside / area).min(1.0)
 }
 
 /// Depth interval of a box's foreground: around the median depth of its central half.
@@ -155,8 +269,9 @@ impl Segmenter for EmbeddedSegmenter {
         Ok(self.instances(input.rgb, input.depth)?.0)
     }
 
-    /// The detector plus one crop per person, over [`CROPS_PER_FRAME`].
+    /// The detector, the fallback and one crop per person, over [`CROPS_PER_FRAME`].
     fn spacing(&self) -> usize {
-        ((DETECTOR_COST_IN_CROPS + self.last_crops as f32) / CROPS_PER_FRAME).ceil() as usize
+        let crops = DETECTOR_COST_IN_CROPS + self.fallback.cost_in_crops() + self.last_crops as f32;
+        (crops / CROPS_PER_FRAME).ceil() as usize
     }
 }

@@ -11,10 +11,12 @@ pub mod depth_onnx;
 pub mod embedded;
 pub mod flow_onnx;
 pub mod maskrcnn;
+pub mod movenet;
 pub mod nanodet;
 pub mod person_seg;
 pub mod resample;
 pub mod runtime;
+pub mod rvm;
 pub mod yolo_seg;
 
 pub use embedded::EmbeddedSegmenter;

@@ -2,7 +2,10 @@
 //! `third_party/models/README.md`: for strides 8, 16, 32 a `[1, N, 80]` score tensor
 //! (sigmoid applied) and a `[1, N, 44]` box tensor (4 sides x 11 bins of a generalised
 //! focal loss distribution: softmax, expectation, times the stride = distance from the
-//! cell point to each edge in input pixels); then per-class non-maximum suppression.
+//! cell centre to each edge in input pixels); then per-class non-maximum suppression.
+//! The cell centre, not its corner: the corner (an earlier reading of the models note)
+//! shifts every box up and left by half a cell, 4-16 input px, and RVM, MoveNet and a
+//! CenterNet agree with the centred boxes.
 
 use std::path::Path;
 
@@ -139,6 +142,13 @@ impl Detection {
 pub struct NanoDet {
     session: Session,
     pub score_threshold: f32,
+    /// Pad the frame to a square (right and bottom) before the resize instead of
+    /// squashing it (the default): a 16:9 frame squashed into 416x416 makes people 1.8x
+    /// thinner than the network saw them in training. On `vtest.avi` cropped to 16:9 at
+    /// 960x540 with a camera-shake blur, person recall 0.57 -> 0.93 and frames with a
+    /// person found 0.75 -> 1.00; at its own 4:3, 0.979 -> 0.985, same cost
+    /// (`benches/person_recall.rs`).
+    pub keep_aspect: bool,
 }
 
 impl NanoDet {
@@ -150,6 +160,7 @@ impl NanoDet {
         Ok(Self {
             session: load_session(path, threads)?,
             score_threshold: DEFAULT_SCORE_THRESHOLD,
+            keep_aspect: true,
         })
     }
 
@@ -158,14 +169,24 @@ impl NanoDet {
         if w == 0 || h == 0 {
             return Err(InferError::Input("empty image".into()));
         }
-        let resized = resize_unit_rgb(image, INPUT_SIZE, INPUT_SIZE);
         let side = INPUT_SIZE as usize;
-        // NCHW planes from the interleaved samples.
+        let (rw, rh) = if self.keep_aspect {
+            let long = w.max(h) as u64;
+            (
+                ((w as u64 * INPUT_SIZE as u64).div_ceil(long) as u32).max(1),
+                ((h as u64 * INPUT_SIZE as u64).div_ceil(long) as u32).max(1),
+            )
+        } else {
+            (INPUT_SIZE, INPUT_SIZE)
+        };
+        let resized = resize_unit_rgb(image, rw, rh);
+        // NCHW planes from the interleaved samples; padding stays zero.
         let plane = side * side;
         let mut data = vec![0f32; 3 * plane];
         for (i, px) in resized.chunks_exact(3).enumerate() {
+            let at = (i / rw as usize) * side + i % rw as usize;
             for c in 0..3 {
-                data[c * plane + i] = px[c];
+                data[c * plane + at] = px[c];
             }
         }
         let input = Array4::from_shape_vec((1, 3, side, side), data)
@@ -189,7 +210,7 @@ impl NanoDet {
                 }
             }
         }
-        let (sx, sy) = (w as f32 / INPUT_SIZE as f32, h as f32 / INPUT_SIZE as f32);
+        let (sx, sy) = (w as f32 / rw as f32, h as f32 / rh as f32);
         let mut dets = Vec::new();
         for stride in STRIDES {
             let g = (INPUT_SIZE / stride) as usize;
@@ -251,8 +272,8 @@ fn decode_level(
                 .sum::<f32>()
                 * stride;
         }
-        let cx = (i % g) as f32 * stride;
-        let cy = (i / g) as f32 * stride;
+        let cx = ((i % g) as f32 + 0.5) * stride;
+        let cy = ((i / g) as f32 + 0.5) * stride;
         out.push(Detection {
             class_id,
             class: COCO_CLASSES[class_id],
@@ -311,7 +332,8 @@ mod tests {
 
     #[test]
     fn decoding_takes_the_expectation_of_the_bins() {
-        // One cell (g = 1) with all bin mass on bin 2 for every side: distance 2 * stride.
+        // One cell (g = 1, centre (4, 4) at stride 8) with all bin mass on bin 2 for every
+        // side: distance 2 * stride = 16 from the centre, then x scaled by 2.
         let mut scores = vec![0.0; 80];
         scores[2] = 0.9;
         let mut boxes = vec![-50.0; 44];
@@ -324,11 +346,11 @@ mod tests {
         assert_eq!(out[0].class, "car");
         let b = out[0].bbox;
         assert!(
-            (b[0] + 32.0).abs() < 1e-3 && (b[2] - 32.0).abs() < 1e-3,
+            (b[0] + 24.0).abs() < 1e-3 && (b[2] - 40.0).abs() < 1e-3,
             "{b:?}"
         );
         assert!(
-            (b[1] + 16.0).abs() < 1e-3 && (b[3] - 16.0).abs() < 1e-3,
+            (b[1] + 12.0).abs() < 1e-3 && (b[3] - 20.0).abs() < 1e-3,
             "{b:?}"
         );
     }
