@@ -275,3 +275,25 @@ impl Segmenter for EmbeddedSegmenter {
         (crops / CROPS_PER_FRAME).ceil() as usize
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn covered_share_is_the_part_of_a_box_inside_the_others() {
+        let b = [0.0, 0.0, 10.0, 10.0];
+        assert_eq!(covered_share(&b, &[]), 0.0);
+        // The left half, then the left half twice (capped by the union bound at 1).
+        assert!((covered_share(&b, &[[-5.0, -5.0, 5.0, 15.0]]) - 0.5).abs() < 1e-6);
+        let twice = [
+            [-5.0, -5.0, 5.0, 15.0],
+            [-5.0, -5.0, 5.0, 15.0],
+            [0.0, 0.0, 10.0, 10.0],
+        ];
+        assert_eq!(covered_share(&b, &twice), 1.0);
+        // A blob of two walkers side by side, one of them detected: not covered.
+        let pair = [0.0, 0.0, 20.0, 10.0];
+        assert!(covered_share(&pair, &[[0.0, 0.0, 10.0, 10.0]]) <= BLOB_COVERED_SHARE);
+    }
+}
