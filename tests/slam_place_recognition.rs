@@ -10,6 +10,7 @@ mod ate;
 mod blackout;
 
 use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
 
 use blackout::black_out;
 
@@ -19,7 +20,24 @@ use sfgslam::cli::motion_args::MotionArgs;
 use sfgslam::eval::align::Alignment;
 use sfgslam::motion::Variant;
 use sfgslam::slam::run::{run_rgbd_tum, RunOptions};
-use sfgslam::synth::{render_tum, TumPreset};
+use sfgslam::synth::{render_tum, SynthSummary, TumPreset};
+
+/// Frames of the `loop` preset: one circuit.
+const LOOP_FRAMES: usize = 600;
+
+/// The `loop` sequence, rendered once for the tests that run it (the render is the
+/// larger part of their time), into cargo's scratch folder for integration tests.
+fn loop_sequence() -> &'static SynthSummary {
+    static SEQ: OnceLock<SynthSummary> = OnceLock::new();
+    SEQ.get_or_init(|| {
+        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("slam_place_recognition_loop");
+        // A fresh render each test run: a folder left by an older renderer must not pass.
+        if dir.exists() {
+            std::fs::remove_dir_all(&dir).unwrap();
+        }
+        render_tum(TumPreset::Loop, LOOP_FRAMES, 0, &dir).unwrap()
+    })
+}
 
 fn options(out: &Path, loop_closing: bool) -> RunOptions {
     RunOptions {
@@ -104,12 +122,12 @@ fn place_recognition_works_with_a_vocabulary_trained_on_opencv_orb() {
         .expect("tracking never came back");
     assert!(back < BLACK.end + 5, "relocalised at frame {back}");
     // The loop closes.
-    let seq = dir.path().join("loop");
-    let synth = render_tum(TumPreset::Loop, 600, 0, &seq).unwrap();
+    let synth = loop_sequence();
+    let seq = &synth.sequence_dir;
     let out = dir.path().join("out-loop");
     run_rgbd_tum(
         &synth.settings,
-        &seq,
+        seq,
         &seq.join("associations.txt"),
         &RunOptions {
             vocabulary,
@@ -123,7 +141,7 @@ fn place_recognition_works_with_a_vocabulary_trained_on_opencv_orb() {
         "no loop detected with the cv::ORB vocabulary"
     );
     let t0 = synth.groundtruth.stamps[0];
-    let span = synth.groundtruth.stamps[599] - t0;
+    let span = synth.groundtruth.stamps[LOOP_FRAMES - 1] - t0;
     assert!(
         loops[0]["loop_stamp"].as_f64().unwrap() - t0 < 0.25 * span,
         "{}",
@@ -197,10 +215,9 @@ fn relocalisation_recovers_after_fifteen_black_frames() {
 #[test]
 fn loop_closing_detects_the_loop_and_removes_drift() {
     let dir = tempfile::tempdir().unwrap();
-    let seq = dir.path().join("loop");
-    const FRAMES: usize = 600;
     const THREADED_BOUND: f64 = 1.5;
-    let synth = render_tum(TumPreset::Loop, FRAMES, 0, &seq).unwrap();
+    let synth = loop_sequence();
+    let seq = &synth.sequence_dir;
     // Lockstep with and without loop closing, then threaded as users run it (loop
     // closing and global BA in their own threads).
     let mut ate = [0.0; 3];
@@ -211,7 +228,7 @@ fn loop_closing_detects_the_loop_and_removes_drift() {
         let out = dir.path().join(format!("out-{k}"));
         run_rgbd_tum(
             &synth.settings,
-            &seq,
+            seq,
             &seq.join("associations.txt"),
             &RunOptions {
                 deterministic,
@@ -233,7 +250,7 @@ fn loop_closing_detects_the_loop_and_removes_drift() {
             // The loop joins the end of the circuit to its start.
             let first = &loops[0];
             let t0 = synth.groundtruth.stamps[0];
-            let span = synth.groundtruth.stamps[FRAMES - 1] - t0;
+            let span = synth.groundtruth.stamps[LOOP_FRAMES - 1] - t0;
             assert!(
                 first["loop_stamp"].as_f64().unwrap() - t0 < 0.25 * span,
                 "{first}"
