@@ -19,28 +19,18 @@ use std::time::Instant;
 
 use image::{Rgb, RgbImage};
 use sfgslam::infer::movenet::MoveNet;
-use sfgslam::infer::nanodet::{Detection, NanoDet};
+use sfgslam::infer::nanodet::{box_iou as iou, Detection, NanoDet};
 use sfgslam::infer::rvm::{Matte, Rvm};
 use sfgslam::vision::VideoReader;
 
 #[path = "../tests/support/footage.rs"]
 mod footage;
-use footage::{shake, widescreen, VTEST};
+use footage::{shake, widescreen, HANDHELD_BLUR_PX, VTEST};
 
 /// Box overlap at which two models found the same person.
 const SAME_PERSON_IOU: f32 = 0.3;
 /// RVM blobs smaller than this share of the frame are specks, not people.
 const MIN_BLOB_SHARE: f32 = 0.0005;
-
-fn iou(a: &[f32; 4], b: &[f32; 4]) -> f32 {
-    let probe = |bbox: [f32; 4]| Detection {
-        class_id: 0,
-        class: "person",
-        score: 1.0,
-        bbox,
-    };
-    probe(*a).iou(&probe(*b))
-}
 
 /// Bounding boxes of the person blobs of a matte.
 fn blobs(m: &Matte) -> Vec<[f32; 4]> {
@@ -190,7 +180,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             break;
         };
         let frame = if wide { widescreen(&frame) } else { frame };
-        let frame = if blur { shake(&frame, i, 9) } else { frame };
+        let frame = if blur {
+            shake(&frame, i, HANDHELD_BLUR_PX)
+        } else {
+            frame
+        };
         frames_seen += 1;
         let nd = persons(timed(&mut backends[0].ms, || nanodet.detect(&frame))?);
         let nl = persons(timed(&mut backends[1].ms, || nanodet_low.detect(&frame))?);

@@ -6,7 +6,7 @@
 #[path = "support/footage.rs"]
 mod footage;
 
-use footage::{shake, video_frames, widescreen, VTEST};
+use footage::{handheld_frames, video_frames, VTEST};
 use sfgslam::infer::embedded::PersonFallback;
 use sfgslam::infer::movenet::MoveNet;
 use sfgslam::infer::nanodet::NanoDet;
@@ -27,11 +27,7 @@ fn centre_inside(b: &[f32; 4], r: &[f32; 4]) -> bool {
 
 #[test]
 fn nanodet_with_the_aspect_kept_finds_more_people_in_blurred_widescreen_frames() {
-    let frames: Vec<_> = video_frames(VTEST, 40..52)
-        .iter()
-        .enumerate()
-        .map(|(i, f)| shake(&widescreen(f), i, 9))
-        .collect();
+    let frames = handheld_frames(VTEST, 40..52);
     let mut kept = NanoDet::shipped(2).unwrap();
     let mut squashed = NanoDet::shipped(2).unwrap();
     squashed.keep_aspect = false;
@@ -102,11 +98,7 @@ fn rvm_mattes_the_walkers_and_not_the_van_once_its_state_builds_up() {
 
 #[test]
 fn the_rvm_fallback_adds_people_nanodet_misses() {
-    let frames: Vec<_> = video_frames(VTEST, 130..142)
-        .iter()
-        .enumerate()
-        .map(|(i, f)| shake(&widescreen(f), i, 9))
-        .collect();
+    let frames = handheld_frames(VTEST, 130..142);
     let movable = vec!["person".to_string()];
     let persons = |seg: &mut EmbeddedSegmenter| -> usize {
         frames

@@ -16,7 +16,7 @@ use ort::session::Session;
 use ort::value::TensorRef;
 
 use super::nanodet::Detection;
-use super::resample::resize_unit_rgb;
+use super::resample::{fit_in_square, resize_unit_rgb};
 use super::runtime::{load_session, shipped_model, InferError};
 
 pub const MOVENET_MODEL: &str = "movenet_multipose.onnx";
@@ -71,10 +71,7 @@ impl MoveNet {
         let long = w.max(h);
         // Pad right/bottom to a square (aspect kept): resize the image into the top-left
         // part of the input and leave the rest zero.
-        let (rw, rh) = (
-            ((w as u64 * side as u64).div_ceil(long as u64) as u32).max(1),
-            ((h as u64 * side as u64).div_ceil(long as u64) as u32).max(1),
-        );
+        let (rw, rh) = fit_in_square(w, h, self.input_size);
         let resized = resize_unit_rgb(image, rw, rh);
         let mut data = vec![0i32; side * side * 3];
         for y in 0..rh as usize {

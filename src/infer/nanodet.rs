@@ -14,7 +14,7 @@ use ndarray::Array4;
 use ort::session::Session;
 use ort::value::TensorRef;
 
-use super::resample::resize_unit_rgb;
+use super::resample::{fit_in_square, resize_unit_rgb};
 use super::runtime::{load_session, shipped_model, InferError};
 
 pub const NANODET_MODEL: &str = "nanodet.onnx";
@@ -125,17 +125,22 @@ pub struct Detection {
 
 impl Detection {
     pub fn iou(&self, other: &Detection) -> f32 {
-        let [ax0, ay0, ax1, ay1] = self.bbox;
-        let [bx0, by0, bx1, by1] = other.bbox;
-        let iw = (ax1.min(bx1) - ax0.max(bx0)).max(0.0);
-        let ih = (ay1.min(by1) - ay0.max(by0)).max(0.0);
-        let inter = iw * ih;
-        let union = (ax1 - ax0) * (ay1 - ay0) + (bx1 - bx0) * (by1 - by0) - inter;
-        if union <= 0.0 {
-            0.0
-        } else {
-            inter / union
-        }
+        box_iou(&self.bbox, &other.bbox)
+    }
+}
+
+/// Intersection over union of two `x0, y0, x1, y1` boxes (0 for empty ones).
+pub fn box_iou(a: &[f32; 4], b: &[f32; 4]) -> f32 {
+    let [ax0, ay0, ax1, ay1] = *a;
+    let [bx0, by0, bx1, by1] = *b;
+    let iw = (ax1.min(bx1) - ax0.max(bx0)).max(0.0);
+    let ih = (ay1.min(by1) - ay0.max(by0)).max(0.0);
+    let inter = iw * ih;
+    let union = (ax1 - ax0) * (ay1 - ay0) + (bx1 - bx0) * (by1 - by0) - inter;
+    if union <= 0.0 {
+        0.0
+    } else {
+        inter / union
     }
 }
 
@@ -171,11 +176,7 @@ impl NanoDet {
         }
         let side = INPUT_SIZE as usize;
         let (rw, rh) = if self.keep_aspect {
-            let long = w.max(h) as u64;
-            (
-                ((w as u64 * INPUT_SIZE as u64).div_ceil(long) as u32).max(1),
-                ((h as u64 * INPUT_SIZE as u64).div_ceil(long) as u32).max(1),
-            )
+            fit_in_square(w, h, INPUT_SIZE)
         } else {
             (INPUT_SIZE, INPUT_SIZE)
         };
@@ -183,10 +184,11 @@ impl NanoDet {
         // NCHW planes from the interleaved samples; padding stays zero.
         let plane = side * side;
         let mut data = vec![0f32; 3 * plane];
-        for (i, px) in resized.chunks_exact(3).enumerate() {
-            let at = (i / rw as usize) * side + i % rw as usize;
-            for c in 0..3 {
-                data[c * plane + at] = px[c];
+        for (y, row) in resized.chunks_exact(3 * rw as usize).enumerate() {
+            for (x, px) in row.chunks_exact(3).enumerate() {
+                for c in 0..3 {
+                    data[c * plane + y * side + x] = px[c];
+                }
             }
         }
         let input = Array4::from_shape_vec((1, 3, side, side), data)

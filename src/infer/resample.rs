@@ -35,6 +35,14 @@ fn taps(src: usize, dst: usize) -> Vec<Taps> {
         .collect()
 }
 
+/// The size a `w x h` image takes inside a `side x side` square with its aspect kept
+/// (the long side fills the square; the other rounded up, at least 1).
+pub fn fit_in_square(w: u32, h: u32, side: u32) -> (u32, u32) {
+    let long = u64::from(w.max(h).max(1));
+    let fit = |v: u32| ((u64::from(v) * u64::from(side)).div_ceil(long) as u32).max(1);
+    (fit(w), fit(h))
+}
+
 /// `image` resampled to `width x height`, interleaved RGB (HWC) in 0..1.
 /// An empty image or size gives an empty vector.
 pub fn resize_unit_rgb(image: &RgbImage, width: u32, height: u32) -> Vec<f32> {

@@ -51,10 +51,6 @@ pub struct Blob {
 }
 
 impl Matte {
-    pub fn is_person(&self, x: u32, y: u32) -> bool {
-        self.alpha[(y * self.width + x) as usize] > ALPHA_THRESHOLD
-    }
-
     /// The 4-connected person regions of at least `min_pixels`, and a label image
     /// (row-major, `u32::MAX` off every kept blob, else the blob's index).
     pub fn blobs(&self, min_pixels: usize) -> (Vec<Blob>, Vec<u32>) {

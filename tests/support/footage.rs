@@ -27,6 +27,19 @@ pub fn video_frames(path: &str, range: std::ops::Range<usize>) -> Vec<RgbImage> 
     out
 }
 
+/// Blur length of [`handheld_frames`], in px.
+pub const HANDHELD_BLUR_PX: i32 = 9;
+
+/// Frames `range` of a video as handheld footage looks: 16:9 at 960x540 with a
+/// camera-shake blur.
+pub fn handheld_frames(path: &str, range: std::ops::Range<usize>) -> Vec<RgbImage> {
+    video_frames(path, range)
+        .iter()
+        .enumerate()
+        .map(|(i, f)| shake(&widescreen(f), i, HANDHELD_BLUR_PX))
+        .collect()
+}
+
 /// Crops to 16:9 around the centre and scales to 960x540.
 pub fn widescreen(img: &RgbImage) -> RgbImage {
     let (w, h) = img.dimensions();
