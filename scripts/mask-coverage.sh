@@ -8,15 +8,16 @@
 #   PRESETS="walking_xyz walking_rpy" SEEDS="200 201" FRAMES=150 JOBS=2 (defaults below)
 #   MASKS-OPTIONS go to `sfgslam masks` (default: the ground-truth instances; add
 #   `--embedded` to use the embedded models instead).
-# Writes OUT/table.md and prints it. Seeds 200-207 were never used while tuning the
-# masks (tuning used walking_xyz seed 100).
+# Writes OUT/table.md and prints it. Seeds 300-307 were never used while tuning the
+# masks (tuning used walking_xyz seed 100, walking_rpy seed 206 and the README's
+# earlier tables seeds 200-211).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out="$(realpath -m "${1:-mask_coverage}")"
 shift || true
 [ "${1:-}" = "--" ] && shift
 presets="${PRESETS:-walking_xyz walking_static walking_rpy walking_halfsphere walking_varied}"
-seeds="${SEEDS:-200 201 202 203 204 205 206 207}"
+seeds="${SEEDS:-300 301 302 303 304 305 306 307}"
 frames="${FRAMES:-150}"
 jobs="${JOBS:-2}"
 embedded=0

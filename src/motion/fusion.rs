@@ -39,6 +39,16 @@ pub const FLOW_HALO_PX: u32 = 16;
 /// ratio to be its own; below it the ratio over all its pixels is reported, marked
 /// `contested`: the paper's rule uses it, the instance tracks do not.
 pub const MIN_CLEAN_SHARE: f32 = 0.25;
+/// Share of an instance's pixels that must have a known residual for its ratio to be
+/// evidence. Why: the few pixels of an object seen in both frames of the pair when most
+/// of it was hidden at the other frame (uncovered by a passer-by, brought into view by a
+/// camera roll) lie on the boundary of what was hidden, where DIS's patches straddle it
+/// and the flow is the occluder's: on `walking_rpy` a seated person re-entering the view
+/// beside a walker read r_q 0.5-1.0 from 8-750 known pixels of 500-11000 (2-27%), while
+/// walkers in view have 30% or more known in 95% of their frames. Below it a contested
+/// ratio is unknown and a track's history decides; an uncontested one stands (a walker
+/// entering the view has few known pixels too, and they are its own).
+pub const MIN_KNOWN_SHARE: f32 = 0.3;
 /// Bound on the halo band (a frame-wide failure of the motion estimate is not a mover).
 pub const FLOW_HALO_MAX_PX: u32 = 64;
 /// The movers' displacement in the halo: this quantile of the residual over the moving
@@ -292,7 +302,10 @@ pub struct InstanceDecision {
     pub id: u16,
     pub class: String,
     pub pixels: usize,
-    /// r_q over the instance's pixels with a known residual (None without flow).
+    /// Pixels with a known residual: seen in both frames of the flow pair, with depth.
+    pub known: usize,
+    /// r_q over the instance's pixels with a known residual (None without flow, or when
+    /// contested with too few known pixels: [`MIN_KNOWN_SHARE`]).
     pub ratio: Option<f32>,
     pub moving: bool,
     pub source: Source,
@@ -363,8 +376,9 @@ pub fn fuse(
                 && clean_known[i] as f32 >= MIN_CLEAN_SHARE * known[i] as f32)
                 .then(|| clean_moving[i] as f32 / clean_known[i] as f32);
             let full = (known[i] > 0).then(|| moving[i] as f32 / known[i] as f32);
-            let ratio = flow.and(clean.or(full));
             let contested = flow.is_some() && clean.is_none() && full.is_some();
+            let supported = known[i] as f32 >= MIN_KNOWN_SHARE * area[i] as f32;
+            let ratio = flow.and(clean.or(full.filter(|_| supported || !contested)));
             let decided = match config.variant {
                 Variant::Semantic => movable,
                 Variant::SemanticFlow => {
@@ -377,6 +391,7 @@ pub fn fuse(
                 id,
                 class: class.clone(),
                 pixels: area[i],
+                known: known[i],
                 ratio,
                 moving: decided,
                 source: Source::Detected,
@@ -625,6 +640,53 @@ mod tests {
         assert!(fm.cut_px >= 1.0 && fm.cut_px < 3.0, "{}", fm.cut_px);
         let static_moving = (3000..9000).filter(|&i| fm.moving[i]).count();
         assert_eq!(static_moving, 0);
+    }
+
+    #[test]
+    fn a_contested_ratio_needs_known_pixels() {
+        // 60x10 image: a walker on columns 0-19, a person beside it on columns 20-29 (all
+        // within the walker's halo band), a lone person on columns 45-54.
+        let (w, h) = (60u32, 10u32);
+        let mut inst = InstanceMap::empty(w, h);
+        let full = [0, 0, w, h];
+        inst.add("person", |x, _| x < 20, full);
+        inst.add("person", |x, _| (20..30).contains(&x), full);
+        inst.add("person", |x, _| (45..55).contains(&x), full);
+        // Only `seen` columns of the two persons have a known residual (the rest was out
+        // of the other frame's view), and those are moving, as the walker is.
+        let flow = |seen: u32| {
+            let known: Vec<bool> = (0..w * h)
+                .map(|i| {
+                    let x = i % w;
+                    x < 20 || (20..20 + seen).contains(&x) || (45..45 + seen).contains(&x)
+                })
+                .collect();
+            FlowMask {
+                moving: known.clone(),
+                known,
+                threshold: 0.5,
+                max_residual_px: 5.0,
+                clusters: None,
+                cut_px: 2.5,
+                halo_px: FLOW_HALO_PX,
+            }
+        };
+        let cfg = MaskConfig::default();
+        let len = (w * h) as usize;
+        // 2 of 10 columns known: the neighbour's ratio is no evidence, the lone one's is.
+        let (_, dec) = fuse(Some(&inst), Some(&flow(2)), &cfg, len);
+        assert!(dec[0].moving);
+        assert!(dec[1].contested);
+        assert_eq!(dec[1].ratio, None);
+        assert!(!dec[1].moving);
+        assert!(!dec[2].contested);
+        assert_eq!(dec[2].ratio, Some(1.0));
+        assert!(dec[2].moving);
+        assert_eq!(dec[1].known, 20);
+        // 4 of 10 known: the contested ratio stands (the paper's rule decides).
+        let (_, dec) = fuse(Some(&inst), Some(&flow(4)), &cfg, len);
+        assert_eq!(dec[1].ratio, Some(1.0));
+        assert!(dec[1].moving);
     }
 
     #[test]

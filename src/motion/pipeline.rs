@@ -597,7 +597,10 @@ impl MotionRemoval {
             // Back to the frame's size.
             let (fw, fh) = frame.gray.dimensions();
             let area = (s * s) as usize;
-            decisions.iter_mut().for_each(|d| d.pixels *= area);
+            decisions.iter_mut().for_each(|d| {
+                d.pixels *= area;
+                d.known *= area;
+            });
             scale::enlarge(&mask, w, h, fw, fh, s)
         } else {
             mask

@@ -63,6 +63,13 @@ pub const LOG_ODDS_PRIOR: f32 = -1.5 * LOG_ODDS_MOVING_STEP;
 /// [`super::fusion::MIN_CLEAN_SHARE`]) are decided by its history; before, by the
 /// paper's rule. Contested ratios never enter the moving probability.
 pub const MIN_CLEAN_HISTORY: u16 = 3;
+/// Frames a track keeps its last frame decision while its ratio is unknown (too few
+/// known pixels: [`super::fusion::MIN_KNOWN_SHARE`]). Why: a walker coming out from
+/// behind another, masked by the paper's rule on contested frames that its track takes
+/// no evidence from, has a frame or two with its visible part unseen in the partner
+/// frame; with no evidence either way, the last decision is the better guess. As long as
+/// the longest run of misses the masks issue tolerates.
+pub const UNKNOWN_RATIO_HOLD_FRAMES: u16 = 3;
 /// Clamp of the log-odds: the memory of a long walk. Static evidence arrives at
 /// `LOG_ODDS_MAX / release_s` per second, so a saturated track is released after
 /// `release_s` seconds of sustained static flow.
@@ -139,6 +146,10 @@ struct Track {
     confirmed: bool,
     /// Frames with evidence of its own (not contested by a neighbour's halo).
     clean_frames: u16,
+    /// The last frame decision made on a known ratio (the paper's rule), and the frames
+    /// since without one: see [`UNKNOWN_RATIO_HOLD_FRAMES`].
+    last_moving: bool,
+    frames_unknown: u16,
 }
 
 impl Track {
@@ -315,6 +326,18 @@ impl Tracker {
                 // A faint detection of a known track decides as a confident one would.
                 d.moving |= tentative && r >= r_th;
             }
+            if d.ratio.is_some() {
+                track.last_moving = d.moving;
+                track.frames_unknown = 0;
+            } else if evidence.flow_mask.is_some() {
+                // No evidence this frame: the last frame decision stands for a while.
+                track.frames_unknown = track.frames_unknown.saturating_add(1);
+                let hold = release > 0.0 && track.frames_unknown <= UNKNOWN_RATIO_HOLD_FRAMES;
+                if hold && track.last_moving && !d.moving {
+                    d.moving = true;
+                    d.source = Source::Held;
+                }
+            }
             let on = d.moving || (release > 0.0 && track.latched());
             if on && !d.moving {
                 d.moving = true;
@@ -390,6 +413,7 @@ impl Tracker {
                         id: 0,
                         class: UNKNOWN_CLASS.to_string(),
                         pixels,
+                        known: pixels,
                         ratio: Some(1.0),
                         moving: true,
                         source: Source::Unknown,
@@ -438,6 +462,7 @@ impl Tracker {
                         id: 0,
                         class: track.class.clone(),
                         pixels: warped_area[slot],
+                        known: known[slot],
                         ratio,
                         moving: true,
                         source: Source::Carried,
@@ -515,6 +540,8 @@ impl Tracker {
             seen: 0,
             confirmed,
             clean_frames: 0,
+            last_moving: false,
+            frames_unknown: 0,
         }
     }
 
@@ -835,6 +862,45 @@ mod tests {
         );
         assert!(still[released_at..].iter().all(|&s| s == 0.0));
         assert_eq!(shares.last(), Some(&1.0), "walking again: masked again");
+    }
+
+    #[test]
+    fn an_unknown_ratio_keeps_the_last_decision_for_a_few_frames() {
+        // Two walkers side by side (columns 40-59 and 60-79): each lies in the other's
+        // halo band, so both are contested, masked by the paper's rule and taking no
+        // evidence into their tracks. From frame 5 on, only 2 of the right one's 20
+        // columns are seen in the partner frame: its ratio is unknown.
+        let mut inst = InstanceMap::empty(W, H);
+        let rows = |y: u32| (40..80).contains(&y);
+        inst.add(
+            "person",
+            |x, y| (40..60).contains(&x) && rows(y),
+            [0, 0, W, H],
+        );
+        inst.add(
+            "person",
+            |x, y| (60..80).contains(&x) && rows(y),
+            [0, 0, W, H],
+        );
+        let mut run = Run::new(TrackConfig::default());
+        let fl = flow(None);
+        let mut right_masked = Vec::new();
+        for f in 0..12 {
+            let mut fm = flow_mask(|x, y| (40..80).contains(&x) && rows(y));
+            if f >= 5 {
+                for (i, k) in fm.known.iter_mut().enumerate() {
+                    let (x, y) = (i as u32 % W, i as u32 / W);
+                    *k &= !((62..80).contains(&x) && rows(y));
+                }
+            }
+            let (mask, dec) = run.frame(&inst, &fm, &fl);
+            assert!(dec[1].contested, "frame {f}");
+            assert_eq!(dec[1].ratio.is_none(), f >= 5, "frame {f}");
+            right_masked.push(mask[(60 * W + 70) as usize]);
+        }
+        let held = 5 + UNKNOWN_RATIO_HOLD_FRAMES as usize;
+        assert!(right_masked[..held].iter().all(|&m| m), "{right_masked:?}");
+        assert!(right_masked[held..].iter().all(|&m| !m), "{right_masked:?}");
     }
 
     /// The walker walks at 3 px a frame; the detector misses it in frames 10..10+gap.
