@@ -32,7 +32,7 @@ pub const DEPTH_BAND_SHARE: f32 = 0.15;
 pub const DEPTH_BAND_MIN_M: f32 = 0.3;
 
 /// Detections scoring between this and the detector's threshold are kept as
-/// tentative instances: they only continue an existing instance track (ByteTrack's low
+/// tentative instances: masked only on their own flow evidence (ByteTrack's low
 /// threshold, 0.1 there; higher here, where a tentative silhouette is masked whole).
 pub const TENTATIVE_SCORE: f32 = 0.2;
 
@@ -56,8 +56,8 @@ pub const BLOB_COVERED_SHARE: f32 = 0.5;
 /// RVM blobs smaller than this share of the frame are specks, not people (a 20x40 px
 /// person in a 640x480 frame is 0.26%).
 pub const MIN_BLOB_SHARE: f32 = 0.0005;
-/// MoveNet-only people scoring below this are tentative (they continue a track and
-/// never start one): the people of `vtest.avi` score 0.2-0.45 there.
+/// MoveNet-only people scoring below this are tentative (masked only on their own flow
+/// evidence): the people of `vtest.avi` score 0.2-0.45 there.
 pub const MOVENET_CONFIDENT: f32 = 0.3;
 /// The fallbacks' cost in person crops (see [`DETECTOR_COST_IN_CROPS`]).
 pub const MOVENET_COST_IN_CROPS: f32 = 2.0;

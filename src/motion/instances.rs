@@ -33,9 +33,9 @@ pub struct InstanceMap {
     pub height: u32,
     pub ids: Vec<u16>,
     pub classes: BTreeMap<u16, String>,
-    /// Ids of low-confidence detections: they may continue an instance track (a person
-    /// the detector sees only faintly in this frame) but never start one or decide
-    /// alone (ByteTrack's two-threshold association; see `motion::tracks`).
+    /// Ids of low-confidence detections: masked only on their own flow evidence, never
+    /// by class alone, and their tracks hold nothing until confirmed (ByteTrack's
+    /// two-threshold association; see `motion::tracks`).
     pub tentative: std::collections::BTreeSet<u16>,
 }
 

@@ -299,20 +299,21 @@ impl Tracker {
         for (&id, &di) in &movable {
             let d = &mut decisions[di];
             let tentative = inst.tentative.contains(&id);
-            if tentative && !slot_of_inst.contains_key(&id) {
-                continue; // a faint detection never starts a track
-            }
+            // A faint detection starts a track too, unconfirmed (it holds nothing) until a
+            // confident detection continues it or it persists: the detector scores a
+            // person near the camera, cut by the image border, as faintly as a poster.
+            // Its frames are masked only on the flow's own evidence (below).
             let mut track = match slot_of_inst.get(&id) {
                 Some(&slot) => {
                     let mut t = self.tracks[slot].clone();
                     t.class.clone_from(&d.class);
-                    t.confirmed = true;
                     t
                 }
-                None => self.new_track(&d.class, true),
+                None => self.new_track(&d.class, false),
             };
             track.missed = 0;
             track.seen = track.seen.saturating_add(1);
+            track.confirmed |= !tentative || track.seen >= UNKNOWN_CONFIRM_FRAMES;
             if d.contested {
                 // A neighbour's halo is no evidence: a history of the track's own decides
                 // (a seated person half hidden by a passer-by stays static, a walker
@@ -323,7 +324,7 @@ impl Tracker {
             } else if let Some(r) = d.ratio {
                 track.observe(r, r_th, evidence.dt, release);
                 track.clean_frames = track.clean_frames.saturating_add(1);
-                // A faint detection of a known track decides as a confident one would.
+                // A faint detection decides as a confident one would, on its own evidence.
                 d.moving |= tentative && r >= r_th;
             }
             if d.ratio.is_some() {
@@ -901,6 +902,28 @@ mod tests {
         let held = 5 + UNKNOWN_RATIO_HOLD_FRAMES as usize;
         assert!(right_masked[..held].iter().all(|&m| m), "{right_masked:?}");
         assert!(right_masked[held..].iter().all(|&m| !m), "{right_masked:?}");
+    }
+
+    #[test]
+    fn a_faint_detection_is_masked_on_its_own_flow_evidence() {
+        // The detector scores the walker only faintly in every frame; the seated person
+        // (static) is faint too.
+        let mut run = Run::new(TrackConfig::default());
+        let mut x = 10u32;
+        for f in 0..12 {
+            x += 2;
+            let mut inst = scene(Some(x));
+            inst.tentative.extend(inst.classes.keys().copied());
+            let fm = flow_mask(|px, py| (x..x + 20).contains(&px) && (40..80).contains(&py));
+            let fl = flow(Some((x, -2.0)));
+            let (mask, dec) = run.frame(&inst, &fm, &fl);
+            assert_eq!(masked_share(&mask, x), 1.0, "frame {f}: walker unmasked");
+            assert!(dec.iter().all(|d| d.track.is_some()), "frame {f}");
+            assert!(
+                !mask[(80 * W + 130) as usize],
+                "frame {f}: seated person masked"
+            );
+        }
     }
 
     /// The walker walks at 3 px a frame; the detector misses it in frames 10..10+gap.
