@@ -108,7 +108,8 @@ pub const UNKNOWN_CELL_KNOWN: f32 = 0.8;
 pub const UNKNOWN_MIN_TEXTURED: f32 = 0.15;
 /// Central-difference gradient (grey levels per pixel, |dx| + |dy|) of a textured pixel.
 pub const TEXTURE_GRADIENT: i32 = 16;
-/// Consecutive frames an unknown mover must persist before it is masked.
+/// Consecutive frames an unknown mover must persist before it is masked (and a track
+/// started by a faint detection before it is confirmed).
 pub const UNKNOWN_CONFIRM_FRAMES: u16 = 3;
 
 /// How the tracks decide.
@@ -327,19 +328,18 @@ impl Tracker {
                 // A faint detection decides as a confident one would, on its own evidence.
                 d.moving |= tentative && r >= r_th;
             }
-            if d.ratio.is_some() {
+            // Without evidence this frame, the last frame decision stands for a while.
+            let keeps_last = if d.ratio.is_some() {
                 track.last_moving = d.moving;
                 track.frames_unknown = 0;
+                false
             } else if evidence.flow_mask.is_some() {
-                // No evidence this frame: the last frame decision stands for a while.
                 track.frames_unknown = track.frames_unknown.saturating_add(1);
-                let hold = release > 0.0 && track.frames_unknown <= UNKNOWN_RATIO_HOLD_FRAMES;
-                if hold && track.last_moving && !d.moving {
-                    d.moving = true;
-                    d.source = Source::Held;
-                }
-            }
-            let on = d.moving || (release > 0.0 && track.latched());
+                track.last_moving && track.frames_unknown <= UNKNOWN_RATIO_HOLD_FRAMES
+            } else {
+                false
+            };
+            let on = d.moving || (release > 0.0 && (track.latched() || keeps_last));
             if on && !d.moving {
                 d.moving = true;
                 d.source = Source::Held;
