@@ -4,8 +4,8 @@
 //! - ORB extraction (our ORBextractor alone, and as a Frame is built) against OpenCV's
 //!   `cv::ORB::detectAndCompute` on the same image: 640x480 / 1000 features (a synthetic
 //!   TUM room frame) and 1241x376 / 2000 features (a synthetic KITTI street frame);
-//! - tracking ms/frame on a short synthetic RGB-D and stereo sequence (threaded local
-//!   mapping, as ORB-SLAM2 runs).
+//! - tracking ms/frame and local-mapping ms per keyframe on a short synthetic RGB-D and
+//!   stereo sequence (threaded local mapping, as ORB-SLAM2 runs).
 
 use std::time::Instant;
 
@@ -24,16 +24,23 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-fn time(mut f: impl FnMut()) -> f64 {
-    median(
-        (0..REPEATS)
-            .map(|_| {
-                let t = Instant::now();
-                f();
-                t.elapsed().as_secs_f64() * 1e3
-            })
-            .collect(),
-    )
+fn ms(f: &mut dyn FnMut()) -> f64 {
+    let t = Instant::now();
+    f();
+    t.elapsed().as_secs_f64() * 1e3
+}
+
+/// Medians of the candidates, timed in turn within each repeat: on a shared machine the
+/// load then falls on all of them alike, where timing one after the other compared
+/// different moments.
+fn interleaved<const N: usize>(mut candidates: [&mut dyn FnMut(); N]) -> [f64; N] {
+    let mut times = [(); N].map(|()| Vec::with_capacity(REPEATS));
+    for _ in 0..REPEATS {
+        for (f, t) in candidates.iter_mut().zip(times.iter_mut()) {
+            t.push(ms(*f));
+        }
+    }
+    times.map(median)
 }
 
 fn extraction(name: &str, gray: &[u8], w: u32, h: u32, n: u32) {
@@ -61,15 +68,17 @@ fn extraction(name: &str, gray: &[u8], w: u32, h: u32, n: u32) {
         min_th_fast: 7,
     };
     let depth = vec![0.0f32; (w * h) as usize];
-    let ours = time(|| {
-        extract_orb(gray, w, h, &orb).unwrap();
-    });
-    let frame = time(|| {
-        build_frame_rgbd(&camera, &orb, gray, &depth, &[]).unwrap();
-    });
-    let cv = time(|| {
-        opencv_orb_keypoints(gray, w, h, n).unwrap();
-    });
+    let [ours, frame, cv] = interleaved([
+        &mut || {
+            extract_orb(gray, w, h, &orb).unwrap();
+        },
+        &mut || {
+            build_frame_rgbd(&camera, &orb, gray, &depth, &[]).unwrap();
+        },
+        &mut || {
+            opencv_orb_keypoints(gray, w, h, n).unwrap();
+        },
+    ]);
     println!(
         "extraction {name} {w}x{h} / {n}: ORBextractor {ours:.1} ms (a whole Frame {frame:.1} ms), \
          cv::ORB::detectAndCompute {cv:.1} ms"
@@ -103,14 +112,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         &opts("o1"),
     )?;
     println!(
-        "tracking RGB-D 640x480 / 1000: median {:.1} ms, mean {:.1} ms",
-        s.median_ms, s.mean_ms
+        "tracking RGB-D 640x480 / 1000: median {:.1} ms, mean {:.1} ms; local mapping median {:.1} ms per keyframe ({} keyframes)",
+        s.median_ms, s.mean_ms, s.local_mapping_median_ms, s.local_mapping_keyframes
     );
     let k = render_kitti(KittiPreset::Static, 30, 1, &dir.path().join("kitti"))?;
     let s = run_stereo_kitti(&k.settings, &k.sequence_dir, &opts("o2"))?;
     println!(
-        "tracking stereo 1241x376 / 2000: median {:.1} ms, mean {:.1} ms",
-        s.median_ms, s.mean_ms
+        "tracking stereo 1241x376 / 2000: median {:.1} ms, mean {:.1} ms; local mapping median {:.1} ms per keyframe ({} keyframes)",
+        s.median_ms, s.mean_ms, s.local_mapping_median_ms, s.local_mapping_keyframes
     );
     Ok(())
 }

@@ -187,6 +187,7 @@ void LocalMapping::RunOnce() {
 // keeps a tracked frame from seeing half of an optimisation.
 void LocalMapping::ProcessKeyFrame() {
   std::lock_guard<std::mutex> processing(mMutexProcessing);
+  const auto start = std::chrono::steady_clock::now();
   ProcessNewKeyFrame();
   MapPointCulling();
   CreateNewMapPoints();
@@ -201,6 +202,13 @@ void LocalMapping::ProcessKeyFrame() {
     KeyFrameCulling();
   }
   if (mpLoopCloser) mpLoopCloser->InsertKeyFrame(mpCurrentKeyFrame);
+  mvKeyFrameMs.push_back(
+      std::chrono::duration<float, std::milli>(std::chrono::steady_clock::now() - start).count());
+}
+
+std::vector<float> LocalMapping::KeyFrameMs() {
+  std::lock_guard<std::mutex> processing(mMutexProcessing);
+  return mvKeyFrameMs;
 }
 
 void LocalMapping::ProcessNewKeyFrame() {

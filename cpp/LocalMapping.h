@@ -62,6 +62,9 @@ class LocalMapping {
   // What the worker caught (see WorkerErrors.h).
   std::vector<std::string> Errors() const { return mErrors.Messages(); }
   std::size_t ErrorCount() const { return mErrors.Count(); }
+  // Wall time of each keyframe processed so far (insertion, culling, triangulation,
+  // fusion, local BA, keyframe culling), in ms: the local-mapping cost per keyframe.
+  std::vector<float> KeyFrameMs();
 
  private:
   bool CheckNewKeyFrames();
@@ -80,6 +83,7 @@ class LocalMapping {
   Map* mpMap;
   LoopClosing* mpLoopCloser = nullptr;
   std::mutex mMutexProcessing;  // held while one keyframe is processed
+  std::vector<float> mvKeyFrameMs;  // under mMutexProcessing
   WorkerErrors mErrors{"local mapping"};
   bool mbStopRequested = false;  // under mMutexNewKFs
   const bool mbMonocular;

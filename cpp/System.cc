@@ -152,6 +152,8 @@ std::size_t System::GetWorkerErrorCount() const {
   return mpLocalMapper->ErrorCount() + mpLoopCloser->ErrorCount();
 }
 
+std::vector<float> System::GetLocalMappingMs() const { return mpLocalMapper->KeyFrameMs(); }
+
 std::vector<StampedPose> System::GetKeyFrameTrajectory() {
   std::lock_guard<std::mutex> lock(mpMap->mMutexMapUpdate);
   std::vector<StampedPose> out;

@@ -59,6 +59,8 @@ class System {
   std::vector<std::string> GetWorkerErrors() const;
   // How many exceptions the workers caught in all (GetWorkerErrors keeps the first).
   std::size_t GetWorkerErrorCount() const;
+  // Local mapping's wall time per keyframe processed, ms (LocalMapping::KeyFrameMs).
+  std::vector<float> GetLocalMappingMs() const;
 
   // Every input frame, through its reference keyframe (walking the spanning tree for
   // culled ones); lost frames repeat the last pose and are flagged.

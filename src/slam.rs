@@ -326,6 +326,15 @@ impl System {
         Ok(self.inner.pin_mut().shutdown()?)
     }
 
+    /// Local mapping's wall time per keyframe processed so far (ms), in processing order.
+    pub fn local_mapping_ms(&self) -> Vec<f64> {
+        self.inner
+            .local_mapping_ms()
+            .into_iter()
+            .map(f64::from)
+            .collect()
+    }
+
     /// Exceptions the core's worker threads caught and survived ("worker: step:
     /// message"); empty on a clean run. `stats.json` holds them too.
     pub fn worker_errors(&mut self) -> Vec<String> {
@@ -390,7 +399,8 @@ impl System {
 
     /// `stats.json`: `{"frames": [one object per frame], "loops": [one per closed loop],
     /// "worker_error_count": n, "worker_errors": [the first n the worker threads caught],
-    /// "moving_map_points_culled": n}`.
+    /// "moving_map_points_culled": n, "local_mapping_ms": [wall time of each keyframe
+    /// local mapping processed]}`.
     pub fn save_stats(&mut self, path: &Path) -> Result<(), SlamError> {
         let io = |source| SlamError::Io {
             path: path.to_path_buf(),
@@ -404,6 +414,7 @@ impl System {
             worker_error_count: self.inner.worker_error_count(),
             worker_errors,
             moving_map_points_culled: self.stats.iter().map(|f| u64::from(f.moving_culled)).sum(),
+            local_mapping_ms: self.inner.local_mapping_ms(),
         };
         let text = serde_json::to_string_pretty(&stats).map_err(|e| io(e.into()))?;
         std::fs::write(path, text + "\n").map_err(io)
@@ -448,6 +459,7 @@ struct RunStats<'a> {
     worker_error_count: u64,
     worker_errors: Vec<String>,
     moving_map_points_culled: u64,
+    local_mapping_ms: Vec<f32>,
 }
 
 /// ORB-SLAM2's output file names.

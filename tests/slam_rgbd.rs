@@ -92,7 +92,19 @@ fn static_room_is_tracked_to_the_centimetre() {
     assert!(r.ate < 0.01, "ATE {} m", r.ate);
     let stats = std::fs::read_to_string(dir.path().join("out-static/stats.json")).unwrap();
     let stats: serde_json::Value = serde_json::from_str(&stats).unwrap();
-    assert_eq!(stats["frames"].as_array().unwrap().len(), 90);
+    let frames = stats["frames"].as_array().unwrap();
+    assert_eq!(frames.len(), 90);
+    // Local mapping's time per keyframe: one entry for each keyframe it processed (the
+    // initial one included), each a real duration.
+    let lm = stats["local_mapping_ms"].as_array().unwrap();
+    let made = frames.iter().filter(|f| f["keyframe"] == true).count();
+    assert!(
+        !lm.is_empty() && lm.len() <= made + 1,
+        "{} of {made}",
+        lm.len()
+    );
+    assert_eq!(lm.len(), r.summary.local_mapping_keyframes);
+    assert!(lm.iter().all(|v| v.as_f64().is_some_and(|ms| ms > 0.0)));
     assert!(dir
         .path()
         .join("out-static/KeyFrameTrajectory.txt")

@@ -90,6 +90,12 @@ rust::Vec<rust::String> SlamSystem::worker_errors() {
 
 uint64_t SlamSystem::worker_error_count() const { return system.GetWorkerErrorCount(); }
 
+rust::Vec<float> SlamSystem::local_mapping_ms() const {
+  rust::Vec<float> out;
+  for (float ms : system.GetLocalMappingMs()) out.push_back(ms);
+  return out;
+}
+
 rust::Vec<StampedPose> SlamSystem::camera_trajectory() { return Convert(system.GetCameraTrajectory()); }
 
 rust::Vec<LoopClosure> SlamSystem::loop_closures() {

@@ -104,6 +104,8 @@ pub mod ffi {
         fn worker_errors(self: Pin<&mut SlamSystem>) -> Vec<String>;
         /// How many exceptions the workers caught in all (`worker_errors` keeps the first).
         fn worker_error_count(self: &SlamSystem) -> u64;
+        /// Local mapping's wall time per keyframe processed so far, ms.
+        fn local_mapping_ms(self: &SlamSystem) -> Vec<f32>;
         /// One pose per input frame (lost frames repeat the last pose, flagged).
         fn camera_trajectory(self: Pin<&mut SlamSystem>) -> Vec<StampedPose>;
         /// The keyframes in the map, by id.

@@ -94,6 +94,10 @@ pub struct RunSummary {
     /// Tracking time per frame (ms), median and mean.
     pub median_ms: f64,
     pub mean_ms: f64,
+    /// Local mapping's time per keyframe (ms, wall clock), median, and how many keyframes
+    /// it processed.
+    pub local_mapping_median_ms: f64,
+    pub local_mapping_keyframes: usize,
     /// Mean share of keypoints under the mask.
     pub masked_share: f64,
     pub out: PathBuf,
@@ -109,12 +113,14 @@ impl RunSummary {
     /// The lines ORB-SLAM2's examples print at the end.
     pub fn report(&self) -> String {
         format!(
-            "frames: {} (tracked {}, lost {})\nmedian tracking time: {:.2} ms\nmean tracking time: {:.2} ms\nmasked keypoints: {:.1}%\nwritten to {}",
+            "frames: {} (tracked {}, lost {})\nmedian tracking time: {:.2} ms\nmean tracking time: {:.2} ms\nmedian local mapping time: {:.2} ms per keyframe ({} keyframes)\nmasked keypoints: {:.1}%\nwritten to {}",
             self.frames,
             self.tracked,
             self.lost,
             self.median_ms,
             self.mean_ms,
+            self.local_mapping_median_ms,
+            self.local_mapping_keyframes,
             100.0 * self.masked_share,
             self.out.display()
         ) + &self
@@ -449,12 +455,15 @@ fn run_sequence(
     let ms: Vec<f64> = runner.system.stats().iter().map(|s| s.ms).collect();
     let (median_ms, mean_ms) = median_mean(&ms);
     let n = ms.len();
+    let lm = runner.system.local_mapping_ms();
     Ok(RunSummary {
         frames: n,
         tracked: runner.tracked,
         lost: runner.lost,
         median_ms,
         mean_ms,
+        local_mapping_median_ms: median_mean(&lm).0,
+        local_mapping_keyframes: lm.len(),
         masked_share: if n > 0 {
             runner.masked_share_sum / n as f64
         } else {
