@@ -4,6 +4,7 @@
 #include <cmath>
 #include <queue>
 #include <exception>
+#include <future>
 #include <stdexcept>
 #include <thread>
 
@@ -141,17 +142,14 @@ ORBextractor::ORBextractor(int nfeatures_, float scaleFactor_, int nlevels_, int
                                              cv::ORB::HARRIS_SCORE, PATCH_SIZE));
 }
 
-void ORBextractor::ComputePyramid(const cv::Mat& image) {
+void ORBextractor::ComputePyramidLevel(int level) {
   // Each level resized from the one above, bilinear, at cv::ORB's sizes and with its
   // bit-exact interpolation, so a level holds the pixels cv::ORB's own pyramid holds
   // and a keypoint's descriptor equals cv::ORB::compute's on the whole image.
-  mvImagePyramid.resize(nlevels);
-  mvImagePyramid[0] = image;
-  for (int l = 1; l < nlevels; l++) {
-    const float scale = static_cast<float>(std::pow(static_cast<double>(scaleFactor), l));
-    const cv::Size sz(cvRound(image.cols / scale), cvRound(image.rows / scale));
-    cv::resize(mvImagePyramid[l - 1], mvImagePyramid[l], sz, 0, 0, cv::INTER_LINEAR_EXACT);
-  }
+  const cv::Mat& image = mvImagePyramid[0];
+  const float scale = static_cast<float>(std::pow(static_cast<double>(scaleFactor), level));
+  const cv::Size sz(cvRound(image.cols / scale), cvRound(image.rows / scale));
+  cv::resize(mvImagePyramid[level - 1], mvImagePyramid[level], sz, 0, 0, cv::INTER_LINEAR_EXACT);
 }
 
 float ORBextractor::ICAngle(const cv::Mat& image, cv::Point2f pt) const {
@@ -405,31 +403,49 @@ void ORBextractor::operator()(const cv::Mat& image, std::vector<cv::KeyPoint>& k
                               cv::Mat& descriptors) {
   if (image.empty() || image.type() != CV_8UC1)
     throw std::invalid_argument("ORBextractor: expected a non-empty 8-bit grey image");
-  ComputePyramid(image);
+  mvImagePyramid.assign(nlevels, cv::Mat());
+  mvImagePyramid[0] = image;
   std::vector<std::vector<cv::KeyPoint>> perLevel(nlevels);
-  // Levels are independent once the pyramid exists: the finest two (about half the
-  // pixels) here, the rest on a helper thread, each level with its own cv::ORB so no
-  // object is shared. A plain std::thread, as ORB-SLAM2 runs the right image of a
-  // stereo pair: its start and join are what ThreadSanitizer and the C++ memory model
-  // see, unlike a pool's hand-over. An exception on the helper is rethrown here.
+  // Levels are independent once made: the finest two (about half the pixels) here, the
+  // rest on a helper thread, each level with its own cv::ORB so no object is shared.
+  // The helper also builds the pyramid (each level from the one above) while this
+  // thread works on level 0, which needs none of it, and hands level 1 over as soon as
+  // it exists. A plain std::thread, as ORB-SLAM2 runs the right image of a stereo pair:
+  // its start, the promise and the join are what ThreadSanitizer and the C++ memory
+  // model see, unlike a pool's hand-over. An exception on the helper is rethrown here.
   std::vector<cv::Mat> levelRows(nlevels);
-  auto work = [&](int from, int to) {
-    for (int l = from; l < to; l++) {
-      DetectLevel(l, perLevel[l]);
-      if (!perLevel[l].empty()) ComputeDescriptors(l, perLevel[l], levelRows[l]);
-    }
+  auto work = [&](int l) {
+    DetectLevel(l, perLevel[l]);
+    if (!perLevel[l].empty()) ComputeDescriptors(l, perLevel[l], levelRows[l]);
   };
   const int split = std::min(nlevels, kLevelsOnCaller);
+  std::promise<void> handedOver;  // levels 1 .. split-1 exist
+  std::future<void> handOver = handedOver.get_future();
   std::exception_ptr helperError;
   std::thread helper([&] {
+    bool handed = false;
     try {
-      work(split, nlevels);
+      for (int l = 1; l < nlevels; l++) {
+        ComputePyramidLevel(l);
+        if (l == split - 1) {
+          handedOver.set_value();
+          handed = true;
+        }
+      }
+      if (!handed) {
+        handedOver.set_value();
+        handed = true;
+      }
+      for (int l = split; l < nlevels; l++) work(l);
     } catch (...) {
-      helperError = std::current_exception();
+      if (handed) helperError = std::current_exception();
+      else handedOver.set_exception(std::current_exception());
     }
   });
   try {
-    work(0, split);
+    work(0);
+    handOver.get();
+    for (int l = 1; l < split; l++) work(l);
   } catch (...) {
     helper.join();
     throw;

@@ -49,7 +49,8 @@ class ORBextractor {
   static std::vector<cv::KeyPoint> CellCorners(const cv::Mat& level, int iniThFAST, int minThFAST);
 
  private:
-  void ComputePyramid(const cv::Mat& image);
+  // Level `level` (>= 1) of mvImagePyramid from the level above it.
+  void ComputePyramidLevel(int level);
   void DetectLevel(int level, std::vector<cv::KeyPoint>& keypoints) const;
   std::vector<cv::KeyPoint> DistributeOctTree(const std::vector<cv::KeyPoint>& candidates,
                                               int minX, int maxX, int minY, int maxY,

@@ -262,6 +262,13 @@ int ORBmatcher::SearchByProjection(Frame& F, KeyFrame* kf, const MapPointSet& al
   return nmatches;
 }
 
+// A deviation kept on purpose: keypoints of every octave are searched (each within its
+// own octave), where ORB-SLAM2 takes octave 0 only. Built and measured (static room,
+// lockstep): with octave 0 only the 120-frame room of seed 1 initialised at frame 61
+// instead of before frame 30 (only about 430 of the 2000 initialisation keypoints are
+// at octave 0), though its keyframe ATE on seeds 401-403 (200 frames) was 0.175 /
+// 0.242 / 0.267 cm against 0.175 / 0.301 / 0.268 with every octave: a late start for
+// one better seed.
 int ORBmatcher::SearchForInitialization(const Frame& F1, const Frame& F2, float windowSize,
                                         std::vector<cv::Point2f>& prevMatched,
                                         std::vector<int>& matches12) {
