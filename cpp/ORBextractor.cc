@@ -425,17 +425,10 @@ void ORBextractor::operator()(const cv::Mat& image, std::vector<cv::KeyPoint>& k
   std::thread helper([&] {
     bool handed = false;
     try {
-      for (int l = 1; l < nlevels; l++) {
-        ComputePyramidLevel(l);
-        if (l == split - 1) {
-          handedOver.set_value();
-          handed = true;
-        }
-      }
-      if (!handed) {
-        handedOver.set_value();
-        handed = true;
-      }
+      for (int l = 1; l < split; l++) ComputePyramidLevel(l);
+      handedOver.set_value();
+      handed = true;
+      for (int l = split; l < nlevels; l++) ComputePyramidLevel(l);
       for (int l = split; l < nlevels; l++) work(l);
     } catch (...) {
       if (handed) helperError = std::current_exception();
