@@ -190,7 +190,7 @@ void LocalMapping::ProcessKeyFrame() {
   const auto start = std::chrono::steady_clock::now();
   ProcessNewKeyFrame();
   MapPointCulling();
-  CreateNewMapPoints();
+  const int created = CreateNewMapPoints();
   if (!CheckNewKeyFrames()) SearchInNeighbors();
   {
     std::lock_guard<std::mutex> lock(mMutexNewKFs);
@@ -202,6 +202,7 @@ void LocalMapping::ProcessKeyFrame() {
     KeyFrameCulling();
   }
   if (mpLoopCloser) mpLoopCloser->InsertKeyFrame(mpCurrentKeyFrame);
+  mvKeyFrameNewPoints.push_back(created);
   mvKeyFrameMs.push_back(
       std::chrono::duration<float, std::milli>(std::chrono::steady_clock::now() - start).count());
 }
@@ -209,6 +210,11 @@ void LocalMapping::ProcessKeyFrame() {
 std::vector<float> LocalMapping::KeyFrameMs() {
   std::lock_guard<std::mutex> processing(mMutexProcessing);
   return mvKeyFrameMs;
+}
+
+std::vector<int> LocalMapping::KeyFrameNewPoints() {
+  std::lock_guard<std::mutex> processing(mMutexProcessing);
+  return mvKeyFrameNewPoints;
 }
 
 void LocalMapping::ProcessNewKeyFrame() {
@@ -268,7 +274,7 @@ Eigen::Matrix3d LocalMapping::ComputeF12(KeyFrame* kf1, KeyFrame* kf2) {
   return K1.transpose().inverse() * Skew(t12) * R12 * K2.inverse();
 }
 
-void LocalMapping::CreateNewMapPoints() {
+int LocalMapping::CreateNewMapPoints() {
   KeyFrame* kf1 = mpCurrentKeyFrame;
   const std::vector<KeyFrame*> neighbours = kf1->GetBestCovisibilityKeyFrames(
       mbMonocular ? kTriangulationNeighboursMono : kTriangulationNeighbours);
@@ -278,9 +284,10 @@ void LocalMapping::CreateNewMapPoints() {
   const Eigen::Vector3d tcw1 = T1.block<3, 1>(0, 3), Ow1 = kf1->GetCameraCenter();
   const Camera& c1 = kf1->mCam;
   const float ratioFactor = kScaleConsistency * kf1->mfScaleFactor;
+  int created = 0;
 
   for (size_t n = 0; n < neighbours.size(); n++) {
-    if (n > 0 && CheckNewKeyFrames()) return;
+    if (n > 0 && CheckNewKeyFrames()) return created;
     KeyFrame* kf2 = neighbours[n];
     const Eigen::Vector3d Ow2 = kf2->GetCameraCenter();
     const double baseline = (Ow2 - Ow1).norm();
@@ -292,7 +299,7 @@ void LocalMapping::CreateNewMapPoints() {
     }
     const Eigen::Matrix3d F12 = ComputeF12(kf1, kf2);
     std::vector<std::pair<size_t, size_t>> matches;
-    matcher.SearchForTriangulation(kf1, kf2, F12, matches, false);
+    matcher.SearchForTriangulation(kf1, kf2, F12, matches, false, mbMonocular);
     const Eigen::Matrix4d T2 = kf2->GetPose();
     const Eigen::Matrix3d Rcw2 = T2.block<3, 3>(0, 0), Rwc2 = Rcw2.transpose();
     const Eigen::Vector3d tcw2 = T2.block<3, 1>(0, 3);
@@ -366,8 +373,10 @@ void LocalMapping::CreateNewMapPoints() {
       mp->ComputeDistinctiveDescriptors();
       mp->UpdateNormalAndDepth();
       mlpRecentAddedMapPoints.push_back(mp);
+      created++;
     }
   }
+  return created;
 }
 
 void LocalMapping::SearchInNeighbors() {

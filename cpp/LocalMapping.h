@@ -65,6 +65,9 @@ class LocalMapping {
   // Wall time of each keyframe processed so far (insertion, culling, triangulation,
   // fusion, local BA, keyframe culling), in ms: the local-mapping cost per keyframe.
   std::vector<float> KeyFrameMs();
+  // Map points each processed keyframe triangulated with its neighbours, in the same
+  // order: a map that stops growing (too little parallax, wrong matches) shows here first.
+  std::vector<int> KeyFrameNewPoints();
 
  private:
   bool CheckNewKeyFrames();
@@ -73,7 +76,7 @@ class LocalMapping {
   void ProcessKeyFrame();
   void ProcessNewKeyFrame();
   void MapPointCulling();
-  void CreateNewMapPoints();
+  int CreateNewMapPoints();  // how many it made
   void SearchInNeighbors();
   void KeyFrameCulling();
   Eigen::Matrix3d ComputeF12(KeyFrame* kf1, KeyFrame* kf2);
@@ -83,7 +86,8 @@ class LocalMapping {
   Map* mpMap;
   LoopClosing* mpLoopCloser = nullptr;
   std::mutex mMutexProcessing;  // held while one keyframe is processed
-  std::vector<float> mvKeyFrameMs;  // under mMutexProcessing
+  std::vector<float> mvKeyFrameMs;      // under mMutexProcessing
+  std::vector<int> mvKeyFrameNewPoints;  // under mMutexProcessing
   WorkerErrors mErrors{"local mapping"};
   bool mbStopRequested = false;  // under mMutexNewKFs
   const bool mbMonocular;

@@ -51,6 +51,25 @@ bool CheckDistEpipolarLine(const cv::KeyPoint& kp1, const cv::KeyPoint& kp2,
   if (den == 0) return false;
   return num * num / den < kChi2OneDof * kf2->mvLevelSigma2[kp2.octave];
 }
+
+// Calls fn(indicesA, indicesB) for every vocabulary node both feature vectors have: BoW
+// matching compares descriptors only within a node.
+template <class Fn>
+void ForEachSharedNode(const FeatureVector& a, const FeatureVector& b, Fn fn) {
+  auto ia = a.begin();
+  auto ib = b.begin();
+  while (ia != a.end() && ib != b.end()) {
+    if (ia->first < ib->first) {
+      ia = a.lower_bound(ib->first);
+    } else if (ib->first < ia->first) {
+      ib = b.lower_bound(ia->first);
+    } else {
+      fn(ia->second, ib->second);
+      ++ia;
+      ++ib;
+    }
+  }
+}
 }  // namespace
 
 ORBmatcher::ORBmatcher(float nnratio, bool checkOri) : mfNNratio(nnratio), mbCheckOrientation(checkOri) {}
@@ -323,7 +342,7 @@ int ORBmatcher::SearchForInitialization(const Frame& F1, const Frame& F2, float 
 
 int ORBmatcher::SearchForTriangulation(KeyFrame* kf1, KeyFrame* kf2, const Eigen::Matrix3d& F12,
                                        std::vector<std::pair<size_t, size_t>>& matches,
-                                       bool onlyStereo) {
+                                       bool onlyStereo, bool sameNodeOnly) {
   // Epipole: the centre of kf1 seen from kf2.
   const Eigen::Vector3d C1 = kf1->GetCameraCenter();
   const Eigen::Matrix4d T2w = kf2->GetPose();
@@ -332,44 +351,65 @@ int ORBmatcher::SearchForTriangulation(KeyFrame* kf1, KeyFrame* kf2, const Eigen
   const double ex = kf2->mCam.fx * C2.x() * invz + kf2->mCam.cx;
   const double ey = kf2->mCam.fy * C2.y() * invz + kf2->mCam.cy;
 
-  // A deviation kept on purpose: every unmatched pair is compared, where ORB-SLAM2
-  // compares only descriptors under the same vocabulary node. Built and measured (8
-  // static RGB-D seeds, deterministic): the node search raised the ATE by 4.3% (worse
-  // on 6) and did not shorten local mapping (344 -> 349 and 259 -> 215 ms per keyframe
-  // on two seeds): local BA, not this search, is most of a keyframe's time.
+  // Monocular keyframes compare only descriptors under the same vocabulary node, as
+  // ORB-SLAM2; stereo and RGB-D compare every unmatched pair, a deviation kept on purpose.
+  // Monocular points have no depth to check a wrong match against, and the synthetic
+  // rooms' repeated textures give many: with every pair, lockstep monocular runs on the
+  // `loop` preset (seed 1, 600 frames) triangulated ever fewer points while the camera
+  // turned (about 200 per keyframe down to 5), the pose lost its translation and tracking
+  // was lost at frame 378; with the node search it tracks all 566 frames after
+  // initialisation, and walking_xyz's keyframe APE with motion removal off over held-out
+  // seeds 300-307 fell from 0.50 to 0.34 cm (median; worst seed 1.28 -> 0.63), the same
+  // paths without movers 0.21 -> 0.23, semantic-flow alike (walking_xyz 0.32 -> 0.28,
+  // walking_halfsphere 0.33 -> 0.37). For stereo and RGB-D the node search raised the ATE
+  // by 4.3% (8 static RGB-D seeds, worse on 6).
   const std::vector<MapPoint*> mps1 = kf1->GetMapPointMatches();
   const std::vector<MapPoint*> mps2 = kf2->GetMapPointMatches();
   std::vector<bool> used2(kf2->N, false);
   std::vector<int> match12(kf1->N, -1);
   std::vector<int> rotHist[HISTO_LENGTH];
-  for (int i1 = 0; i1 < kf1->N; i1++) {
-    if (kf1->mvbMasked[i1] || mps1[i1]) continue;
+  // Matches keypoint i1 of kf1 to the best of the kf2 keypoints `candidates` visits.
+  auto matchOne = [&](int i1, auto&& candidates) {
+    if (kf1->mvbMasked[i1] || mps1[i1]) return;
     const bool stereo1 = kf1->mvuRight[i1] >= 0;
-    if (onlyStereo && !stereo1) continue;
+    if (onlyStereo && !stereo1) return;
     const cv::KeyPoint& kp1 = kf1->mvKeysUn[i1];
     const uint8_t* d1 = kf1->mDescriptors.ptr<uint8_t>(i1);
     int bestDist = TH_LOW, bestIdx2 = -1;
-    for (int i2 = 0; i2 < kf2->N; i2++) {
-      if (used2[i2] || kf2->mvbMasked[i2] || mps2[i2]) continue;
+    candidates([&](int i2) {
+      if (used2[i2] || kf2->mvbMasked[i2] || mps2[i2]) return;
       const bool stereo2 = kf2->mvuRight[i2] >= 0;
-      if (onlyStereo && !stereo2) continue;
+      if (onlyStereo && !stereo2) return;
       const int d = DescriptorDistance(d1, kf2->mDescriptors.ptr<uint8_t>(i2));
-      if (d > TH_LOW || d > bestDist) continue;
+      if (d > TH_LOW || d > bestDist) return;
       const cv::KeyPoint& kp2 = kf2->mvKeysUn[i2];
       if (!stereo1 && !stereo2) {
         const double dx = ex - kp2.pt.x, dy = ey - kp2.pt.y;
-        if (dx * dx + dy * dy < kEpipoleDistance2 * kf2->mvScaleFactors[kp2.octave]) continue;
+        if (dx * dx + dy * dy < kEpipoleDistance2 * kf2->mvScaleFactors[kp2.octave]) return;
       }
       if (CheckDistEpipolarLine(kp1, kp2, F12, kf2)) {
         bestIdx2 = i2;
         bestDist = d;
       }
-    }
-    if (bestIdx2 < 0) continue;
+    });
+    if (bestIdx2 < 0) return;
     used2[bestIdx2] = true;
     match12[i1] = bestIdx2;
     if (mbCheckOrientation)
       rotHist[RotationBin(kp1.angle, kf2->mvKeysUn[bestIdx2].angle)].push_back(i1);
+  };
+  if (sameNodeOnly) {
+    ForEachSharedNode(kf1->mFeatVec, kf2->mFeatVec, [&](const auto& in1, const auto& in2) {
+      for (unsigned i1 : in1)
+        matchOne(static_cast<int>(i1), [&](auto&& visit) {
+          for (unsigned i2 : in2) visit(static_cast<int>(i2));
+        });
+    });
+  } else {
+    for (int i1 = 0; i1 < kf1->N; i1++)
+      matchOne(i1, [&](auto&& visit) {
+        for (int i2 = 0; i2 < kf2->N; i2++) visit(i2);
+      });
   }
   if (mbCheckOrientation) DropRotationOutliers(rotHist, [&](int idx) { match12[idx] = -1; });
   matches.clear();
@@ -475,25 +515,6 @@ int BestKeyPointFor(KeyFrame* kf, MapPoint* mp, const Eigen::Vector3d& p3Dc, flo
     }
   }
   return bestIdx;
-}
-
-// Calls fn(indicesA, indicesB) for every vocabulary node both feature vectors have: BoW
-// matching compares descriptors only within a node.
-template <class Fn>
-void ForEachSharedNode(const FeatureVector& a, const FeatureVector& b, Fn fn) {
-  auto ia = a.begin();
-  auto ib = b.begin();
-  while (ia != a.end() && ib != b.end()) {
-    if (ia->first < ib->first) {
-      ia = a.lower_bound(ib->first);
-    } else if (ib->first < ia->first) {
-      ib = b.lower_bound(ia->first);
-    } else {
-      fn(ia->second, ib->second);
-      ++ia;
-      ++ib;
-    }
-  }
 }
 
 // Seen from Ow, within 60 degrees of the point's mean viewing direction (ORB-SLAM2).

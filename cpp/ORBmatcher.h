@@ -70,9 +70,11 @@ class ORBmatcher {
   // ORB-SLAM2's own late start on such scenes (about 2.5 s) is the same effect.
   int SearchForInitialization(const Frame& F1, const Frame& F2, float windowSize,
                               std::vector<cv::Point2f>& prevMatched, std::vector<int>& matches12);
-  // Unmatched keypoints of two keyframes consistent with the fundamental matrix F12.
+  // Unmatched keypoints of two keyframes consistent with the fundamental matrix F12;
+  // sameNodeOnly: only pairs under the same vocabulary node (ORB-SLAM2's; monocular).
   int SearchForTriangulation(KeyFrame* kf1, KeyFrame* kf2, const Eigen::Matrix3d& F12,
-                             std::vector<std::pair<size_t, size_t>>& matches, bool onlyStereo);
+                             std::vector<std::pair<size_t, size_t>>& matches, bool onlyStereo,
+                             bool sameNodeOnly);
   // Projects map points into a keyframe; merges with or adds to what it finds there.
   int Fuse(KeyFrame* kf, const std::vector<MapPoint*>& mapPoints, float th = 3.0f);
   // Loop fusion through the corrected similarity Scw: where kf already has a point,

@@ -154,6 +154,8 @@ std::size_t System::GetWorkerErrorCount() const {
 
 std::vector<float> System::GetLocalMappingMs() const { return mpLocalMapper->KeyFrameMs(); }
 
+std::vector<int> System::GetLocalMappingNewPoints() const { return mpLocalMapper->KeyFrameNewPoints(); }
+
 std::vector<StampedPose> System::GetKeyFrameTrajectory() {
   std::lock_guard<std::mutex> lock(mpMap->mMutexMapUpdate);
   std::vector<StampedPose> out;

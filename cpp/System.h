@@ -61,6 +61,8 @@ class System {
   std::size_t GetWorkerErrorCount() const;
   // Local mapping's wall time per keyframe processed, ms (LocalMapping::KeyFrameMs).
   std::vector<float> GetLocalMappingMs() const;
+  // Map points triangulated per keyframe processed (LocalMapping::KeyFrameNewPoints).
+  std::vector<int> GetLocalMappingNewPoints() const;
 
   // Every input frame, through its reference keyframe (walking the spanning tree for
   // culled ones); lost frames repeat the last pose and are flagged.

@@ -400,7 +400,8 @@ impl System {
     /// `stats.json`: `{"frames": [one object per frame], "loops": [one per closed loop],
     /// "worker_error_count": n, "worker_errors": [the first n the worker threads caught],
     /// "moving_map_points_culled": n, "local_mapping_ms": [wall time of each keyframe
-    /// local mapping processed]}`.
+    /// local mapping processed], "local_mapping_new_points": [map points each of them
+    /// triangulated]}`.
     pub fn save_stats(&mut self, path: &Path) -> Result<(), SlamError> {
         let io = |source| SlamError::Io {
             path: path.to_path_buf(),
@@ -415,6 +416,7 @@ impl System {
             worker_errors,
             moving_map_points_culled: self.stats.iter().map(|f| u64::from(f.moving_culled)).sum(),
             local_mapping_ms: self.inner.local_mapping_ms(),
+            local_mapping_new_points: self.inner.local_mapping_new_points(),
         };
         let text = serde_json::to_string_pretty(&stats).map_err(|e| io(e.into()))?;
         std::fs::write(path, text + "\n").map_err(io)
@@ -460,6 +462,7 @@ struct RunStats<'a> {
     worker_errors: Vec<String>,
     moving_map_points_culled: u64,
     local_mapping_ms: Vec<f32>,
+    local_mapping_new_points: Vec<u32>,
 }
 
 /// ORB-SLAM2's output file names.

@@ -1,7 +1,8 @@
 //! End-to-end monocular tracking on `sfgslam synth tum` sequences (the colour images of
 //! `rgb.txt` only): initialisation time, the Sim(3)-aligned keyframe ATE (monocular scale
-//! is arbitrary), masks from the epipolar residual on walking people, determinism, and
-//! the errors of a system used with the wrong input.
+//! is arbitrary), masks from the epipolar residual on walking people, determinism, a
+//! loop closed round the `wide_loop` preset, and the errors of a system used with the
+//! wrong input.
 
 #[path = "support/ate.rs"]
 mod ate;
@@ -130,6 +131,50 @@ fn epipolar_masks_on_walking_people_lower_the_error() {
         sf.ate,
         off.ate
     );
+}
+
+/// The wide loop: one lap (15 s at 0.6 m radius) and a quarter lap on, so the camera sees
+/// the views the map began with again.
+const WIDE_LOOP_FRAMES: usize = 450;
+const WIDE_LOOP_LAP_S: f64 = WIDE_LOOP_FRAMES as f64 / 30.0 / 1.25;
+const MAX_WIDE_LOOP_ATE_M: f64 = 0.01;
+
+#[test]
+fn a_monocular_loop_closes_round_the_wide_loop() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = sequence(dir.path(), TumPreset::WideLoop, WIDE_LOOP_FRAMES, 3);
+    let out = dir.path().join("out");
+    let r = run(&seq, Variant::Off, true, &out);
+    let first = r.first_ok.expect("never initialised");
+    // Monocular tracking holds all the way round (the map keeps growing while it turns).
+    assert_eq!(
+        r.summary.tracked,
+        WIDE_LOOP_FRAMES - first,
+        "{:?}",
+        r.summary
+    );
+    let stats = std::fs::read_to_string(out.join("stats.json")).unwrap();
+    let stats: serde_json::Value = serde_json::from_str(&stats).unwrap();
+    let start = stats["frames"][0]["stamp"].as_f64().unwrap();
+    let loops = stats["loops"].as_array().unwrap();
+    assert!(!loops.is_empty(), "no loop closed");
+    // It closes back on the lap's first keyframes, once the camera has come round.
+    let l = &loops[0];
+    let (at, to) = (
+        l["stamp"].as_f64().unwrap(),
+        l["loop_stamp"].as_f64().unwrap(),
+    );
+    assert!(
+        at - start > WIDE_LOOP_LAP_S,
+        "closed at {:.1} s",
+        at - start
+    );
+    assert!(
+        to - start < 0.25 * WIDE_LOOP_LAP_S,
+        "closed on {:.1} s",
+        to - start
+    );
+    assert!(r.ate <= MAX_WIDE_LOOP_ATE_M, "keyframe ATE {} m", r.ate);
 }
 
 #[test]

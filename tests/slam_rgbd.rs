@@ -105,6 +105,15 @@ fn static_room_is_tracked_to_the_centimetre() {
     );
     assert_eq!(lm.len(), r.summary.local_mapping_keyframes);
     assert!(lm.iter().all(|v| v.as_f64().is_some_and(|ms| ms > 0.0)));
+    // And the map points each of them triangulated: the moving camera keeps adding some.
+    let created = stats["local_mapping_new_points"].as_array().unwrap();
+    assert_eq!(created.len(), lm.len());
+    let total: u64 = created.iter().filter_map(|v| v.as_u64()).sum();
+    assert!(
+        total > 0,
+        "no map point triangulated in {} keyframes",
+        created.len()
+    );
     assert!(dir
         .path()
         .join("out-static/KeyFrameTrajectory.txt")

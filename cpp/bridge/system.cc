@@ -96,6 +96,12 @@ rust::Vec<float> SlamSystem::local_mapping_ms() const {
   return out;
 }
 
+rust::Vec<uint32_t> SlamSystem::local_mapping_new_points() const {
+  rust::Vec<uint32_t> out;
+  for (int n : system.GetLocalMappingNewPoints()) out.push_back(static_cast<uint32_t>(n));
+  return out;
+}
+
 rust::Vec<StampedPose> SlamSystem::camera_trajectory() { return Convert(system.GetCameraTrajectory()); }
 
 rust::Vec<LoopClosure> SlamSystem::loop_closures() {

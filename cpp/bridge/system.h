@@ -31,6 +31,7 @@ class SlamSystem {
   rust::Vec<rust::String> worker_errors();
   uint64_t worker_error_count() const;
   rust::Vec<float> local_mapping_ms() const;
+  rust::Vec<uint32_t> local_mapping_new_points() const;
   rust::Vec<StampedPose> camera_trajectory();
   rust::Vec<StampedPose> keyframe_trajectory();
   rust::Vec<LoopClosure> loop_closures();

@@ -106,6 +106,8 @@ pub mod ffi {
         fn worker_error_count(self: &SlamSystem) -> u64;
         /// Local mapping's wall time per keyframe processed so far, ms.
         fn local_mapping_ms(self: &SlamSystem) -> Vec<f32>;
+        /// Map points each processed keyframe triangulated, in the same order.
+        fn local_mapping_new_points(self: &SlamSystem) -> Vec<u32>;
         /// One pose per input frame (lost frames repeat the last pose, flagged).
         fn camera_trajectory(self: Pin<&mut SlamSystem>) -> Vec<StampedPose>;
         /// The keyframes in the map, by id.

@@ -88,6 +88,26 @@ const LOOP_YAW_RATE: f64 = 0.6;
 /// Highest speed of the `loop` preset (m/s) and the largest loop radius (m, fits the room).
 const LOOP_SPEED: f64 = 0.3;
 const LOOP_MAX_RADIUS: f64 = 0.5;
+/// The `wide_loop` preset's largest radius (m) and its centre, the middle of the room (its
+/// walls stay 1.8 m or more from the camera).
+const WIDE_LOOP_MAX_RADIUS: f64 = 1.0;
+const WIDE_LOOP_CENTRE: [f64; 3] = [0.0, -0.2, 1.35];
+/// How far (share of a lap) the `wide_loop` camera goes on past its start: a monocular map
+/// begins a second or two in, so the lap's first views alone would give it nothing to
+/// close the loop on.
+const WIDE_LOOP_OVERRUN: f64 = 0.25;
+
+/// The loop presets' yaw at `phase` (0 .. 2 pi) of a loop lasting `duration` seconds: one
+/// full turn, or, too short for one at a hand-held rate, a turn away and back.
+fn loop_yaw(phase: f64, duration: f64) -> f64 {
+    let full_turn = 2.0 * PI / LOOP_YAW_RATE;
+    if duration >= full_turn {
+        phase
+    } else {
+        let amplitude = (LOOP_YAW_RATE * duration / PI).min(PI);
+        amplitude * 0.5 * (1.0 - phase.cos())
+    }
+}
 
 /// Camera pose of a TUM preset at time `t`; `duration` is the time of the last frame
 /// (the `loop` preset returns to its start pose then).
@@ -149,15 +169,18 @@ pub fn tum_pose(preset: TumPreset, t: f64, duration: f64) -> Pose {
             let radius = (LOOP_SPEED * duration / (2.0 * PI)).min(LOOP_MAX_RADIUS);
             let centre = Vector3::new(0.0, -0.8, 1.35);
             let pos = centre + radius * Vector3::new(phase.sin(), -phase.cos(), 0.0);
-            let full_turn = 2.0 * PI / LOOP_YAW_RATE;
-            let yaw = if duration >= full_turn {
-                phase
-            } else {
-                // Too short for a full turn at a hand-held rate: turn away and back.
-                let amplitude = (LOOP_YAW_RATE * duration / PI).min(PI);
-                amplitude * 0.5 * (1.0 - phase.cos())
-            };
-            yaw_tilt_roll(pos, yaw, 0.15, 0.0)
+            yaw_tilt_roll(pos, loop_yaw(phase, duration), 0.15, 0.0)
+        }
+        TumPreset::WideLoop => {
+            // One turn at walking pace, then on past the start; looking outwards, so that
+            // the nearer walls give the sideways motion parallax.
+            let lap = duration.max(1.0 / TUM_FPS) / (1.0 + WIDE_LOOP_OVERRUN);
+            let phase = 2.0 * PI * (t / lap);
+            let radius = (LOOP_SPEED * lap / (2.0 * PI)).min(WIDE_LOOP_MAX_RADIUS);
+            let outward = Vector3::new(phase.sin(), -phase.cos(), 0.0);
+            let pos = Vector3::from(WIDE_LOOP_CENTRE) + radius * outward;
+            // yaw_tilt_roll's yaw 0 looks along +y; outward at phase 0 is -y.
+            yaw_tilt_roll(pos, loop_yaw(phase, lap) + PI, 0.15, 0.0)
         }
     }
 }
@@ -252,14 +275,20 @@ mod tests {
     }
 
     #[test]
-    fn loop_returns_to_its_start() {
-        for duration in [2.0, 4.0, 12.0] {
-            let a = tum_pose(TumPreset::Loop, 0.0, duration);
-            let b = tum_pose(TumPreset::Loop, duration, duration);
-            let mid = tum_pose(TumPreset::Loop, duration / 2.0, duration);
-            assert!((a.translation.vector - b.translation.vector).norm() < 1e-9);
-            assert!(a.rotation.angle_to(&b.rotation) < 1e-9);
-            assert!(a.rotation.angle_to(&mid.rotation) > 0.3);
+    fn loops_return_to_their_start() {
+        for (preset, overrun) in [
+            (TumPreset::Loop, 0.0),
+            (TumPreset::WideLoop, WIDE_LOOP_OVERRUN),
+        ] {
+            for duration in [2.0, 4.0, 12.0] {
+                let lap = duration / (1.0 + overrun);
+                let a = tum_pose(preset, 0.0, duration);
+                let b = tum_pose(preset, lap, duration);
+                let mid = tum_pose(preset, lap / 2.0, duration);
+                assert!((a.translation.vector - b.translation.vector).norm() < 1e-9);
+                assert!(a.rotation.angle_to(&b.rotation) < 1e-9);
+                assert!(a.rotation.angle_to(&mid.rotation) > 0.3);
+            }
         }
     }
 

@@ -87,10 +87,16 @@ pub enum TumPreset {
     /// (Last in the enum: the image noise is seeded by the variant's index, so the other
     /// presets keep their bytes.)
     WalkingVaried,
+    /// Static scene; the camera walks a wide loop (up to 1 m radius, twice the `loop`
+    /// preset's) through the room's middle, looking outwards and turning with it, back to
+    /// its start pose and a quarter lap on: translation enough for a monocular map all the
+    /// way round, and the first views seen again after the map has begun.
+    /// (After `WalkingVaried`, for the same reason.)
+    WideLoop,
 }
 
 impl TumPreset {
-    pub const ALL: [TumPreset; 8] = [
+    pub const ALL: [TumPreset; 9] = [
         TumPreset::Static,
         TumPreset::SittingXyz,
         TumPreset::WalkingXyz,
@@ -99,6 +105,7 @@ impl TumPreset {
         TumPreset::WalkingHalfsphere,
         TumPreset::Loop,
         TumPreset::WalkingVaried,
+        TumPreset::WideLoop,
     ];
 
     pub fn name(self) -> &'static str {
@@ -111,6 +118,7 @@ impl TumPreset {
             TumPreset::WalkingHalfsphere => "walking_halfsphere",
             TumPreset::Loop => "loop",
             TumPreset::WalkingVaried => "walking_varied",
+            TumPreset::WideLoop => "wide_loop",
         }
     }
 

@@ -375,7 +375,7 @@ pub fn build(preset: TumPreset, seed: u64) -> World {
         v
     };
     match preset {
-        TumPreset::Static | TumPreset::Loop => {}
+        TumPreset::Static | TumPreset::Loop | TumPreset::WideLoop => {}
         TumPreset::SittingXyz => {
             for (i, (x, y)) in [(-0.45, 1.5), (0.8, 1.45)].into_iter().enumerate() {
                 let pose = yawed(x, y, 0.0, PI + 0.3 * (i as f64 - 0.5));
