@@ -202,19 +202,14 @@ void LocalMapping::ProcessKeyFrame() {
     KeyFrameCulling();
   }
   if (mpLoopCloser) mpLoopCloser->InsertKeyFrame(mpCurrentKeyFrame);
-  mvKeyFrameNewPoints.push_back(created);
-  mvKeyFrameMs.push_back(
-      std::chrono::duration<float, std::milli>(std::chrono::steady_clock::now() - start).count());
+  mvKeyFramesDone.push_back(
+      {std::chrono::duration<float, std::milli>(std::chrono::steady_clock::now() - start).count(),
+       created});
 }
 
-std::vector<float> LocalMapping::KeyFrameMs() {
+std::vector<KeyFrameWork> LocalMapping::KeyFramesDone() {
   std::lock_guard<std::mutex> processing(mMutexProcessing);
-  return mvKeyFrameMs;
-}
-
-std::vector<int> LocalMapping::KeyFrameNewPoints() {
-  std::lock_guard<std::mutex> processing(mMutexProcessing);
-  return mvKeyFrameNewPoints;
+  return mvKeyFramesDone;
 }
 
 void LocalMapping::ProcessNewKeyFrame() {

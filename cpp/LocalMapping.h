@@ -22,6 +22,14 @@ class LoopClosing;
 class Map;
 class MapPoint;
 
+// What local mapping did with one keyframe: its wall time in ms (insertion, culling,
+// triangulation, fusion, local BA, keyframe culling), and the map points it triangulated
+// with its neighbours (a map that stops growing shows there first).
+struct KeyFrameWork {
+  float ms;
+  int newPoints;
+};
+
 class LocalMapping {
  public:
   // `monocular`: keyframes without depth (ORB-SLAM2's mbMonocular rules).
@@ -62,12 +70,8 @@ class LocalMapping {
   // What the worker caught (see WorkerErrors.h).
   std::vector<std::string> Errors() const { return mErrors.Messages(); }
   std::size_t ErrorCount() const { return mErrors.Count(); }
-  // Wall time of each keyframe processed so far (insertion, culling, triangulation,
-  // fusion, local BA, keyframe culling), in ms: the local-mapping cost per keyframe.
-  std::vector<float> KeyFrameMs();
-  // Map points each processed keyframe triangulated with its neighbours, in the same
-  // order: a map that stops growing (too little parallax, wrong matches) shows here first.
-  std::vector<int> KeyFrameNewPoints();
+  // One entry per keyframe processed so far, in processing order.
+  std::vector<KeyFrameWork> KeyFramesDone();
 
  private:
   bool CheckNewKeyFrames();
@@ -86,8 +90,7 @@ class LocalMapping {
   Map* mpMap;
   LoopClosing* mpLoopCloser = nullptr;
   std::mutex mMutexProcessing;  // held while one keyframe is processed
-  std::vector<float> mvKeyFrameMs;      // under mMutexProcessing
-  std::vector<int> mvKeyFrameNewPoints;  // under mMutexProcessing
+  std::vector<KeyFrameWork> mvKeyFramesDone;  // under mMutexProcessing
   WorkerErrors mErrors{"local mapping"};
   bool mbStopRequested = false;  // under mMutexNewKFs
   const bool mbMonocular;

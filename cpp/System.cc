@@ -152,9 +152,9 @@ std::size_t System::GetWorkerErrorCount() const {
   return mpLocalMapper->ErrorCount() + mpLoopCloser->ErrorCount();
 }
 
-std::vector<float> System::GetLocalMappingMs() const { return mpLocalMapper->KeyFrameMs(); }
-
-std::vector<int> System::GetLocalMappingNewPoints() const { return mpLocalMapper->KeyFrameNewPoints(); }
+std::vector<KeyFrameWork> System::GetLocalMappingWork() const {
+  return mpLocalMapper->KeyFramesDone();
+}
 
 std::vector<StampedPose> System::GetKeyFrameTrajectory() {
   std::lock_guard<std::mutex> lock(mpMap->mMutexMapUpdate);

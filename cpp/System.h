@@ -10,13 +10,13 @@
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
+#include "LocalMapping.h"
 #include "LoopClosing.h"
 #include "Tracking.h"
 
 namespace sfgslam {
 
 class KeyFrameDatabase;
-class LocalMapping;
 class Map;
 class ORBVocabulary;
 
@@ -59,10 +59,8 @@ class System {
   std::vector<std::string> GetWorkerErrors() const;
   // How many exceptions the workers caught in all (GetWorkerErrors keeps the first).
   std::size_t GetWorkerErrorCount() const;
-  // Local mapping's wall time per keyframe processed, ms (LocalMapping::KeyFrameMs).
-  std::vector<float> GetLocalMappingMs() const;
-  // Map points triangulated per keyframe processed (LocalMapping::KeyFrameNewPoints).
-  std::vector<int> GetLocalMappingNewPoints() const;
+  // Local mapping's time and new map points per keyframe processed (LocalMapping::KeyFramesDone).
+  std::vector<KeyFrameWork> GetLocalMappingWork() const;
 
   // Every input frame, through its reference keyframe (walking the spanning tree for
   // culled ones); lost frames repeat the last pose and are flagged.

@@ -329,9 +329,9 @@ impl System {
     /// Local mapping's wall time per keyframe processed so far (ms), in processing order.
     pub fn local_mapping_ms(&self) -> Vec<f64> {
         self.inner
-            .local_mapping_ms()
+            .local_mapping_work()
             .into_iter()
-            .map(f64::from)
+            .map(|w| f64::from(w.ms))
             .collect()
     }
 
@@ -409,14 +409,15 @@ impl System {
         };
         let loops = self.loop_closures();
         let worker_errors = self.worker_errors();
+        let work = self.inner.local_mapping_work();
         let stats = RunStats {
             frames: &self.stats,
             loops,
             worker_error_count: self.inner.worker_error_count(),
             worker_errors,
             moving_map_points_culled: self.stats.iter().map(|f| u64::from(f.moving_culled)).sum(),
-            local_mapping_ms: self.inner.local_mapping_ms(),
-            local_mapping_new_points: self.inner.local_mapping_new_points(),
+            local_mapping_ms: work.iter().map(|w| w.ms).collect(),
+            local_mapping_new_points: work.iter().map(|w| w.new_points).collect(),
         };
         let text = serde_json::to_string_pretty(&stats).map_err(|e| io(e.into()))?;
         std::fs::write(path, text + "\n").map_err(io)

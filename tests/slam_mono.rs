@@ -15,7 +15,7 @@ use sfgslam::motion::Variant;
 use sfgslam::settings::Settings;
 use sfgslam::slam::run::{run_mono_tum, RunOptions, RunSummary};
 use sfgslam::slam::{Sensor, SlamConfig, SlamError, System, TrackingState, Vocabulary};
-use sfgslam::synth::{render_tum, TumPreset};
+use sfgslam::synth::{render_tum, TumPreset, TUM_FPS, WIDE_LOOP_OVERRUN};
 use sfgslam::trajectory::Trajectory;
 
 /// The acceptance's bounds: initialised within the first 30 frames, Sim(3)-aligned
@@ -133,10 +133,10 @@ fn epipolar_masks_on_walking_people_lower_the_error() {
     );
 }
 
-/// The wide loop: one lap (15 s at 0.6 m radius) and a quarter lap on, so the camera sees
+/// The wide loop: one lap (12 s at 0.57 m radius) and a quarter lap on, so the camera sees
 /// the views the map began with again.
 const WIDE_LOOP_FRAMES: usize = 450;
-const WIDE_LOOP_LAP_S: f64 = WIDE_LOOP_FRAMES as f64 / 30.0 / 1.25;
+const WIDE_LOOP_LAP_S: f64 = WIDE_LOOP_FRAMES as f64 / TUM_FPS / (1.0 + WIDE_LOOP_OVERRUN);
 const MAX_WIDE_LOOP_ATE_M: f64 = 0.01;
 
 #[test]

@@ -90,15 +90,10 @@ rust::Vec<rust::String> SlamSystem::worker_errors() {
 
 uint64_t SlamSystem::worker_error_count() const { return system.GetWorkerErrorCount(); }
 
-rust::Vec<float> SlamSystem::local_mapping_ms() const {
-  rust::Vec<float> out;
-  for (float ms : system.GetLocalMappingMs()) out.push_back(ms);
-  return out;
-}
-
-rust::Vec<uint32_t> SlamSystem::local_mapping_new_points() const {
-  rust::Vec<uint32_t> out;
-  for (int n : system.GetLocalMappingNewPoints()) out.push_back(static_cast<uint32_t>(n));
+rust::Vec<LocalMappingWork> SlamSystem::local_mapping_work() const {
+  rust::Vec<LocalMappingWork> out;
+  for (const auto& w : system.GetLocalMappingWork())
+    out.push_back(LocalMappingWork{w.ms, static_cast<uint32_t>(w.newPoints)});
   return out;
 }
 

@@ -15,6 +15,7 @@ struct SystemConfig;
 struct TrackOutput;
 struct StampedPose;
 struct LoopClosure;
+struct LocalMappingWork;
 
 class SlamSystem {
  public:
@@ -30,8 +31,7 @@ class SlamSystem {
   void shutdown();
   rust::Vec<rust::String> worker_errors();
   uint64_t worker_error_count() const;
-  rust::Vec<float> local_mapping_ms() const;
-  rust::Vec<uint32_t> local_mapping_new_points() const;
+  rust::Vec<LocalMappingWork> local_mapping_work() const;
   rust::Vec<StampedPose> camera_trajectory();
   rust::Vec<StampedPose> keyframe_trajectory();
   rust::Vec<LoopClosure> loop_closures();

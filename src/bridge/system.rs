@@ -49,6 +49,14 @@ pub mod ffi {
         matches: u32,
     }
 
+    /// What local mapping did with one keyframe: its wall time (ms) and the map points it
+    /// triangulated.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    struct LocalMappingWork {
+        ms: f32,
+        new_points: u32,
+    }
+
     /// A stamped camera-to-world pose (row-major 4x4).
     #[derive(Debug, Clone, Copy, PartialEq)]
     struct StampedPose {
@@ -104,10 +112,8 @@ pub mod ffi {
         fn worker_errors(self: Pin<&mut SlamSystem>) -> Vec<String>;
         /// How many exceptions the workers caught in all (`worker_errors` keeps the first).
         fn worker_error_count(self: &SlamSystem) -> u64;
-        /// Local mapping's wall time per keyframe processed so far, ms.
-        fn local_mapping_ms(self: &SlamSystem) -> Vec<f32>;
-        /// Map points each processed keyframe triangulated, in the same order.
-        fn local_mapping_new_points(self: &SlamSystem) -> Vec<u32>;
+        /// Local mapping's work per keyframe processed so far, in processing order.
+        fn local_mapping_work(self: &SlamSystem) -> Vec<LocalMappingWork>;
         /// One pose per input frame (lost frames repeat the last pose, flagged).
         fn camera_trajectory(self: Pin<&mut SlamSystem>) -> Vec<StampedPose>;
         /// The keyframes in the map, by id.

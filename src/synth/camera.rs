@@ -95,7 +95,7 @@ const WIDE_LOOP_CENTRE: [f64; 3] = [0.0, -0.2, 1.35];
 /// How far (share of a lap) the `wide_loop` camera goes on past its start: a monocular map
 /// begins a second or two in, so the lap's first views alone would give it nothing to
 /// close the loop on.
-const WIDE_LOOP_OVERRUN: f64 = 0.25;
+pub const WIDE_LOOP_OVERRUN: f64 = 0.25;
 
 /// The loop presets' yaw at `phase` (0 .. 2 pi) of a loop lasting `duration` seconds: one
 /// full turn, or, too short for one at a hand-held rate, a turn away and back.

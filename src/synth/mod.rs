@@ -55,6 +55,7 @@ use std::str::FromStr;
 
 pub use camera::{
     Intrinsics, KITTI_BASELINE, KITTI_BF, KITTI_FPS, KITTI_INTRINSICS, TUM_FPS, TUM_INTRINSICS,
+    WIDE_LOOP_OVERRUN,
 };
 pub use kitti::{render_kitti, KittiFrame, KittiScene};
 pub use output::preview;
