@@ -72,6 +72,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 gray: &gray[i],
                 flow: Some((&flow, 1.0)),
                 flow_mask: Some(&fm),
+                depth: Some(&depth),
                 dt: 1.0 / 30.0,
             };
             tracker.apply(None, &mut dec, &mut mask, &evidence, &config);

@@ -252,6 +252,7 @@ fn monocular_walking_xyz_masks_follow_the_walkers() {
         release_s: 0.0,
         max_carry_frames: 0,
         unknown_movers: false,
+        extend_movers: false,
     };
     let fresh = score_with(
         &summary,

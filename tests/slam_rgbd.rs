@@ -216,6 +216,8 @@ fn masking_walking_people_cuts_the_error() {
     );
     assert!(sem.summary.masked_share > 0.05, "{:?}", sem.summary);
     assert_eq!(off.summary.masked_share, 0.0);
+    // Neither waits for flow: `semantic` needs none, `off` no mask.
+    assert_eq!((sem.summary.unsettled, off.summary.unsettled), (0, 0));
     assert!(
         2.0 * sem.ate <= off.ate,
         "semantic {} m vs off {} m",
@@ -401,6 +403,11 @@ fn map_points_carried_off_by_movers_are_culled_and_still_ones_are_not() {
     );
     let culled = moving_culled(dir.path(), "varied");
     assert!(culled >= 5, "{culled} map points culled as moving");
+    // Tracking starts on the first settled mask: frame 3, the first 3-frame flow pair
+    // (the ground-truth instances come with every frame).
+    assert_eq!(varied.summary.unsettled, 3, "{:?}", varied.summary);
+    assert_eq!(varied.summary.frames, 150);
+    assert_eq!(varied.camera.lines().count(), 147);
     assert!(varied.ate < 0.02, "ATE {} m", varied.ate);
     run(
         dir.path(),

@@ -126,6 +126,17 @@ pub struct MotionArgs {
     /// movable instance (a pushed chair, a carried box).
     #[arg(long, value_enum, default_value_t = UnknownMovers::Auto)]
     pub unknown_movers: UnknownMovers,
+    /// Grow masked movers through the moving cluster at their depth where their instance
+    /// masks stop short (the embedded segmenter cuts people short); metric depth only
+    /// (RGB-D, stereo). `false`: the instance masks as they are.
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    pub extend_movers: bool,
+    /// SLAM runs: start tracking at the first frame whose mask rests on its full
+    /// evidence (a flow pair of the whole baseline, the networks run with flow: the 4th
+    /// frame at 30 Hz by default), so that the map is not built on a person the detector
+    /// missed; `false`: from the first frame, as ORB-SLAM2.
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    pub settle: bool,
     /// Lower the 2-means split to this many robust sigmas of the static scene's residual
     /// above its median, so that one large mover does not hide a smaller one (0: the
     /// paper's max-normalised 2-means alone).
@@ -184,6 +195,8 @@ impl Default for MotionArgs {
             hold: DEFAULT_RELEASE_S,
             carry: DEFAULT_CARRY_S,
             unknown_movers: UnknownMovers::Auto,
+            extend_movers: true,
+            settle: true,
             noise_sigmas: DEFAULT_NOISE_SIGMAS,
             infer_threads: 2,
             person_fallback: PersonFallbackKind::default(),
@@ -314,6 +327,7 @@ impl MotionArgs {
             release_s: self.hold.max(0.0),
             max_carry_frames: (self.carry.max(0.0) * fps).round().min(f64::from(u16::MAX)) as u16,
             unknown_movers: config.unknown_movers,
+            extend_movers: self.extend_movers,
         };
         let mut removal =
             MotionRemoval::new(config, k, depth, self.flow_direction, gap, segmenter, flow)?

@@ -294,6 +294,8 @@ pub enum Source {
     Carried,
     /// Found by the flow alone, outside every movable instance.
     Unknown,
+    /// The moving cluster around a masked mover, beyond what its instance mask covers.
+    Extended,
 }
 
 /// The decision about one instance (eq. 6).

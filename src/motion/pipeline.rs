@@ -132,6 +132,11 @@ pub struct MaskOutput {
     pub stages: StageTimes,
     /// The instance networks ran on this frame (else its instances were carried).
     pub segmented: bool,
+    /// The mask rests on its full evidence: a flow pair of the whole baseline and, where
+    /// the variant uses instances, the networks run on a frame with flow (this one or an
+    /// earlier one). Before that, at the start of a sequence, a person the detector
+    /// misses has nothing to mask them: see `slam::run`, which starts tracking here.
+    pub settled: bool,
 }
 
 impl MaskOutput {
@@ -210,6 +215,8 @@ pub struct MotionRemoval {
     schedule: SegmentSchedule,
     /// The last frame's instances (detected or carried), for the frames between.
     last_instances: Option<InstanceMap>,
+    /// A mask so far rested on its full evidence ([`MaskOutput::settled`]).
+    settled: bool,
 }
 
 /// How many times smaller than the frame the per-pixel stages run by default (see
@@ -358,6 +365,7 @@ impl MotionRemoval {
             last_stamp: None,
             schedule: SegmentSchedule::every(1),
             last_instances: None,
+            settled: false,
         })
     }
 
@@ -479,6 +487,7 @@ impl MotionRemoval {
         let mut stages = StageTimes::default();
         let (w, h) = work.gray.dimensions();
         let s = self.downscale;
+        let mut full_pair = !self.config.variant.needs_flow();
         // The flow first: between the networks' frames it carries the last instances.
         let flow = match (partner, &mut self.flow) {
             (Some(other), Some(estimator)) if self.config.variant.needs_flow() => {
@@ -494,6 +503,7 @@ impl MotionRemoval {
                 // Frames between the pair: the flow over one frame is flow / frames.
                 let frames = frame.index as f64 - other.index as f64;
                 let per_frame = (frames != 0.0).then_some((1.0 / frames) as f32);
+                full_pair = frames.abs() >= self.gap as f64;
                 Some((other, flow, per_frame))
             }
             _ => None,
@@ -523,9 +533,10 @@ impl MotionRemoval {
         let movable = self.movable_pixels(instances.as_ref(), w, h);
         let mut flow_m = None;
         let mut motion = None;
+        let mut depth_used = None;
         if let Some((other, field, _)) = &flow {
             let residual_start = Instant::now();
-            let (mut residual, m) = self.residual(
+            let (mut residual, m, depth) = self.residual(
                 work,
                 &frame.rgb,
                 other.depth.as_ref(),
@@ -538,8 +549,14 @@ impl MotionRemoval {
             }
             stages.residual = ms_since(residual_start);
             motion = m;
+            // Metric depth only: a depth network's scale is free (see `motion::tracks`).
+            depth_used = depth.filter(|_| self.depth_source != DepthSource::Estimated);
             flow_m = Some(flow_mask(&residual, &self.config, movable.as_deref()));
         }
+        let variant = self.config.variant;
+        let seen = !variant.needs_instances()
+            || (segmented && (flow_m.is_some() || !variant.needs_flow()));
+        self.settled |= full_pair && seen;
         if segmented {
             let spacing = self.segmenter.as_ref().map_or(1, |s| s.spacing());
             self.schedule.ran(agreed, spacing);
@@ -577,6 +594,7 @@ impl MotionRemoval {
                 gray: &work.gray,
                 flow: flow.as_ref().map(|(f, s)| (f, *s)),
                 flow_mask: flow_m.as_ref(),
+                depth: depth_used.as_ref(),
                 dt,
             };
             let unexplained = self.tracker.apply(
@@ -617,6 +635,7 @@ impl MotionRemoval {
             ms,
             stages,
             segmented,
+            settled: self.settled,
             frame,
         })
     }
@@ -685,7 +704,7 @@ impl MotionRemoval {
         other_depth: Option<&DepthImage>,
         flow: &FlowField,
         movable: Option<&[bool]>,
-    ) -> Result<(Residual, Option<MotionEstimate>), MotionError> {
+    ) -> Result<(Residual, Option<MotionEstimate>, Option<DepthImage>), MotionError> {
         let (w, h) = frame.gray.dimensions();
         let depth = match self.depth_source {
             DepthSource::Given => Some(frame.depth.clone().ok_or_else(|| {
@@ -736,7 +755,7 @@ impl MotionRemoval {
             let other_depth = other_depth.filter(|_| self.depth_source == DepthSource::Given);
             let residual =
                 visible_rigid_residual(flow, &depth, other_depth, &self.k, &est.t_other_from_this);
-            return Ok((residual, Some(est)));
+            return Ok((residual, Some(est), Some(depth)));
         }
         let DepthSource::Monocular(kind) = self.depth_source else {
             return Err(MotionError::Pipeline("no depth".into()));
@@ -764,6 +783,7 @@ impl MotionRemoval {
                     data: vec![f32::NAN; (w * h) as usize],
                 },
                 None,
+                None,
             ));
         };
         let m = Matrix3::from_row_slice(&fit);
@@ -774,7 +794,7 @@ impl MotionRemoval {
                 None => epipolar_residual(flow, &m),
             },
         };
-        Ok((r, None))
+        Ok((r, None, None))
     }
 
     /// The motion behind the fundamental matrix `f`, when it explains the samples
@@ -1309,6 +1329,32 @@ mod tests {
             }
             Ok(flow)
         }
+    }
+
+    #[test]
+    fn masks_settle_on_a_full_flow_pair_and_networks_run_with_flow() {
+        // Flow pairs two frames apart: frame 1 pairs with frame 0, one apart.
+        let settled = |every: usize| {
+            let log = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+            let mut m = MotionRemoval::new(
+                MaskConfig::default(),
+                Intrinsics::guess(120, 80),
+                DepthSource::Monocular(MonoResidual::Homography),
+                FlowDirection::Backward,
+                2,
+                Some(Box::new(SlidingSquare(log))),
+                Some(Box::new(SquareFlow)),
+            )
+            .unwrap()
+            .with_schedule(SegmentSchedule::every(every));
+            (0..6)
+                .map(|i| m.push(square_frame(i)).unwrap().unwrap().settled)
+                .collect::<Vec<_>>()
+        };
+        // Networks on every frame: settled at the first full pair, frame 2.
+        assert_eq!(settled(1), [false, false, true, true, true, true]);
+        // Networks on frames 0 and 3: frame 2's instances were carried, not seen with flow.
+        assert_eq!(settled(3), [false, false, false, true, true, true]);
     }
 
     #[test]

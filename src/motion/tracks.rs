@@ -37,6 +37,7 @@ use image::GrayImage;
 use super::flow::FlowField;
 use super::fusion::{dilate, FlowMask, InstanceDecision, MaskConfig, Source};
 use super::instances::InstanceMap;
+use crate::dataset::DepthImage;
 
 /// IoU between an instance and a track's flow-warped mask at which they are the same
 /// object. Detections of one walker in consecutive frames overlap at 0.6-0.9 after the
@@ -108,6 +109,14 @@ pub const UNKNOWN_CELL_KNOWN: f32 = 0.8;
 pub const UNKNOWN_MIN_TEXTURED: f32 = 0.15;
 /// Central-difference gradient (grey levels per pixel, |dx| + |dy|) of a textured pixel.
 pub const TEXTURE_GRADIENT: i32 = 16;
+/// A moving cell is part of a masked mover it touches when its depth is within this
+/// share of the mover's, or [`MOVER_DEPTH_BAND_MIN_M`] (see `extend_movers`). A person
+/// is about half a metre deep front to back (synthetic walkers at 1.4-2.4 m: 5-95% of
+/// their pixels from 0.2 m before to 0.5 m behind their median); what the flow drags
+/// along lies behind, a wall or a seated person a metre and more further. Metric depth
+/// only (RGB-D, stereo): with a depth network's free scale, no extension.
+pub const MOVER_DEPTH_BAND_SHARE: f32 = 0.2;
+pub const MOVER_DEPTH_BAND_MIN_M: f32 = 0.5;
 /// Consecutive frames an unknown mover must persist before it is masked (and a track
 /// started by a faint detection before it is confirmed).
 pub const UNKNOWN_CONFIRM_FRAMES: u16 = 3;
@@ -122,6 +131,8 @@ pub struct TrackConfig {
     pub max_carry_frames: u16,
     /// Find movers of unknown class in the moving cluster.
     pub unknown_movers: bool,
+    /// Grow masked movers through the moving cluster at their depth (metric depth only).
+    pub extend_movers: bool,
 }
 
 impl Default for TrackConfig {
@@ -130,6 +141,7 @@ impl Default for TrackConfig {
             release_s: DEFAULT_RELEASE_S,
             max_carry_frames: DEFAULT_MAX_CARRY_FRAMES,
             unknown_movers: true,
+            extend_movers: true,
         }
     }
 }
@@ -183,6 +195,8 @@ pub struct FrameEvidence<'a> {
     /// to the previous frame (1 / gap backward, -1 / gap forward).
     pub flow: Option<(&'a FlowField, f32)>,
     pub flow_mask: Option<&'a FlowMask>,
+    /// The depth the residual used (metres, 0 unknown; none for depth-free residuals).
+    pub depth: Option<&'a DepthImage>,
     /// Seconds since the previous frame.
     pub dt: f64,
 }
@@ -524,6 +538,25 @@ impl Tracker {
                 mask[i] |= masked[t];
             }
         }
+        if self.config.extend_movers {
+            let cell = config.working_px(UNKNOWN_CELL);
+            for (t, pixels) in extend_movers(evidence, inst, mask, &labels, cell) {
+                let track = &tracks[t];
+                decisions.push(InstanceDecision {
+                    id: 0,
+                    class: track.class.clone(),
+                    pixels,
+                    known: pixels,
+                    ratio: None,
+                    moving: true,
+                    source: Source::Extended,
+                    tentative: false,
+                    contested: false,
+                    track: Some(track.id),
+                    p_moving: Some(track.p_moving()),
+                });
+            }
+        }
         // u16 labels bound the track count; a frame with more objects forgets the rest.
         tracks.truncate(u16::MAX as usize - 1);
         self.tracks = tracks;
@@ -594,27 +627,7 @@ fn unknown_components(
     let (w, h) = gray.dimensions();
     let len = (w * h) as usize;
     let (gw, gh) = (w / cell, h / cell);
-    let mut on = vec![false; (gw * gh) as usize];
-    let cell_px = (cell * cell) as f32;
-    for gy in 0..gh {
-        for gx in 0..gw {
-            let (mut known, mut moving) = (0usize, 0usize);
-            for y in gy * cell..(gy + 1) * cell {
-                for x in gx * cell..(gx + 1) * cell {
-                    let i = (y * w + x) as usize;
-                    if fm.known[i] {
-                        known += 1;
-                        moving += usize::from(fm.moving[i] && !covered[i]);
-                    }
-                }
-            }
-            on[(gy * gw + gx) as usize] = known as f32 >= UNKNOWN_CELL_KNOWN * cell_px
-                && moving as f32 >= UNKNOWN_CELL_MOVING * known as f32;
-        }
-    }
-    // Opening by one cell: thin strips (occlusion boundaries, flow streaks) vanish.
-    let on = grid_dilate(&grid_erode(&on, gw, gh), gw, gh);
-    let grid = super::instances::components(gw, gh, &on);
+    let grid = moving_cell_components(fm, covered, w, h, cell);
     let img_area = f64::from(w) * f64::from(h);
     let (min_px, max_px) = (
         UNKNOWN_MIN_AREA_SHARE * img_area,
@@ -658,6 +671,213 @@ fn unknown_components(
         }
     }
     (labels, comps)
+}
+
+/// The parts of masked movers that their instance masks miss: the moving cluster's cells
+/// (as for unknown movers) reached from a masked track's cells through moving cells at
+/// the track's depth ([`MOVER_DEPTH_BAND_MIN_M`]). Why: the embedded segmenter cuts
+/// people short (a near walker cut by the image border came out as a leg, heads and
+/// torsos go missing; on `walking_halfsphere` and `walking_xyz` seeds 300-307, 552 of 663
+/// walker misses were a moving instance covering under half of its walker), while the
+/// flow sees the whole body move. The depth keeps the band the flow drags around every
+/// mover, the background behind it, out: a complete silhouette grows nothing. Pixels of
+/// objects decided static are never taken. Without depth (depth-free residuals), nothing.
+/// Returns, per track extended, its index and the pixels added.
+fn extend_movers(
+    ev: &FrameEvidence,
+    inst: &InstanceMap,
+    mask: &mut [bool],
+    labels: &[u16],
+    cell: u32,
+) -> Vec<(usize, usize)> {
+    let (w, h) = ev.gray.dimensions();
+    let (gw, gh) = (w / cell, h / cell);
+    let (Some(fm), Some(depth)) = (ev.flow_mask, ev.depth) else {
+        return Vec::new();
+    };
+    if gw == 0 || gh == 0 || inst.ids.len() != mask.len() || depth.dimensions() != (w, h) {
+        return Vec::new();
+    }
+    let Some(depths) = mover_depths(depth, fm, mask, labels) else {
+        return Vec::new();
+    };
+    let z = depth.as_raw();
+    let blocked: Vec<bool> = inst
+        .ids
+        .iter()
+        .zip(mask.iter())
+        .map(|(&id, &m)| id != 0 && !m)
+        .collect();
+    let on = moving_cells(fm, &blocked, w, h, cell);
+    // Per cell: the median depth, and the track most of its masked pixels belong to.
+    let n_cells = (gw * gh) as usize;
+    let mut cell_z = vec![0f32; n_cells];
+    let mut cell_track = vec![0u16; n_cells];
+    let mut values = Vec::new();
+    for gy in 0..gh {
+        for gx in 0..gw {
+            let k = (gy * gw + gx) as usize;
+            values.clear();
+            let mut count: BTreeMap<u16, usize> = BTreeMap::new();
+            for y in gy * cell..(gy + 1) * cell {
+                for x in gx * cell..(gx + 1) * cell {
+                    let i = (y * w + x) as usize;
+                    if valid_depth(z[i]) {
+                        values.push(z[i]);
+                    }
+                    if mask[i] && labels[i] > 0 {
+                        *count.entry(labels[i]).or_insert(0) += 1;
+                    }
+                }
+            }
+            cell_z[k] = median(&mut values).unwrap_or(0.0);
+            if let Some((&l, &n)) = count.iter().max_by_key(|(_, &n)| n) {
+                if 4 * n >= (cell * cell) as usize {
+                    cell_track[k] = l;
+                }
+            }
+        }
+    }
+    let near = |l: u16, zc: f32| {
+        depths
+            .get(&l)
+            .is_some_and(|&zt| valid_depth(zc) && (zc - zt).abs() <= depth_band(zt))
+    };
+    // Breadth first from every track's own moving cells, through moving cells at its depth.
+    let mut owner = vec![0u16; n_cells];
+    let mut queue = std::collections::VecDeque::new();
+    for k in 0..n_cells {
+        if on[k] && cell_track[k] > 0 && near(cell_track[k], cell_z[k]) {
+            owner[k] = cell_track[k];
+            queue.push_back(k);
+        }
+    }
+    let mut grown: BTreeMap<u16, Vec<usize>> = BTreeMap::new();
+    while let Some(k) = queue.pop_front() {
+        let (gx, gy) = (k as u32 % gw, k as u32 / gw);
+        let l = owner[k];
+        let neighbours = [
+            (gx > 0).then(|| k - 1),
+            (gx + 1 < gw).then(|| k + 1),
+            (gy > 0).then(|| k - gw as usize),
+            (gy + 1 < gh).then(|| k + gw as usize),
+        ];
+        for j in neighbours.into_iter().flatten() {
+            if on[j] && owner[j] == 0 && near(l, cell_z[j]) {
+                owner[j] = l;
+                grown.entry(l).or_default().push(j);
+                queue.push_back(j);
+            }
+        }
+    }
+    let img_area = f64::from(w) * f64::from(h);
+    let mut taken = Vec::new();
+    for (l, cells) in grown {
+        // A frame-wide failure of the motion estimate is not a mover.
+        if (cells.len() as f64) * f64::from(cell * cell) > UNKNOWN_MAX_AREA_SHARE * img_area {
+            continue;
+        }
+        let mut added = 0;
+        for k in cells {
+            let (gx, gy) = (k as u32 % gw, k as u32 / gw);
+            for y in gy * cell..(gy + 1) * cell {
+                for x in gx * cell..(gx + 1) * cell {
+                    let i = (y * w + x) as usize;
+                    if !mask[i] && !blocked[i] {
+                        mask[i] = true;
+                        added += 1;
+                    }
+                }
+            }
+        }
+        if added > 0 {
+            taken.push((l as usize - 1, added));
+        }
+    }
+    taken
+}
+
+fn valid_depth(z: f32) -> bool {
+    z > 0.0 && z.is_finite()
+}
+
+/// How far from a mover's median depth its own pixels lie ([`MOVER_DEPTH_BAND_SHARE`]).
+fn depth_band(z: f32) -> f32 {
+    (MOVER_DEPTH_BAND_SHARE * z).max(MOVER_DEPTH_BAND_MIN_M)
+}
+
+/// Per masked track label, the median depth of its masked pixels that the flow sees
+/// move: a mask that bled onto the background behind does not move it. None when the
+/// depth is not the image's size.
+fn mover_depths(
+    depth: &DepthImage,
+    fm: &FlowMask,
+    mask: &[bool],
+    labels: &[u16],
+) -> Option<BTreeMap<u16, f32>> {
+    let z = depth.as_raw();
+    if z.len() != mask.len() || labels.len() != mask.len() || fm.moving.len() != mask.len() {
+        return None;
+    }
+    let mut values: BTreeMap<u16, Vec<f32>> = BTreeMap::new();
+    for i in 0..mask.len() {
+        if mask[i] && labels[i] > 0 && fm.moving[i] && valid_depth(z[i]) {
+            values.entry(labels[i]).or_default().push(z[i]);
+        }
+    }
+    Some(
+        values
+            .into_iter()
+            .filter_map(|(l, mut v)| median(&mut v).map(|m| (l, m)))
+            .collect(),
+    )
+}
+
+fn median(v: &mut [f32]) -> Option<f32> {
+    if v.is_empty() {
+        return None;
+    }
+    let mid = v.len() / 2;
+    let (_, m, _) = v.select_nth_unstable_by(mid, f32::total_cmp);
+    Some(*m)
+}
+
+/// Connected components of the grid of `cell`-sized cells that vote moving (outside
+/// `covered`), after an opening by one cell: thin strips (occlusion boundaries, flow
+/// streaks) vanish.
+fn moving_cell_components(
+    fm: &FlowMask,
+    covered: &[bool],
+    w: u32,
+    h: u32,
+    cell: u32,
+) -> InstanceMap {
+    let on = moving_cells(fm, covered, w, h, cell);
+    super::instances::components(w / cell, h / cell, &on)
+}
+
+/// The grid of [`moving_cell_components`] before labelling.
+fn moving_cells(fm: &FlowMask, covered: &[bool], w: u32, h: u32, cell: u32) -> Vec<bool> {
+    let (gw, gh) = (w / cell, h / cell);
+    let mut on = vec![false; (gw * gh) as usize];
+    let cell_px = (cell * cell) as f32;
+    for gy in 0..gh {
+        for gx in 0..gw {
+            let (mut known, mut moving) = (0usize, 0usize);
+            for y in gy * cell..(gy + 1) * cell {
+                for x in gx * cell..(gx + 1) * cell {
+                    let i = (y * w + x) as usize;
+                    if fm.known[i] {
+                        known += 1;
+                        moving += usize::from(fm.moving[i] && !covered[i]);
+                    }
+                }
+            }
+            on[(gy * gw + gx) as usize] = known as f32 >= UNKNOWN_CELL_KNOWN * cell_px
+                && moving as f32 >= UNKNOWN_CELL_MOVING * known as f32;
+        }
+    }
+    grid_dilate(&grid_erode(&on, gw, gh), gw, gh)
 }
 
 /// Share of the pixels in component `c`'s cells whose gradient reaches
@@ -769,6 +989,7 @@ mod tests {
     struct Run {
         tracker: Tracker,
         gray: GrayImage,
+        depth: Option<DepthImage>,
     }
 
     impl Run {
@@ -776,6 +997,7 @@ mod tests {
             Self {
                 tracker: Tracker::new(config),
                 gray: textured(),
+                depth: None,
             }
         }
 
@@ -792,6 +1014,7 @@ mod tests {
                 gray: &self.gray,
                 flow: Some((flow, 1.0)),
                 flow_mask: Some(fm),
+                depth: self.depth.as_ref(),
                 dt: 1.0 / FPS,
             };
             self.tracker
@@ -1012,5 +1235,55 @@ mod tests {
         let flat = GrayImage::from_pixel(W, H, image::Luma([128]));
         assert!(pushed_box(flat, 6, false).iter().all(|d| !unknown(d)));
         assert!(pushed_box(textured(), 6, true).iter().all(|d| !unknown(d)));
+    }
+
+    /// One frame of a 40x56 walker at columns 40-79, rows 32-87, moving all over in the
+    /// flow (plus a band of `halo` px around it) and segmented down to row `cut`; the
+    /// seated person of [`scene`] beside it, static. Returns the walker's masked share and
+    /// the pixels masked outside it.
+    fn walker_cut_short(config: TrackConfig, cut: u32, halo: u32) -> (f32, usize) {
+        let walker = |x: u32, y: u32| (40..80).contains(&x) && (32..88).contains(&y);
+        let band = |x: u32, y: u32| {
+            (40 - halo..80 + halo).contains(&x) && (32 - halo..88 + halo).contains(&y)
+        };
+        let mut inst = scene(None);
+        inst.add("person", |x, y| walker(x, y) && y < cut, [0, 0, W, H]);
+        let fm = flow_mask(band);
+        let mut run = Run::new(config);
+        // The walker 2 m away, the room behind at 4 m.
+        run.depth = Some(DepthImage::from_fn(W, H, |x, y| {
+            image::Luma([if walker(x, y) { 2.0 } else { 4.0 }])
+        }));
+        let (mask, _) = run.frame(&inst, &fm, &FlowField::zeros(W, H));
+        let on = |f: &dyn Fn(u32, u32) -> bool| {
+            (0..W * H)
+                .filter(|&i| mask[i as usize] && f(i % W, i / W))
+                .count()
+        };
+        let share = on(&walker) as f32 / (40.0 * 56.0);
+        (share, on(&|x, y| !walker(x, y)))
+    }
+
+    #[test]
+    fn a_mover_its_instance_cuts_short_is_masked_where_the_flow_moves() {
+        // Segmented down to row 48 only (the top 16 of 56 rows: a near walker come out as
+        // a head); the flow's moving region is the rest of it.
+        let (share, outside) = walker_cut_short(TrackConfig::default(), 48, 0);
+        assert!(
+            share > 0.95 && outside == 0,
+            "extended: {share}, {outside} px outside"
+        );
+        let off = TrackConfig {
+            extend_movers: false,
+            ..TrackConfig::default()
+        };
+        let (share, _) = walker_cut_short(off, 48, 0);
+        assert!(share < 0.3, "share without extension {share}");
+        // A complete silhouette grows nothing into the flow's band around it.
+        let (share, outside) = walker_cut_short(TrackConfig::default(), 88, 8);
+        assert!(
+            share == 1.0 && outside == 0,
+            "complete: {share}, {outside} px outside"
+        );
     }
 }

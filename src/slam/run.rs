@@ -88,6 +88,7 @@ impl RunOptions {
 /// What a run did.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunSummary {
+    /// Frames read (tracked, lost, or before the mask settled).
     pub frames: usize,
     pub tracked: usize,
     pub lost: usize,
@@ -107,16 +108,19 @@ pub struct RunSummary {
     pub input_warnings: Vec<String>,
     /// Times tracking was lost on a young map and the map was reset: the stamp of each.
     pub resets: Vec<f64>,
+    /// Frames left untracked at the start while the mask settled (`--settle`).
+    pub unsettled: usize,
 }
 
 impl RunSummary {
     /// The lines ORB-SLAM2's examples print at the end.
     pub fn report(&self) -> String {
         format!(
-            "frames: {} (tracked {}, lost {})\nmedian tracking time: {:.2} ms\nmean tracking time: {:.2} ms\nmedian local mapping time: {:.2} ms per keyframe ({} keyframes)\nmasked keypoints: {:.1}%\nwritten to {}",
+            "frames: {} (tracked {}, lost {}, before the mask settled {})\nmedian tracking time: {:.2} ms\nmean tracking time: {:.2} ms\nmedian local mapping time: {:.2} ms per keyframe ({} keyframes)\nmasked keypoints: {:.1}%\nwritten to {}",
             self.frames,
             self.tracked,
             self.lost,
+            self.unsettled,
             self.median_ms,
             self.mean_ms,
             self.local_mapping_median_ms,
@@ -415,6 +419,7 @@ fn run_sequence(
     let stamps: Vec<f64> = frames.iter().map(|f| f.stamp).collect();
     let input_warnings = seq.stamp_warnings(frames.len());
 
+    let mut unsettled = 0usize;
     let result = (|| -> Result<(), RunError> {
         let mut done = 0usize;
         match removal.take() {
@@ -431,8 +436,13 @@ fn run_sequence(
                 let inputs = frames
                     .iter()
                     .map(|f| load(f, &settings, rectification.as_ref()));
+                let settle = opts.motion.settle;
                 process_stream(r, inputs, |out: MaskOutput| {
                     done += 1;
+                    if settle && !out.settled {
+                        unsettled += 1;
+                        return Ok(());
+                    }
                     runner.track(&out.frame, &out.mask, stamps.get(done).copied())
                 })
             }
@@ -457,7 +467,7 @@ fn run_sequence(
     let n = ms.len();
     let lm = runner.system.local_mapping_ms();
     Ok(RunSummary {
-        frames: n,
+        frames: n + unsettled,
         tracked: runner.tracked,
         lost: runner.lost,
         median_ms,
@@ -473,6 +483,7 @@ fn run_sequence(
         worker_errors: runner.system.worker_errors(),
         input_warnings,
         resets: runner.resets,
+        unsettled,
     })
 }
 
