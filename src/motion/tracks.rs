@@ -713,12 +713,13 @@ fn extend_movers(
     let n_cells = (gw * gh) as usize;
     let mut cell_z = vec![0f32; n_cells];
     let mut cell_track = vec![0u16; n_cells];
-    let mut values = Vec::new();
+    let (mut values, mut count) = (Vec::new(), Vec::<(u16, usize)>::new());
     for gy in 0..gh {
         for gx in 0..gw {
             let k = (gy * gw + gx) as usize;
             values.clear();
-            let mut count: BTreeMap<u16, usize> = BTreeMap::new();
+            // Labels in the cell and their pixels (a cell holds one or two).
+            count.clear();
             for y in gy * cell..(gy + 1) * cell {
                 for x in gx * cell..(gx + 1) * cell {
                     let i = (y * w + x) as usize;
@@ -726,12 +727,15 @@ fn extend_movers(
                         values.push(z[i]);
                     }
                     if mask[i] && labels[i] > 0 {
-                        *count.entry(labels[i]).or_insert(0) += 1;
+                        match count.iter_mut().find(|(l, _)| *l == labels[i]) {
+                            Some((_, n)) => *n += 1,
+                            None => count.push((labels[i], 1)),
+                        }
                     }
                 }
             }
             cell_z[k] = median(&mut values).unwrap_or(0.0);
-            if let Some((&l, &n)) = count.iter().max_by_key(|(_, &n)| n) {
+            if let Some(&(l, n)) = count.iter().max_by_key(|&&(l, n)| (n, l)) {
                 if 4 * n >= (cell * cell) as usize {
                     cell_track[k] = l;
                 }
