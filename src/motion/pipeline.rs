@@ -7,7 +7,8 @@
 //! as soon as frame t is, which is what an online system needs; on a camera moving at
 //! constant speed the two see the same residual. The first frame of a sequence (backward)
 //! has no flow partner: for `semantic-flow` it falls back to the `semantic` decision, so
-//! the map is never initialised on people; for `flow` it is empty.
+//! the map is never initialised on people; for `flow` it is empty. A SLAM run goes
+//! further and starts tracking on the first settled mask ([`MaskOutput::settled`]).
 
 use std::collections::VecDeque;
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};

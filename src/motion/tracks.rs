@@ -29,6 +29,9 @@
 //!   a door). The guards keep static rooms clean: texture-less walls (flow there is a
 //!   guess), depth holes (no residual), occlusion boundaries (thin: removed by an
 //!   opening) and a frame-wide failure of the motion estimate (too large).
+//! - **Movers cut short**: a masked track grows through the moving cluster's cells at its
+//!   own depth, where the segmentation stopped short of the body the flow sees move (see
+//!   `extend_movers`); the flow's halo behind a mover lies at another depth.
 
 use std::collections::BTreeMap;
 
@@ -111,7 +114,7 @@ pub const UNKNOWN_MIN_TEXTURED: f32 = 0.15;
 pub const TEXTURE_GRADIENT: i32 = 16;
 /// A moving cell is part of a masked mover it touches when its depth is within this
 /// share of the mover's, or [`MOVER_DEPTH_BAND_MIN_M`] (see `extend_movers`). A person
-/// is about half a metre deep front to back (synthetic walkers at 1.4-2.4 m: 5-95% of
+/// is about half a metre deep front to back (synthetic walkers at 1.2-2.5 m: 5-95% of
 /// their pixels from 0.2 m before to 0.5 m behind their median); what the flow drags
 /// along lies behind, a wall or a seated person a metre and more further. Metric depth
 /// only (RGB-D, stereo): with a depth network's free scale, no extension.
