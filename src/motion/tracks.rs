@@ -178,6 +178,29 @@ impl Track {
         1.0 / (1.0 + (-self.log_odds).exp())
     }
 
+    /// A masked region the track adds to a frame that is no instance of its own (id 0).
+    fn decision(
+        &self,
+        source: Source,
+        pixels: usize,
+        known: usize,
+        ratio: Option<f32>,
+    ) -> InstanceDecision {
+        InstanceDecision {
+            id: 0,
+            class: self.class.clone(),
+            pixels,
+            known,
+            ratio,
+            moving: true,
+            source,
+            tentative: false,
+            contested: false,
+            track: Some(self.id),
+            p_moving: Some(self.p_moving()),
+        }
+    }
+
     /// One frame's evidence: r_q against r_th, static evidence per second.
     fn observe(&mut self, ratio: f32, r_th: f32, dt: f64, release_s: f64) {
         let step = if ratio >= r_th {
@@ -427,19 +450,7 @@ impl Tracker {
                 track.confirmed |= track.seen >= UNKNOWN_CONFIRM_FRAMES;
                 let on = track.latched();
                 if on {
-                    decisions.push(InstanceDecision {
-                        id: 0,
-                        class: UNKNOWN_CLASS.to_string(),
-                        pixels,
-                        known: pixels,
-                        ratio: Some(1.0),
-                        moving: true,
-                        source: Source::Unknown,
-                        tentative: false,
-                        contested: false,
-                        track: Some(track.id),
-                        p_moving: Some(track.p_moving()),
-                    });
+                    decisions.push(track.decision(Source::Unknown, pixels, pixels, Some(1.0)));
                 }
                 new_of_comp.push(tracks.len());
                 masked.push(on);
@@ -476,19 +487,12 @@ impl Tracker {
                 if carry {
                     // The residual still says moving: evidence as if detected.
                     track.observe(1.0, r_th, evidence.dt, release);
-                    decisions.push(InstanceDecision {
-                        id: 0,
-                        class: track.class.clone(),
-                        pixels: warped_area[slot],
-                        known: known[slot],
+                    decisions.push(track.decision(
+                        Source::Carried,
+                        warped_area[slot],
+                        known[slot],
                         ratio,
-                        moving: true,
-                        source: Source::Carried,
-                        tentative: false,
-                        contested: false,
-                        track: Some(track.id),
-                        p_moving: Some(track.p_moving()),
-                    });
+                    ));
                 } else if track.class == UNKNOWN_CLASS {
                     continue;
                 } else if let Some(r) = ratio {
@@ -544,20 +548,7 @@ impl Tracker {
         if self.config.extend_movers {
             let cell = config.working_px(UNKNOWN_CELL);
             for (t, pixels) in extend_movers(evidence, inst, mask, &labels, cell) {
-                let track = &tracks[t];
-                decisions.push(InstanceDecision {
-                    id: 0,
-                    class: track.class.clone(),
-                    pixels,
-                    known: pixels,
-                    ratio: None,
-                    moving: true,
-                    source: Source::Extended,
-                    tentative: false,
-                    contested: false,
-                    track: Some(track.id),
-                    p_moving: Some(track.p_moving()),
-                });
+                decisions.push(tracks[t].decision(Source::Extended, pixels, pixels, None));
             }
         }
         // u16 labels bound the track count; a frame with more objects forgets the rest.
