@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # `make sanitize`: the C++ core built with AddressSanitizer + UndefinedBehaviorSanitizer,
-# then with ThreadSanitizer (each in its own target folder, see build.rs), and the
-# binaries run, threaded as users run them, on:
+# then with ThreadSanitizer (one target folder for both: switching SFGSLAM_SANITIZE
+# rebuilds only the core, see build.rs, not the dependencies), and the binaries run,
+# threaded as users run them, on:
 #   - a 100-frame RGB-D walking sequence, semantic-flow with the embedded models;
 #   - a 100-frame KITTI-like stereo sequence, semantic-flow;
 #   - a 100-frame monocular walking sequence, semantic-flow;
@@ -26,10 +27,15 @@ pattern='ERROR: AddressSanitizer|ERROR: LeakSanitizer|runtime error:|WARNING: Th
 table="| sanitizer | run | exit | reports | seconds |
 |---|---|---:|---:|---:|"
 failed=0
+target="target/sanitizers"
+cargo build --release --bin sfgslam  # renders the sequences (Rust only, no sanitizer)
+d="$out/data"
+render_tum "$root/target/release/sfgslam" "$d/rgbd" walking_xyz 1 100
+render_tum "$root/target/release/sfgslam" "$d/mono" walking_halfsphere 1 100
+render_tum "$root/target/release/sfgslam" "$d/loop" loop 0 600
+render_kitti "$root/target/release/sfgslam" "$d/stereo" street 1 100
 for kind in ${SANITIZERS:-address thread}; do
-  target="target/sanitize-$kind"
   SFGSLAM_SANITIZE=$kind CARGO_TARGET_DIR=$target cargo build --profile sanitize --bin sfgslam
-  cargo build --release --bin sfgslam  # renders the sequences (Rust only, no sanitizer)
   bin="$root/$target/sanitize/sfgslam"
   # The runtime first in the load order (before libc's malloc and OpenCV).
   case $kind in
@@ -37,11 +43,6 @@ for kind in ${SANITIZERS:-address thread}; do
     thread) preload="$(gcc -print-file-name=libtsan.so)" ;;
   esac
   sanitized() { LD_PRELOAD="$preload" "$bin" "$@"; }
-  d="$out/data"
-  render_tum "$root/target/release/sfgslam" "$d/rgbd" walking_xyz 1 100
-  render_tum "$root/target/release/sfgslam" "$d/mono" walking_halfsphere 1 100
-  render_tum "$root/target/release/sfgslam" "$d/loop" loop 0 600
-  render_kitti "$root/target/release/sfgslam" "$d/stereo" street 1 100
   for run in rgbd stereo mono loop; do
     r="$out/$kind/$run"
     mkdir -p "$r"
