@@ -11,7 +11,8 @@ use image::{GrayImage, Rgb, RgbImage};
 use super::motion_args::MotionArgs;
 use crate::dataset::video::VideoFrames;
 use crate::dataset::{euroc, images, kitti, tum, Frame, Sequence};
-use crate::motion::pipeline::{self, DepthSource, MaskOutput, MonoResidual};
+use crate::motion::pipeline::{DepthSource, MaskOutput, MonoResidual};
+use crate::motion::thread::process_stream;
 use crate::motion::Intrinsics;
 use crate::settings::Settings;
 use crate::vision::detect_orb;
@@ -75,7 +76,7 @@ pub fn run(args: &MasksArgs) -> anyhow::Result<()> {
     let mut times: Vec<[f64; 5]> = Vec::new();
     let limit = args.max_frames.unwrap_or(usize::MAX);
     let frames = std::iter::from_fn(|| source.next().transpose()).take(limit);
-    pipeline::process_stream(removal, frames, |out: MaskOutput| -> anyhow::Result<()> {
+    process_stream(removal, frames, |out: MaskOutput| -> anyhow::Result<()> {
         let st = out.stages;
         times.push([out.ms, st.segment, st.flow, st.residual, st.decide]);
         write_frame(&args.out, &out, args.overlay)

@@ -16,9 +16,10 @@ use crate::motion::fusion::{
 };
 use crate::motion::instances::DEFAULT_MOVABLE;
 use crate::motion::pipeline::{
-    default_flow_gap, DepthSource, FlowDirection, MonoResidual, MotionRemoval, SegmentSchedule,
-    DEFAULT_MASK_DOWNSCALE, DEFAULT_SEGMENT_EVERY, DEFAULT_SEGMENT_STRETCH, FALLBACK_FRAME_DT_S,
+    default_flow_gap, DepthSource, FlowDirection, MonoResidual, MotionRemoval,
+    DEFAULT_MASK_DOWNSCALE, FALLBACK_FRAME_DT_S,
 };
+use crate::motion::schedule::{SegmentSchedule, DEFAULT_SEGMENT_EVERY, DEFAULT_SEGMENT_STRETCH};
 use crate::motion::semantic::{FolderSegmenter, Segmenter};
 use crate::motion::tracks::{TrackConfig, DEFAULT_RELEASE_S};
 use crate::motion::{Intrinsics, MaskConfig, MotionError, Variant};
@@ -65,7 +66,7 @@ pub struct MotionArgs {
     /// Which mask keeps keypoints out of tracking and mapping.
     #[arg(long = "motion-removal", alias = "variant", value_enum, default_value_t = Variant::SemanticFlow)]
     pub variant: Variant,
-    /// Precomputed instance masks: DIR/<stem>.png ids + DIR/<stem>.json classes, or a
+    /// Precomputed instance masks: `DIR/<stem>.png` ids + `DIR/<stem>.json` classes, or a
     /// folder of binary masks (non-zero = object). Default: the embedded NanoDet +
     /// person-segmentation backend.
     #[arg(long)]

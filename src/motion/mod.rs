@@ -14,7 +14,9 @@
 //!   walker.
 //! - [`scale`]: the working resolution of the per-pixel stages (the networks see the
 //!   full frame).
-//! - [`pipeline`]: all of it in a thread in front of tracking, with a bounded queue.
+//! - [`pipeline`]: all of it per frame; [`thread`] runs it in front of tracking, with a
+//!   bounded queue; [`schedule`] spaces the networks' runs; [`stereo`] gives stereo runs
+//!   their depth.
 
 pub mod flow;
 pub mod fusion;
@@ -24,7 +26,10 @@ pub mod pipeline;
 pub mod pose;
 pub mod rigid;
 pub mod scale;
+pub mod schedule;
 pub mod semantic;
+pub mod stereo;
+pub mod thread;
 pub mod tracks;
 
 use std::path::PathBuf;

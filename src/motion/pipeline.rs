@@ -1,6 +1,6 @@
-//! Motion removal per frame ([`MotionRemoval`]) and the thread that runs it ahead of
-//! tracking ([`spawn`]), so that a frame's wall time approaches max(mask, tracking)
-//! rather than their sum.
+//! Motion removal per frame ([`MotionRemoval`]): flow, depth and camera motion,
+//! instances, the residual and its split, the tracks, the mask. The thread that runs it
+//! ahead of tracking is `motion::thread`; when the networks run, `motion::schedule`.
 //!
 //! Causality: the paper pairs frame t with t+1 (forward flow), which delays every mask
 //! by one frame. Our default is backward flow (t with t-1): the mask of frame t is ready
@@ -11,11 +11,9 @@
 //! further and starts tracking on the first settled mask ([`MaskOutput::settled`]).
 
 use std::collections::VecDeque;
-use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
-use std::thread::JoinHandle;
 use std::time::Instant;
 
-use image::{GrayImage, RgbImage};
+use image::RgbImage;
 use nalgebra::{Isometry3, Matrix3};
 
 use super::flow::{FlowEstimator, FlowField};
@@ -27,11 +25,13 @@ use super::rigid::{
     visible_rigid_residual, EpipolarMotion, FlowSample, Residual,
 };
 use super::scale;
+use super::schedule::{SegmentSchedule, AGREEMENT_MIN_IOU};
 use super::semantic::{SegmentInput, Segmenter};
+use super::stereo::{sgbm_disparities, stereo_depth};
 use super::tracks::{FrameEvidence, TrackConfig, Tracker};
 use super::{Intrinsics, MotionError};
 use crate::dataset::{DepthImage, Frame};
-use crate::vision::{fit_fundamental, fit_homography, stereo_disparity};
+use crate::vision::{fit_fundamental, fit_homography};
 
 /// Time between the two frames of a flow pair, by default. At 30 Hz adjacent frames
 /// are 33 ms apart and a person walking slowly, or along the line of sight, moves less
@@ -49,8 +49,6 @@ pub fn default_flow_gap(fps: f64) -> usize {
 }
 /// Seconds between frames when the stamps do not tell (duplicated or decreasing): 30 Hz.
 pub const FALLBACK_FRAME_DT_S: f64 = 1.0 / 30.0;
-/// Frames queued between the reader, the mask thread and tracking.
-pub const QUEUE_CAPACITY: usize = 2;
 /// RANSAC tolerance of the homography / fundamental fits to the flow, in pixels.
 pub const MONO_RANSAC_PX: f64 = 1.0;
 /// Fixed seed of the monocular model fits: masks are reproducible run to run.
@@ -62,9 +60,6 @@ pub const MIN_STATIC_SAMPLES: usize = 64;
 /// nearly as many static samples as the fundamental matrix does: below that the
 /// translation (near zero, or a guessed K) is not known well enough to orient it.
 pub const ORIENTED_MIN_SUPPORT: f64 = 0.9;
-/// SGBM settings for stereo depth: 128 disparities covers KITTI down to ~3 m.
-pub const SGBM_DISPARITIES: i32 = 128;
-pub const SGBM_BLOCK: i32 = 5;
 
 /// Which frame the flow pairs frame t with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, serde::Serialize)]
@@ -226,105 +221,6 @@ pub struct MotionRemoval {
 /// `off`; walker coverage and seated-person flags with ground-truth instances (seeds
 /// 200-203 of four walking presets) as at full size. 1 is the paper's full resolution.
 pub const DEFAULT_MASK_DOWNSCALE: u32 = 2;
-
-/// Frames per run of the embedded instance networks (see [`SegmentSchedule`]). Measured
-/// (embedded models, 150 frames, seeds 321-324 of walking_xyz / rpy / static): the mask
-/// thread's mean 125 -> 81 -> 63 ms per frame for K = 1, 2, 3, and the lowest walker
-/// coverage over the 12 sequences 0.77-0.89 (K = 1), 0.69-0.92 (2), 0.71-0.92 (3): the
-/// flow-carried instances are as good as the detector's own flickering ones.
-pub const DEFAULT_SEGMENT_EVERY: usize = 3;
-
-/// How far agreement may stretch the networks' interval by default, as a multiple of
-/// [`DEFAULT_SEGMENT_EVERY`] (see [`SegmentSchedule`]).
-pub const DEFAULT_SEGMENT_STRETCH: usize = 2;
-
-/// When the instance networks run: every `every`-th frame, and up to every `longest`-th
-/// while the networks keep finding what the flow carried. Between runs, the last
-/// instances are pulled along the optical flow (the tracks' own warp), so a walker stays
-/// covered and the flow decision still runs on it every frame; a person coming in is found
-/// at most `longest - 1` frames late, while a track's missed-detection carry and the
-/// unknown-mover components cover them meanwhile.
-///
-/// The rule that stretches the interval: at each run, the fresh instances are compared
-/// with the carried ones ([`InstanceMap::agrees_with`], IoU >= [`AGREEMENT_MIN_IOU`]
-/// per object, both ways). Agreement means the carry alone would have done: the next
-/// interval is one frame longer, up to `longest`. Any disagreement (someone new, someone
-/// gone, a carried silhouette that drifted) resets it to `every`. So a scene whose people
-/// keep walking where the flow takes them costs fewer network runs, and a scene that
-/// changes gets the short interval back at its next run. Between runs, a moving region
-/// outside every instance and track (a new unknown-mover candidate of [`Tracker`], with
-/// its guards against walls and halos) also brings the short interval back: someone the
-/// networks have not seen is looked for within `every` frames. Why not "run when the flow
-/// shows motion no instance covers": on the walking scenes the moving cluster holds
-/// 15-75k pixels outside the people every frame (halos, texture-less walls), so that
-/// trigger fired on 100 of 100 frames.
-///
-/// A segmenter whose last run was expensive (the embedded one on a crowd: one person
-/// crop per person) asks for a longer wait ([`Segmenter::spacing`]); a schedule that
-/// skips frames honours it, so the mask thread's mean cost stays bounded.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct SegmentSchedule {
-    /// 1 = every frame (the paper).
-    pub every: usize,
-    /// The longest interval agreement may stretch to (`every`: a fixed schedule).
-    pub longest: usize,
-    /// The interval now, in `every..=longest`.
-    interval: usize,
-    since_segment: usize,
-    /// The segmenter's [`Segmenter::spacing`] after its last run.
-    spacing: usize,
-}
-
-/// IoU between a fresh instance and its flow-carried self at which the carry is taken
-/// to have held (see [`SegmentSchedule`]). Stricter than the tracks' association
-/// ([`super::tracks::TRACK_MIN_IOU`]): a silhouette carried over a few frames that
-/// still overlaps its detection by half has not drifted off the person.
-pub const AGREEMENT_MIN_IOU: f32 = 0.5;
-
-impl SegmentSchedule {
-    /// A fixed interval.
-    pub fn every(every: usize) -> Self {
-        Self::stretching(every, every)
-    }
-
-    /// `every`, stretched up to `longest` while the carry agrees with the networks.
-    pub fn stretching(every: usize, longest: usize) -> Self {
-        let every = every.max(1);
-        Self {
-            every,
-            longest: longest.max(every),
-            interval: every,
-            since_segment: 0,
-            spacing: 1,
-        }
-    }
-
-    /// This frame can do with carried instances.
-    fn skips(&self) -> bool {
-        self.interval > 1 && self.since_segment + 1 < self.interval.max(self.spacing)
-    }
-
-    /// Carried instances are kept for the frames between runs.
-    fn carries(&self) -> bool {
-        self.longest > 1
-    }
-
-    /// Motion no instance explains was seen: the short interval again.
-    fn unexplained(&mut self) {
-        self.interval = self.every;
-    }
-
-    /// After a run: `agreed` when the carried instances matched the fresh ones (None:
-    /// nothing was carried to compare).
-    fn ran(&mut self, agreed: Option<bool>, spacing: usize) {
-        self.since_segment = 0;
-        self.spacing = spacing;
-        self.interval = match agreed {
-            Some(true) => (self.interval + 1).min(self.longest),
-            _ => self.every,
-        };
-    }
-}
 
 impl MotionRemoval {
     pub fn new(
@@ -537,7 +433,11 @@ impl MotionRemoval {
         let mut depth_used = None;
         if let Some((other, field, _)) = &flow {
             let residual_start = Instant::now();
-            let (mut residual, m, depth) = self.residual(
+            let FrameResidual {
+                mut residual,
+                motion: m,
+                depth,
+            } = self.residual(
                 work,
                 &frame.rgb,
                 other.depth.as_ref(),
@@ -562,7 +462,7 @@ impl MotionRemoval {
             let spacing = self.segmenter.as_ref().map_or(1, |s| s.spacing());
             self.schedule.ran(agreed, spacing);
         } else {
-            self.schedule.since_segment += 1;
+            self.schedule.skipped();
         }
         if self.schedule.carries() {
             // Only a schedule that skips frames carries them (a full map per frame).
@@ -705,7 +605,7 @@ impl MotionRemoval {
         other_depth: Option<&DepthImage>,
         flow: &FlowField,
         movable: Option<&[bool]>,
-    ) -> Result<(Residual, Option<MotionEstimate>, Option<DepthImage>), MotionError> {
+    ) -> Result<FrameResidual, MotionError> {
         let (w, h) = frame.gray.dimensions();
         let depth = match self.depth_source {
             DepthSource::Given => Some(frame.depth.clone().ok_or_else(|| {
@@ -756,7 +656,11 @@ impl MotionRemoval {
             let other_depth = other_depth.filter(|_| self.depth_source == DepthSource::Given);
             let residual =
                 visible_rigid_residual(flow, &depth, other_depth, &self.k, &est.t_other_from_this);
-            return Ok((residual, Some(est), Some(depth)));
+            return Ok(FrameResidual {
+                residual,
+                motion: Some(est),
+                depth: Some(depth),
+            });
         }
         let DepthSource::Monocular(kind) = self.depth_source else {
             return Err(MotionError::Pipeline("no depth".into()));
@@ -777,15 +681,12 @@ impl MotionRemoval {
         };
         let Some(fit) = fit else {
             // No model fits: no flow evidence this frame.
-            return Ok((
-                Residual {
-                    width: w,
-                    height: h,
-                    data: vec![f32::NAN; (w * h) as usize],
-                },
-                None,
-                None,
-            ));
+            let residual = Residual {
+                width: w,
+                height: h,
+                data: vec![f32::NAN; (w * h) as usize],
+            };
+            return Ok(FrameResidual::depth_free(residual));
         };
         let m = Matrix3::from_row_slice(&fit);
         let r = match kind {
@@ -795,7 +696,7 @@ impl MotionRemoval {
                 None => epipolar_residual(flow, &m),
             },
         };
-        Ok((r, None, None))
+        Ok(FrameResidual::depth_free(r))
     }
 
     /// The motion behind the fundamental matrix `f`, when it explains the samples
@@ -821,6 +722,25 @@ impl MotionRemoval {
             .into_iter()
             .next()?;
         (support as f64 >= ORIENTED_MIN_SUPPORT * plain as f64).then_some(motion)
+    }
+}
+
+/// What [`MotionRemoval::residual`] found on a frame.
+struct FrameResidual {
+    residual: Residual,
+    /// The camera motion, when depth gave it (the monocular fits give none).
+    motion: Option<MotionEstimate>,
+    /// The depth it used, at the working size.
+    depth: Option<DepthImage>,
+}
+
+impl FrameResidual {
+    fn depth_free(residual: Residual) -> Self {
+        Self {
+            residual,
+            motion: None,
+            depth: None,
+        }
     }
 }
 
@@ -851,173 +771,10 @@ fn flow_samples(flow: &FlowField, skip: Option<&[bool]>) -> (Vec<f32>, Vec<f32>)
     (from, to)
 }
 
-/// SGBM's disparity range on an image shrunk `s` times: the same depth range as
-/// [`SGBM_DISPARITIES`] at full size (and the same share of the image left without
-/// disparity at its left edge), rounded up to SGBM's multiple of 16.
-pub fn sgbm_disparities(s: u32) -> i32 {
-    let d = SGBM_DISPARITIES.unsigned_abs().div_ceil(s.max(1));
-    (d.div_ceil(16) * 16) as i32
-}
-
-/// Depth from SGBM disparity over `disparities` levels: z = bf / d.
-pub fn stereo_depth(
-    left: &GrayImage,
-    right: &GrayImage,
-    bf: f64,
-    disparities: i32,
-) -> Result<DepthImage, MotionError> {
-    let (w, h) = left.dimensions();
-    if right.dimensions() != (w, h) {
-        return Err(MotionError::Size(
-            "left and right images differ in size".into(),
-        ));
-    }
-    let disp = stereo_disparity(left, right, disparities, SGBM_BLOCK)?;
-    let data = disp
-        .iter()
-        .map(|&d| {
-            if d > 0.5 {
-                (bf / f64::from(d)) as f32
-            } else {
-                0.0
-            }
-        })
-        .collect();
-    DepthImage::from_raw(w, h, data).ok_or_else(|| MotionError::Size("disparity buffer".into()))
-}
-
-/// Nice value of the mask thread (tracking and local mapping keep the default 0). On a
-/// machine with fewer cores than busy threads the scheduler then gives the core to
-/// tracking first and the masks take the rest; the bounded queue still keeps the masks
-/// at most [`QUEUE_CAPACITY`] frames ahead, so tracking never runs without its mask.
-pub const MASK_THREAD_NICE: i32 = 5;
-
-/// Lowers the calling thread's priority to [`MASK_THREAD_NICE`] (Linux: the nice value
-/// is per thread). Failing to is harmless: the masks are the same, only the sharing of
-/// the cores changes.
-fn lower_thread_priority() {
-    // SAFETY: gettid and setpriority take no pointers and cannot touch memory.
-    unsafe {
-        let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
-        libc::setpriority(libc::PRIO_PROCESS, tid, MASK_THREAD_NICE);
-    }
-}
-
-/// The mask thread: frames in through a bounded queue, masks out in order.
-pub struct Pipeline {
-    input: Option<SyncSender<Frame>>,
-    output: Receiver<Result<MaskOutput, MotionError>>,
-    worker: Option<JoinHandle<()>>,
-}
-
-/// Starts `removal` in its own thread.
-pub fn spawn(mut removal: MotionRemoval) -> Pipeline {
-    let (in_tx, in_rx) = sync_channel::<Frame>(QUEUE_CAPACITY);
-    let (out_tx, out_rx) = sync_channel(QUEUE_CAPACITY);
-    let worker = std::thread::Builder::new()
-        .name("motion-removal".into())
-        .spawn(move || {
-            lower_thread_priority();
-            for frame in in_rx {
-                match removal.push(frame) {
-                    Ok(Some(out)) => {
-                        if out_tx.send(Ok(out)).is_err() {
-                            return;
-                        }
-                    }
-                    Ok(None) => {}
-                    Err(e) => {
-                        let _ = out_tx.send(Err(e));
-                        return;
-                    }
-                }
-            }
-            match removal.finish() {
-                Ok(outs) => {
-                    for out in outs {
-                        if out_tx.send(Ok(out)).is_err() {
-                            return;
-                        }
-                    }
-                }
-                Err(e) => {
-                    let _ = out_tx.send(Err(e));
-                }
-            }
-        })
-        .ok();
-    Pipeline {
-        input: Some(in_tx),
-        output: out_rx,
-        worker,
-    }
-}
-
-impl Pipeline {
-    /// Queues a frame (blocks while the queue is full). Fails when the thread stopped.
-    pub fn send(&self, frame: Frame) -> Result<(), MotionError> {
-        let input = self
-            .input
-            .as_ref()
-            .ok_or_else(|| MotionError::Pipeline("input already closed".into()))?;
-        input
-            .send(frame)
-            .map_err(|_| MotionError::Pipeline("the mask thread has stopped".into()))
-    }
-
-    /// No more frames: the thread flushes what it holds and ends.
-    pub fn close(&mut self) {
-        self.input = None;
-    }
-
-    /// Next mask, in frame order; `None` after the last one.
-    pub fn recv(&self) -> Option<Result<MaskOutput, MotionError>> {
-        self.output.recv().ok()
-    }
-
-    /// A mask if one is ready, without blocking.
-    pub fn try_recv(&self) -> Option<Result<MaskOutput, MotionError>> {
-        self.output.try_recv().ok()
-    }
-}
-
-/// Runs `frames` through the mask thread and hands each result to `sink` in order.
-/// The caller's thread reads frames and runs `sink` (tracking, writing) while the mask
-/// thread works on the next frame.
-pub fn process_stream<E, I, F>(removal: MotionRemoval, frames: I, mut sink: F) -> Result<(), E>
-where
-    E: From<MotionError>,
-    I: IntoIterator<Item = Result<Frame, E>>,
-    F: FnMut(MaskOutput) -> Result<(), E>,
-{
-    let mut pipe = spawn(removal);
-    for frame in frames {
-        pipe.send(frame?)?;
-        while let Some(out) = pipe.try_recv() {
-            sink(out?)?;
-        }
-    }
-    pipe.close();
-    while let Some(out) = pipe.recv() {
-        sink(out?)?;
-    }
-    Ok(())
-}
-
-impl Drop for Pipeline {
-    fn drop(&mut self) {
-        self.input = None;
-        // Drain so the worker is not blocked on a full output queue, then join it.
-        while self.output.recv().is_ok() {}
-        if let Some(w) = self.worker.take() {
-            let _ = w.join();
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use image::GrayImage;
 
     /// Records which frames each flow pair joined (by their first pixel value).
     struct PairLog(std::sync::Arc<std::sync::Mutex<Vec<(u8, u8)>>>);
@@ -1077,35 +834,6 @@ mod tests {
         let (order, pairs) = run(FlowDirection::Forward, 2, 5);
         assert_eq!(order, vec![0, 1, 2, 3, 4]);
         assert_eq!(pairs, vec![(0, 2), (1, 3), (2, 4), (3, 4), (4, 3)]);
-    }
-
-    #[test]
-    fn spawned_pipeline_keeps_order() {
-        let config = MaskConfig {
-            variant: Variant::Off,
-            ..MaskConfig::default()
-        };
-        let m = MotionRemoval::new(
-            config,
-            Intrinsics::guess(16, 12),
-            DepthSource::Monocular(MonoResidual::Homography),
-            FlowDirection::Backward,
-            1,
-            None,
-            None,
-        )
-        .unwrap();
-        let mut seen = Vec::new();
-        process_stream(
-            m,
-            (0..7).map(|i| Ok::<_, MotionError>(frame(i))),
-            |out: MaskOutput| {
-                seen.push(out.frame.index);
-                Ok::<_, MotionError>(())
-            },
-        )
-        .unwrap();
-        assert_eq!(seen, (0..7).collect::<Vec<_>>());
     }
 
     /// The flow of a sideways camera motion over a corrugated wall, with a square that
@@ -1518,15 +1246,6 @@ mod tests {
             }
             Ok(flow)
         }
-    }
-
-    #[test]
-    fn sgbm_keeps_its_depth_range_on_a_shrunk_pair() {
-        assert_eq!(sgbm_disparities(1), SGBM_DISPARITIES);
-        assert_eq!(sgbm_disparities(2), SGBM_DISPARITIES / 2);
-        // 128 / 3 = 42.7: up to SGBM's multiple of 16.
-        assert_eq!(sgbm_disparities(3), 48);
-        assert_eq!(sgbm_disparities(4), 32);
     }
 
     #[test]

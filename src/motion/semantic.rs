@@ -25,7 +25,7 @@ pub trait Segmenter: Send {
     fn segment(&mut self, input: &SegmentInput<'_>) -> Result<InstanceMap, MotionError>;
 
     /// Frames the last call's cost should be spread over: a schedule that skips frames
-    /// waits at least this long before the next call (see `pipeline::SegmentSchedule`).
+    /// waits at least this long before the next call (see `schedule::SegmentSchedule`).
     /// 1 for a segmenter whose cost does not grow with the scene.
     fn spacing(&self) -> usize {
         1

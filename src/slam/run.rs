@@ -22,9 +22,8 @@ use image::DynamicImage;
 
 use crate::cli::motion_args::MotionArgs;
 use crate::dataset::{self, DatasetError, Frame, FrameRecord, SensorKind, Sequence};
-use crate::motion::pipeline::{
-    process_stream, DepthSource, MaskOutput, MonoResidual, MotionRemoval,
-};
+use crate::motion::pipeline::{DepthSource, MaskOutput, MonoResidual, MotionRemoval};
+use crate::motion::thread::process_stream;
 use crate::motion::{Intrinsics, MotionError, Variant};
 use crate::settings::{Settings, SettingsError};
 use crate::vision::Rectifier;
