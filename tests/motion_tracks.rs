@@ -183,7 +183,7 @@ fn the_static_room_stays_clean_with_every_track_mechanism_on() {
             unknown += out
                 .decisions
                 .iter()
-                .filter(|d| d.source == Source::Unknown)
+                .filter(|d| matches!(d.source, Source::Unknown | Source::Moved))
                 .count();
             let ids = gt_ids(&summary, &out.frame.stem);
             let mask: Vec<bool> = out.mask.iter().map(|&m| m != 0).collect();
@@ -192,7 +192,7 @@ fn the_static_room_stays_clean_with_every_track_mechanism_on() {
     );
     let report = scorer.report();
     eprintln!(
-        "static room: most masked {:.4} of a frame, {unknown} unknown movers, statics flagged {:.3}",
+        "static room: most masked {:.4} of a frame, {unknown} unknown or moved, statics flagged {:.3}",
         masked_share, report.max_static_share
     );
     assert!(report
@@ -200,6 +200,9 @@ fn the_static_room_stays_clean_with_every_track_mechanism_on() {
         .iter()
         .any(|o| o.kind == "static" && o.frames > 0));
     assert_eq!(report.max_static_share, 0.0, "a static object was flagged");
-    assert_eq!(unknown, 0, "an unknown mover in a static room");
+    assert_eq!(
+        unknown, 0,
+        "a mover of unknown or static class in a static room"
+    );
     assert!(masked_share < 0.005, "{masked_share} of a frame masked");
 }

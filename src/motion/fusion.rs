@@ -292,6 +292,9 @@ pub enum Source {
     Held,
     /// Not detected this frame: the track's last mask carried by the flow.
     Carried,
+    /// An instance of a class outside the movable set (a pushed box, a rolled chair),
+    /// masked by its track once the flow has shown it moving for more than one frame.
+    Moved,
     /// Found by the flow alone, outside every movable instance.
     Unknown,
     /// The moving cluster around a masked mover, beyond what its instance mask covers.
@@ -417,9 +420,11 @@ pub fn fuse(
     (mask, decisions)
 }
 
-/// Pixels of a movable instance within `r` of another movable instance (see
-/// [`FLOW_HALO_PX`]): the flow there may carry the other's motion, touching or not.
-/// `None` when there are fewer than two.
+/// Pixels of an instance within `r` of another, movable instance (see [`FLOW_HALO_PX`]):
+/// the flow there may carry the other's motion, touching or not. Instances of any class
+/// are judged (the tracks mask any instance the flow shows moving, a chair beside a
+/// walker must not be one), only movable ones cast the band. `None` when no movable
+/// instance has another beside it.
 pub fn contact_band(inst: &InstanceMap, config: &MaskConfig, r: u32) -> Option<Vec<bool>> {
     let (w, h) = (inst.width as usize, inst.height as usize);
     if inst.ids.len() != w * h {
@@ -434,7 +439,7 @@ pub fn contact_band(inst: &InstanceMap, config: &MaskConfig, r: u32) -> Option<V
     for (&id, c) in &inst.classes {
         movable[id as usize] = config.is_movable(c);
     }
-    if movable.iter().filter(|&&m| m).count() < 2 {
+    if !movable.contains(&true) || inst.classes.len() < 2 {
         return None;
     }
     let is_movable = |id: u16| movable.get(id as usize).copied().unwrap_or(false);
@@ -471,7 +476,7 @@ pub fn contact_band(inst: &InstanceMap, config: &MaskConfig, r: u32) -> Option<V
             let start = (y0 + yy) * w + x0;
             for (xx, _) in g_row.iter().enumerate().filter(|(_, &g)| g) {
                 let other = inst.ids[start + xx];
-                if other != id && is_movable(other) {
+                if other != id && other != 0 {
                     band[start + xx] = true;
                 }
             }

@@ -5,8 +5,8 @@
 //! a turn, a walk along the camera's own rigid flow, a walk along the epipolar lines
 //! without depth), and the detector misses people for runs of frames on real video. One
 //! frame in which a walker is taken for static, or not detected at all, is enough to put
-//! points on them into the map. So every movable instance is followed from frame to frame
-//! and the decision is the track's:
+//! points on them into the map. So every instance is followed from frame to frame and
+//! the decision is the track's:
 //!
 //! - **Association** by mask IoU after warping the previous frame's track masks by the
 //!   optical flow ([`TRACK_MIN_IOU`]): a fast mover overlaps its own warped silhouette,
@@ -24,11 +24,17 @@
 //!   [`DEFAULT_MAX_CARRY_FRAMES`] frames, while the residual inside the carried mask
 //!   still says moving ([`CARRY_MIN_RATIO`]).
 //! - **Movers of unknown class**: large, compact, textured regions of the moving cluster
-//!   outside every movable instance become tracks of class [`UNKNOWN_CLASS`], masked once
+//!   outside every movable or masked instance become tracks of class [`UNKNOWN_CLASS`], masked once
 //!   they have persisted [`UNKNOWN_CONFIRM_FRAMES`] frames (a pushed chair, a carried box,
 //!   a door). The guards keep static rooms clean: texture-less walls (flow there is a
 //!   guess), depth holes (no residual), occlusion boundaries (thin: removed by an
 //!   opening) and a frame-wide failure of the motion estimate (too large).
+//! - **Instances of other classes** (a box or a chair in an instance folder that names
+//!   every object's class): no single frame's ratio masks them, as the paper's rule does
+//!   only for movable classes, but their tracks do once two frames have shown them moving
+//!   (the prior's latch), and a long still history does not delay that (their log-odds
+//!   never fall below the prior: `Source::Moved`). A chair beside a walker takes no
+//!   evidence from the walker's halo (`fusion::contact_band` covers every class).
 //! - **Movers cut short**: a masked track grows through the moving cluster's cells at its
 //!   own depth, where the segmentation stopped short of the body the flow sees move (see
 //!   `extend_movers`); the flow's halo behind a mover lies at another depth.
@@ -282,30 +288,34 @@ impl Tracker {
             last_area[l as usize - 1] += 1;
         }
 
-        // Association of this frame's movable instances with the tracks, warped by the
-        // flow (movers) or where they were (a still object whose pixels lie in a
-        // passer-by's halo gets dragged along by the warp).
+        // Association of this frame's instances with the tracks, warped by the flow
+        // (movers) or where they were (a still object whose pixels lie in a passer-by's
+        // halo gets dragged along by the warp). Instances of every class are tracked:
+        // movable ones decide by the paper's rule and their history, the others only by
+        // their history (see `Source::Moved`).
         let empty = InstanceMap::empty(w, h);
         let inst = instances.filter(|i| i.ids.len() == len).unwrap_or(&empty);
-        let movable: BTreeMap<u16, usize> = decisions
+        let tracked: BTreeMap<u16, usize> = decisions
             .iter()
             .enumerate()
-            .filter(|(_, d)| config.is_movable(&d.class))
+            .filter(|(_, d)| d.id > 0)
             .map(|(i, d)| (d.id, i))
             .collect();
         // Per-pixel lookups by id into dense tables: these loops run over every pixel.
         let n_ids = inst.ids.iter().copied().max().map_or(0, |m| m as usize + 1);
+        let mut is_tracked = vec![false; n_ids];
         let mut is_movable = vec![false; n_ids];
-        for &id in movable.keys() {
-            if let Some(m) = is_movable.get_mut(id as usize) {
-                *m = true;
+        for (&id, &di) in &tracked {
+            if let Some(t) = is_tracked.get_mut(id as usize) {
+                *t = true;
+                is_movable[id as usize] = config.is_movable(&decisions[di].class);
             }
         }
         let mut pairs: Vec<(f32, u16, usize)> = Vec::new();
         for (labels, area) in [(&warped, &warped_area), (&self.labels, &last_area)] {
             let mut dense = vec![0usize; n_ids * (n_slots + 1)];
             for (&id, &l) in inst.ids.iter().zip(labels) {
-                if l > 0 && is_movable[id as usize] {
+                if l > 0 && is_tracked[id as usize] {
                     dense[id as usize * (n_slots + 1) + l as usize] += 1;
                 }
             }
@@ -317,7 +327,7 @@ impl Tracker {
                 .collect();
             pairs.extend(inter.iter().filter_map(|(&(id, l), &n)| {
                 let slot = l as usize - 1;
-                let d = &decisions[movable[&id]];
+                let d = &decisions[tracked[&id]];
                 let t = &self.tracks[slot];
                 let compatible = t.class == d.class || t.class == UNKNOWN_CLASS;
                 (compatible)
@@ -337,8 +347,9 @@ impl Tracker {
         let mut new_of_old: Vec<Option<usize>> = vec![None; n_slots];
         let mut carried = vec![false; n_slots];
         let mut masked: Vec<bool> = Vec::new();
-        for (&id, &di) in &movable {
+        for (&id, &di) in &tracked {
             let d = &mut decisions[di];
+            let movable = is_movable[id as usize];
             let tentative = inst.tentative.contains(&id);
             // A faint detection starts a track too, unconfirmed (it holds nothing) until a
             // confident detection continues it or it persists: the detector scores a
@@ -364,6 +375,11 @@ impl Tracker {
                 }
             } else if let Some(r) = d.ratio {
                 track.observe(r, r_th, evidence.dt, release);
+                if !movable {
+                    // No frame's own ratio masks it, so a long still history must not
+                    // delay it further: two moving frames latch it, as a new track.
+                    track.log_odds = track.log_odds.max(LOG_ODDS_PRIOR);
+                }
                 track.clean_frames = track.clean_frames.saturating_add(1);
                 // A faint detection decides as a confident one would, on its own evidence.
                 d.moving |= tentative && r >= r_th;
@@ -379,10 +395,14 @@ impl Tracker {
             } else {
                 false
             };
-            let on = d.moving || (release > 0.0 && (track.latched() || keeps_last));
+            let on = if movable {
+                d.moving || (release > 0.0 && (track.latched() || keeps_last))
+            } else {
+                release > 0.0 && track.latched()
+            };
             if on && !d.moving {
                 d.moving = true;
-                d.source = Source::Held;
+                d.source = if movable { Source::Held } else { Source::Moved };
             }
             d.track = Some(track.id);
             d.p_moving = Some(track.p_moving());
@@ -399,12 +419,17 @@ impl Tracker {
             self.config.unknown_movers && config.unknown_movers,
             evidence.flow_mask,
         ) {
+            // Movable instances, and those of other classes once their tracks mask them.
+            let mut explains = is_movable.clone();
+            for (&id, &t) in &new_of_inst {
+                explains[id as usize] |= masked[t];
+            }
             let covered: Vec<bool> = inst
                 .ids
                 .iter()
                 .zip(&warped)
                 .map(|(&id, &l)| {
-                    is_movable[id as usize]
+                    explains[id as usize]
                         || (l > 0
                             && !matched[l as usize - 1]
                             && self.tracks[l as usize - 1].class != UNKNOWN_CLASS)
@@ -1233,6 +1258,60 @@ mod tests {
         let flat = GrayImage::from_pixel(W, H, image::Luma([128]));
         assert!(pushed_box(flat, 6, false).iter().all(|d| !unknown(d)));
         assert!(pushed_box(textured(), 6, true).iter().all(|d| !unknown(d)));
+    }
+
+    /// A 40x40 instance of class `box` at rows 30-69, still for `still` frames, then slid
+    /// 2 px a frame for `moving` frames. Per frame: the box's masked share and whether
+    /// its decision says `Moved`.
+    fn box_instance(still: usize, moving: usize) -> Vec<(f32, bool)> {
+        let mut run = Run::new(TrackConfig::default());
+        (0..still + moving)
+            .map(|f| {
+                let x0 = 10 + 2 * f.saturating_sub(still) as u32;
+                let in_box = |x: u32, y: u32| (x0..x0 + 40).contains(&x) && (30..70).contains(&y);
+                let mut inst = InstanceMap::empty(W, H);
+                inst.add("box", in_box, [0, 0, W, H]);
+                let fm = flow_mask(|x, y| f >= still && in_box(x, y));
+                let (mask, dec) = run.frame(&inst, &fm, &FlowField::zeros(W, H));
+                let n = (0..W * H)
+                    .filter(|&i| in_box(i % W, i / W) && mask[i as usize])
+                    .count();
+                let moved = dec
+                    .iter()
+                    .any(|d| d.class == "box" && d.source == Source::Moved);
+                (n as f32 / 1600.0, moved)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn an_instance_of_a_class_outside_the_movable_set_is_masked_once_it_moves() {
+        // Still for a second: never masked. Then pushed: not on one frame's flow (no
+        // movable class), masked from the second moving frame on, however long its
+        // still history.
+        let frames = box_instance(30, 6);
+        assert!(frames[..31].iter().all(|&(s, _)| s == 0.0), "{frames:?}");
+        assert!(
+            frames[31..].iter().all(|&(s, m)| s == 1.0 && m),
+            "{frames:?}"
+        );
+        // A still chair whose pixels all lie in a walker's halo band (moving in the flow,
+        // as DIS drags a mover's motion) is no mover: that motion is the walker's.
+        let mut run = Run::new(TrackConfig::default());
+        for f in 0..20 {
+            let chair = |x: u32, y: u32| (60..72).contains(&x) && (40..80).contains(&y);
+            let walker = |x: u32, y: u32| (40..60).contains(&x) && (40..80).contains(&y);
+            let mut inst = InstanceMap::empty(W, H);
+            inst.add("person", walker, [0, 0, W, H]);
+            inst.add("chair", chair, [0, 0, W, H]);
+            let fm = flow_mask(|x, y| walker(x, y) || chair(x, y));
+            let (mask, dec) = run.frame(&inst, &fm, &FlowField::zeros(W, H));
+            assert!(
+                !mask[(60 * W + 70) as usize],
+                "frame {f}: the chair is masked"
+            );
+            assert!(dec.iter().any(|d| d.class == "chair" && d.contested));
+        }
     }
 
     /// One frame of a 40x56 walker at columns 40-79, rows 32-87, moving all over in the
