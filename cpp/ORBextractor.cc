@@ -110,18 +110,7 @@ ORBextractor::ORBextractor(int nfeatures_, float scaleFactor_, int nlevels_, int
     mvInvLevelSigma2[i] = 1.0f / mvLevelSigma2[i];
   }
 
-  // Budget per level: a geometric series over the pyramid's area ratio, the last level
-  // taking what rounding left.
-  mnFeaturesPerLevel.resize(nlevels);
-  const float f = 1.0f / scaleFactor;
-  float perScale = nfeatures * (1 - f) / (1 - std::pow(f, static_cast<float>(nlevels)));
-  int sum = 0;
-  for (int l = 0; l < nlevels - 1; l++) {
-    mnFeaturesPerLevel[l] = static_cast<int>(std::lround(perScale));
-    sum += mnFeaturesPerLevel[l];
-    perScale *= f;
-  }
-  mnFeaturesPerLevel[nlevels - 1] = std::max(nfeatures - sum, 0);
+  AllocateLevels();
 
   // Half-width of the circular patch per row, symmetric under transposition so the
   // centroid of a rotated patch uses the same pixels.
@@ -140,6 +129,27 @@ ORBextractor::ORBextractor(int nfeatures_, float scaleFactor_, int nlevels_, int
   for (int l = 0; l < nlevels; l++)
     descriptorOrbs.push_back(cv::ORB::create(nfeatures, scaleFactor, 1, kDescriptorBorder, 0, 2,
                                              cv::ORB::HARRIS_SCORE, PATCH_SIZE));
+}
+
+void ORBextractor::AllocateLevels() {
+  // Budget per level: a geometric series over the pyramid's area ratio, the last level
+  // taking what rounding left.
+  mnFeaturesPerLevel.resize(nlevels);
+  const float f = 1.0f / scaleFactor;
+  float perScale = nfeatures * (1 - f) / (1 - std::pow(f, static_cast<float>(nlevels)));
+  int sum = 0;
+  for (int l = 0; l < nlevels - 1; l++) {
+    mnFeaturesPerLevel[l] = static_cast<int>(std::lround(perScale));
+    sum += mnFeaturesPerLevel[l];
+    perScale *= f;
+  }
+  mnFeaturesPerLevel[nlevels - 1] = std::max(nfeatures - sum, 0);
+}
+
+void ORBextractor::SetBudget(int features) {
+  if (features <= 0 || features == nfeatures) return;
+  nfeatures = features;
+  AllocateLevels();
 }
 
 void ORBextractor::ComputePyramidLevel(int level) {

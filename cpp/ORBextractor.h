@@ -33,6 +33,11 @@ class ORBextractor {
   void operator()(const cv::Mat& image, std::vector<cv::KeyPoint>& keypoints,
                   cv::Mat& descriptors);
 
+  // Keypoints per image from the next call on, the per-level split recomputed (Tracking
+  // grows it with the motion mask, see Tracking::BudgetFeatures).
+  void SetBudget(int features);
+  int GetBudget() const { return nfeatures; }
+
   int GetLevels() const { return nlevels; }
   float GetScaleFactor() const { return scaleFactor; }
   const std::vector<float>& GetScaleFactors() const { return mvScaleFactor; }
@@ -49,6 +54,8 @@ class ORBextractor {
   static std::vector<cv::KeyPoint> CellCorners(const cv::Mat& level, int iniThFAST, int minThFAST);
 
  private:
+  // mnFeaturesPerLevel from nfeatures.
+  void AllocateLevels();
   // Level `level` (>= 1) of mvImagePyramid from the level above it.
   void ComputePyramidLevel(int level);
   void DetectLevel(int level, std::vector<cv::KeyPoint>& keypoints) const;

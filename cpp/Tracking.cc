@@ -44,6 +44,12 @@ constexpr int kMinInitialMapPoints = 100;
 constexpr int kMedianQuantile = 2;
 // The initialisation extractor takes this many times the features (ORB-SLAM2: 2).
 constexpr int kIniFeaturesFactor = 2;
+// Masked keypoints never track, so a mask over a share s of the image would leave
+// tracking (1 - s) of ORB-SLAM2's nFeatures: the extraction budget is nFeatures / (1 - s)
+// instead, spread by the octree over the image as before, so that the static part gets
+// about nFeatures (ours, not ORB-SLAM2's, which has no mask). At most this factor: a mask
+// over half the image doubles it, the extraction cost with it.
+constexpr float kMaxMaskedBudgetScale = 2.0f;
 // The initial map waits for 3 degrees of parallax, where ORB-SLAM2's Initializer takes
 // 1: over a small baseline the two-view solution trades rotation against depth (the
 // bas-relief ambiguity: measured, 0.5 degrees of rotation error against depths 10-28%
@@ -141,8 +147,22 @@ Tracking::Tracking(const SystemSettings& settings, const ORBVocabulary* vocabula
 
 Tracking::~Tracking() = default;
 
+void Tracking::BudgetFeatures(const cv::Mat& mask) {
+  float scale = 1.0f;
+  // A mask of the wrong type is refused by Frame, with its own message.
+  if (!mask.empty() && mask.type() == CV_8UC1) {
+    const float share = static_cast<float>(cv::countNonZero(mask)) / mask.total();
+    scale = std::min(kMaxMaskedBudgetScale, 1.0f / std::max(1.0f - share, 1e-3f));
+  }
+  const auto budget = [scale](int base) { return static_cast<int>(std::lround(base * scale)); };
+  mpORBextractorLeft->SetBudget(budget(mSettings.nFeatures));
+  if (mpORBextractorRight) mpORBextractorRight->SetBudget(budget(mSettings.nFeatures));
+  if (mpIniORBextractor) mpIniORBextractor->SetBudget(budget(kIniFeaturesFactor * mSettings.nFeatures));
+}
+
 Eigen::Matrix4d Tracking::GrabImageRGBD(const cv::Mat& gray, const cv::Mat& depth,
                                         const cv::Mat& mask, double stamp) {
+  BudgetFeatures(mask);
   mCurrentFrame = Frame(gray, depth, mask, stamp, mpORBextractorLeft.get(), mSettings.cam, mnNextFrameId++);
   Track();
   return mCurrentFrame.GetPose();
@@ -150,6 +170,7 @@ Eigen::Matrix4d Tracking::GrabImageRGBD(const cv::Mat& gray, const cv::Mat& dept
 
 Eigen::Matrix4d Tracking::GrabImageStereo(const cv::Mat& left, const cv::Mat& right,
                                           const cv::Mat& mask, double stamp) {
+  BudgetFeatures(mask);
   mCurrentFrame = Frame(left, right, mask, stamp, mpORBextractorLeft.get(),
                         mpORBextractorRight.get(), mSettings.cam, mnNextFrameId++);
   Track();
@@ -158,6 +179,7 @@ Eigen::Matrix4d Tracking::GrabImageStereo(const cv::Mat& left, const cv::Mat& ri
 
 Eigen::Matrix4d Tracking::GrabImageMonocular(const cv::Mat& gray, const cv::Mat& mask,
                                              double stamp) {
+  BudgetFeatures(mask);
   const bool initialising = mState == NO_IMAGES_YET || mState == NOT_INITIALIZED;
   ORBextractor* extractor = initialising ? mpIniORBextractor.get() : mpORBextractorLeft.get();
   mCurrentFrame = Frame(gray, mask, stamp, extractor, mSettings.cam, mnNextFrameId++);

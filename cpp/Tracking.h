@@ -81,6 +81,8 @@ class Tracking {
   std::vector<FrozenKeyFrame> mFrozenKeyFrames;
 
  private:
+  // The extractors' budgets for a frame with this motion mask (see kMaxMaskedBudgetScale).
+  void BudgetFeatures(const cv::Mat& mask);
   void Track();
   void StereoInitialization();
   // Monocular: two-view initialisation against a reference frame (Initializer), then

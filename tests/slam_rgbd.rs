@@ -424,3 +424,44 @@ fn map_points_carried_off_by_movers_are_culled_and_still_ones_are_not() {
         "{still} map points of seated people culled as moving"
     );
 }
+
+/// Masked keypoints never track, so the extraction budget grows with the mask
+/// (Tracking::BudgetFeatures): with half the image masked, tracking still gets about
+/// nFeatures keypoints off the mask, where a fixed budget would leave it half.
+#[test]
+fn a_mask_does_not_take_keypoints_from_tracking() {
+    use sfgslam::dataset::tum;
+    use sfgslam::settings::Settings;
+    use sfgslam::slam::{Sensor, SlamConfig, System, Vocabulary};
+
+    let dir = tempfile::tempdir().unwrap();
+    let seq = dir.path().join("seq");
+    let synth = render_tum(TumPreset::Static, 2, 6, &seq).unwrap();
+    let settings = Settings::load(&synth.settings).unwrap();
+    let frames = tum::open_associations(&seq, &seq.join("associations.txt")).unwrap();
+    let frame = frames.frames[0].load(settings.depth_map_factor).unwrap();
+    let depth = frame.depth.unwrap().into_raw();
+    let (w, h) = frame.gray.dimensions();
+    let first = |mask: &[u8]| {
+        let config = SlamConfig::from_settings(&settings, Sensor::Rgbd, true);
+        let mut system = System::new(config, Vocabulary::embedded().unwrap()).unwrap();
+        let r = system
+            .track_rgbd(frame.gray.as_raw(), &depth, mask, frame.stamp)
+            .unwrap();
+        system.shutdown().unwrap();
+        r
+    };
+    let plain = first(&[]);
+    let half: Vec<u8> = (0..w * h)
+        .map(|i| if i % w < w / 2 { 255 } else { 0 })
+        .collect();
+    let masked = first(&half);
+    let free = masked.keypoints - masked.masked;
+    assert_eq!(plain.masked, 0);
+    assert!(
+        f64::from(free) >= 0.85 * f64::from(plain.keypoints),
+        "{free} keypoints off the mask, {} without one",
+        plain.keypoints
+    );
+    assert!(masked.masked > 0, "{masked:?}");
+}
