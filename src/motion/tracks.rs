@@ -126,6 +126,14 @@ pub const TEXTURE_GRADIENT: i32 = 16;
 /// only (RGB-D, stereo): with a depth network's free scale, no extension.
 pub const MOVER_DEPTH_BAND_SHARE: f32 = 0.2;
 pub const MOVER_DEPTH_BAND_MIN_M: f32 = 0.5;
+/// Share of its pixels with a known residual that an instance of a class outside the
+/// movable set needs for its ratio to be evidence (movable ones: `fusion::MIN_KNOWN_SHARE`,
+/// and only when contested). Why stricter: no frame's own ratio masks such an instance,
+/// its track does, and an object coming into view (a camera roll, a passer-by moving on)
+/// is seen in both frames of the pair only along what hid it, where DIS's patches
+/// straddle the boundary (walking_rpy s303: a chair at r_q 0.6 and 0.78 on 33-36% known
+/// pixels, two frames, then masked for 11).
+pub const MOVED_MIN_KNOWN_SHARE: f32 = 0.5;
 /// Consecutive frames an unknown mover must persist before it is masked (and a track
 /// started by a faint detection before it is confirmed).
 pub const UNKNOWN_CONFIRM_FRAMES: u16 = 3;
@@ -347,9 +355,11 @@ impl Tracker {
         let mut new_of_old: Vec<Option<usize>> = vec![None; n_slots];
         let mut carried = vec![false; n_slots];
         let mut masked: Vec<bool> = Vec::new();
+        let supported =
+            |d: &InstanceDecision| d.known as f32 >= MOVED_MIN_KNOWN_SHARE * d.pixels as f32;
         for (&id, &di) in &tracked {
             let d = &mut decisions[di];
-            let movable = is_movable[id as usize];
+            let movable = is_movable.get(id as usize).copied().unwrap_or(false);
             let tentative = inst.tentative.contains(&id);
             // A faint detection starts a track too, unconfirmed (it holds nothing) until a
             // confident detection continues it or it persists: the detector scores a
@@ -373,7 +383,7 @@ impl Tracker {
                 if track.clean_frames >= MIN_CLEAN_HISTORY && release > 0.0 {
                     d.moving = false;
                 }
-            } else if let Some(r) = d.ratio {
+            } else if let Some(r) = d.ratio.filter(|_| movable || supported(d)) {
                 track.observe(r, r_th, evidence.dt, release);
                 if !movable {
                     // No frame's own ratio masks it, so a long still history must not
@@ -422,7 +432,9 @@ impl Tracker {
             // Movable instances, and those of other classes once their tracks mask them.
             let mut explains = is_movable.clone();
             for (&id, &t) in &new_of_inst {
-                explains[id as usize] |= masked[t];
+                if let Some(e) = explains.get_mut(id as usize) {
+                    *e |= masked[t];
+                }
             }
             let covered: Vec<bool> = inst
                 .ids
