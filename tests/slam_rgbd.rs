@@ -11,9 +11,12 @@ use std::path::Path;
 use blackout::{black_out, fill};
 
 use sfgslam::cli::motion_args::MotionArgs;
+use sfgslam::dataset::{tum, Sequence};
 use sfgslam::eval::align::Alignment;
 use sfgslam::motion::Variant;
+use sfgslam::settings::Settings;
 use sfgslam::slam::run::{run_rgbd_tum, RunOptions, RunSummary};
+use sfgslam::slam::{Sensor, SlamConfig, System, TrackingState, Vocabulary};
 use sfgslam::synth::{render_tum, TumPreset};
 use sfgslam::trajectory::Trajectory;
 
@@ -336,19 +339,27 @@ fn lost_frames_are_reported_and_tracking_recovers() {
 /// NaN, +Inf and -Inf in a depth image passed to the core (a float depth from a
 /// simulator or a user's own reader) are no depth: no crash, no map point at infinity,
 /// tracking as accurate as on the bands that are left.
+/// The static room (seed 6) rendered into `seq`: its settings and frames, for tests that
+/// drive the core frame by frame.
+fn static_room(seq: &Path, frames: usize) -> (Settings, Sequence) {
+    let synth = render_tum(TumPreset::Static, frames, 6, seq).unwrap();
+    let settings = Settings::load(&synth.settings).unwrap();
+    let sequence = tum::open_associations(seq, &seq.join("associations.txt")).unwrap();
+    (settings, sequence)
+}
+
+/// A lockstep RGB-D system with the embedded vocabulary.
+fn rgbd_system(settings: &Settings) -> System {
+    let config = SlamConfig::from_settings(settings, Sensor::Rgbd, true);
+    System::new(config, Vocabulary::embedded().unwrap()).unwrap()
+}
+
 #[test]
 fn non_finite_depth_is_no_depth() {
-    use sfgslam::dataset::tum;
-    use sfgslam::settings::Settings;
-    use sfgslam::slam::{Sensor, SlamConfig, System, TrackingState, Vocabulary};
-
     let dir = tempfile::tempdir().unwrap();
     let seq = dir.path().join("seq");
-    let synth = render_tum(TumPreset::Static, 40, 6, &seq).unwrap();
-    let settings = Settings::load(&synth.settings).unwrap();
-    let config = SlamConfig::from_settings(&settings, Sensor::Rgbd, true);
-    let mut system = System::new(config, Vocabulary::embedded().unwrap()).unwrap();
-    let frames = tum::open_associations(&seq, &seq.join("associations.txt")).unwrap();
+    let (settings, frames) = static_room(&seq, 40);
+    let mut system = rgbd_system(&settings);
     let width = settings.camera.width as usize;
     for rec in &frames.frames {
         let frame = rec.load(settings.depth_map_factor).unwrap();
@@ -430,21 +441,14 @@ fn map_points_carried_off_by_movers_are_culled_and_still_ones_are_not() {
 /// nFeatures keypoints off the mask, where a fixed budget would leave it half.
 #[test]
 fn a_mask_does_not_take_keypoints_from_tracking() {
-    use sfgslam::dataset::tum;
-    use sfgslam::settings::Settings;
-    use sfgslam::slam::{Sensor, SlamConfig, System, Vocabulary};
-
     let dir = tempfile::tempdir().unwrap();
     let seq = dir.path().join("seq");
-    let synth = render_tum(TumPreset::Static, 2, 6, &seq).unwrap();
-    let settings = Settings::load(&synth.settings).unwrap();
-    let frames = tum::open_associations(&seq, &seq.join("associations.txt")).unwrap();
+    let (settings, frames) = static_room(&seq, 2);
     let frame = frames.frames[0].load(settings.depth_map_factor).unwrap();
     let depth = frame.depth.unwrap().into_raw();
     let (w, h) = frame.gray.dimensions();
     let first = |mask: &[u8]| {
-        let config = SlamConfig::from_settings(&settings, Sensor::Rgbd, true);
-        let mut system = System::new(config, Vocabulary::embedded().unwrap()).unwrap();
+        let mut system = rgbd_system(&settings);
         let r = system
             .track_rgbd(frame.gray.as_raw(), &depth, mask, frame.stamp)
             .unwrap();
