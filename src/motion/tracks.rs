@@ -22,7 +22,12 @@
 //! - **Missed detections** (Dynamic-SLAM's compensation): a moving track the detector
 //!   does not report is carried forward by the flow for up to
 //!   [`DEFAULT_MAX_CARRY_FRAMES`] frames, while the residual inside the carried mask
-//!   still says moving ([`CARRY_MIN_RATIO`]).
+//!   still says moving ([`CARRY_MIN_RATIO`]). A track the detector lost takes only static
+//!   evidence where it was: a passer-by's halo moves there too.
+//! - **Occlusion**: a still track with nothing left in view is remembered for
+//!   [`OCCLUDED_MEMORY_S`] by the box it was last seen whole in, and a detection no track
+//!   took inside that box continues it: a seated person uncovered by a passer-by keeps
+//!   its still history instead of starting a new track that the passer-by's flow decides.
 //! - **Movers of unknown class**: large, compact, textured regions of the moving cluster
 //!   outside every movable or masked instance become tracks of class [`UNKNOWN_CLASS`], masked once
 //!   they have persisted [`UNKNOWN_CONFIRM_FRAMES`] frames (a pushed chair, a carried box,
@@ -137,6 +142,16 @@ pub const MOVED_MIN_KNOWN_SHARE: f32 = 0.5;
 /// Consecutive frames an unknown mover must persist before it is masked (and a track
 /// started by a faint detection before it is confirmed).
 pub const UNKNOWN_CONFIRM_FRAMES: u16 = 3;
+/// Time a still track is remembered while nothing of it is in view (a seated person fully
+/// hidden by a passer-by): a detection that comes back where it was continues its history. As long as a pause ([`DEFAULT_RELEASE_S`]):
+/// a passer-by close to the camera hides a seated person for 10-40 frames on the walking
+/// rooms, and without a history the slivers seen beside the passer-by take its flow.
+pub const OCCLUDED_MEMORY_S: f64 = DEFAULT_RELEASE_S;
+/// Half-life of a track's peak pixel count: its extent follows it in the frames that
+/// show at least the decayed peak, so an object that shrinks slower than this (walking
+/// away, a camera moving back) keeps its extent current, while one that is being hidden
+/// keeps the extent it was seen whole in (a passer-by hides a seated person in 0.1-0.5 s).
+pub const EXTENT_PEAK_HALF_LIFE_S: f64 = 1.0;
 
 /// How the tracks decide.
 #[derive(Debug, Clone, PartialEq)]
@@ -180,6 +195,63 @@ struct Track {
     /// since without one: see [`UNKNOWN_RATIO_HOLD_FRAMES`].
     last_moving: bool,
     frames_unknown: u16,
+    /// Where it was last seen whole (see [`EXTENT_PEAK_HALF_LIFE_S`]): a hidden track is
+    /// found again by a detection inside it.
+    extent: Option<Extent>,
+    /// Its decaying peak pixel count ([`EXTENT_PEAK_HALF_LIFE_S`]).
+    peak_pixels: f32,
+}
+
+/// A bounding box, `x1` / `y1` exclusive, and the pixels inside it that were the object's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Extent {
+    x0: u32,
+    y0: u32,
+    x1: u32,
+    y1: u32,
+    pixels: usize,
+}
+
+impl Extent {
+    fn empty() -> Self {
+        Self {
+            x0: u32::MAX,
+            y0: u32::MAX,
+            x1: 0,
+            y1: 0,
+            pixels: 0,
+        }
+    }
+
+    fn add(&mut self, x: u32, y: u32) {
+        self.x0 = self.x0.min(x);
+        self.y0 = self.y0.min(y);
+        self.x1 = self.x1.max(x + 1);
+        self.y1 = self.y1.max(y + 1);
+        self.pixels += 1;
+    }
+
+    fn area(&self) -> u64 {
+        u64::from(self.x1.saturating_sub(self.x0)) * u64::from(self.y1.saturating_sub(self.y0))
+    }
+
+    /// Share of this box that lies inside `other`.
+    fn inside(&self, other: &Extent) -> f32 {
+        let w = self.x1.min(other.x1).saturating_sub(self.x0.max(other.x0));
+        let h = self.y1.min(other.y1).saturating_sub(self.y0.max(other.y0));
+        (u64::from(w) * u64::from(h)) as f32 / self.area().max(1) as f32
+    }
+}
+
+/// Per label (index + 1 in `labels`), the extent of its pixels.
+fn extents(labels: &[u16], n: usize, w: u32) -> Vec<Extent> {
+    let mut out = vec![Extent::empty(); n];
+    for (i, &l) in labels.iter().enumerate() {
+        if let Some(e) = (l as usize).checked_sub(1).and_then(|k| out.get_mut(k)) {
+            e.add(i as u32 % w, i as u32 / w);
+        }
+    }
+    out
 }
 
 impl Track {
@@ -345,7 +417,32 @@ impl Tracker {
             }));
         }
         let mut matched = vec![false; n_slots];
-        let slot_of_inst = greedy_match(pairs, &mut matched);
+        let mut slot_of_inst = greedy_match(pairs, &mut matched);
+        // Tracks with nothing in view: a detection that no track took, inside where one
+        // was last seen whole, continues it.
+        let hidden: Vec<usize> = (0..n_slots)
+            .filter(|&s| !matched[s] && warped_area[s] == 0 && self.tracks[s].extent.is_some())
+            .collect();
+        if !hidden.is_empty() && slot_of_inst.len() < tracked.len() {
+            let mut boxes = vec![Extent::empty(); n_ids];
+            for (i, &id) in inst.ids.iter().enumerate() {
+                if is_tracked[id as usize] && !slot_of_inst.contains_key(&id) {
+                    boxes[id as usize].add(i as u32 % w, i as u32 / w);
+                }
+            }
+            let mut pairs = Vec::new();
+            for (&id, &di) in &tracked {
+                let b = &boxes[id as usize];
+                for &slot in hidden.iter().filter(|_| b.pixels > 0) {
+                    let t = &self.tracks[slot];
+                    let inside = t.extent.map_or(0.0, |e| b.inside(&e));
+                    if t.class == decisions[di].class && inside >= TRACK_MIN_CONTAINMENT {
+                        pairs.push((inside, id, slot));
+                    }
+                }
+            }
+            slot_of_inst.extend(greedy_match(pairs, &mut matched));
+        }
 
         let r_th = config.ratio_threshold;
         let release = self.config.release_s;
@@ -501,8 +598,10 @@ impl Tracker {
         if let Some(fm) = evidence.flow_mask {
             let mut known = vec![0usize; n_slots];
             let mut moving = vec![0usize; n_slots];
+            // Pixels another instance covers move with it (a passer-by in front of a
+            // seated person's remembered mask): no evidence of the remembered track's own.
             for (i, &l) in warped.iter().enumerate() {
-                if l > 0 && fm.known[i] {
+                if l > 0 && fm.known[i] && inst.ids[i] == 0 {
                     known[l as usize - 1] += 1;
                     moving[l as usize - 1] += usize::from(fm.moving[i]);
                 }
@@ -514,7 +613,20 @@ impl Tracker {
                 let mut track = self.tracks[slot].clone();
                 track.missed = track.missed.saturating_add(1);
                 track.seen = 0;
-                if track.missed > self.config.max_carry_frames.max(1) || warped_area[slot] == 0 {
+                let kept = if warped_area[slot] == 0 {
+                    // Nothing of it in view: a still one is remembered, without pixels, by
+                    // its extent. Not a mover: it comes back elsewhere, and its history
+                    // passed on to a seated person coming into view there would mask them
+                    // (walking_rpy, a camera roll bringing one back where a walker left).
+                    let memory = (OCCLUDED_MEMORY_S / evidence.dt.max(f64::EPSILON)).ceil();
+                    track.extent.is_some()
+                        && !track.latched()
+                        && track.class != UNKNOWN_CLASS
+                        && f64::from(track.missed) <= memory
+                } else {
+                    track.missed <= self.config.max_carry_frames.max(1)
+                };
+                if !kept {
                     continue;
                 }
                 let ratio = (known[slot] > 0).then(|| moving[slot] as f32 / known[slot] as f32);
@@ -532,7 +644,11 @@ impl Tracker {
                     ));
                 } else if track.class == UNKNOWN_CLASS {
                     continue;
-                } else if let Some(r) = ratio {
+                } else if let Some(r) = ratio.filter(|&r| r < r_th) {
+                    // Static evidence only: where a track the detector lost was, a
+                    // passer-by's halo moves too (a seated person hidden by a walker read
+                    // r_q 1.0 there and latched); what moves there unexplained is for the
+                    // unknown movers to find.
                     track.observe(r, r_th, evidence.dt, release);
                 }
                 new_of_old[slot] = Some(tracks.len());
@@ -588,6 +704,18 @@ impl Tracker {
                 decisions.push(tracks[t].decision(Source::Extended, pixels, pixels, None));
             }
         }
+        // Extents follow detected tracks while they are seen whole.
+        let seen = extents(&labels, tracks.len(), w);
+        let decay = 0.5f64.powf(evidence.dt / EXTENT_PEAK_HALF_LIFE_S) as f32;
+        for &t in new_of_inst.values() {
+            let (track, e) = (&mut tracks[t], seen[t]);
+            let pixels = e.pixels as f32;
+            track.peak_pixels *= decay;
+            if pixels > 0.0 && pixels >= track.peak_pixels {
+                track.extent = Some(e);
+            }
+            track.peak_pixels = track.peak_pixels.max(pixels);
+        }
         // u16 labels bound the track count; a frame with more objects forgets the rest.
         tracks.truncate(u16::MAX as usize - 1);
         self.tracks = tracks;
@@ -607,6 +735,8 @@ impl Tracker {
             clean_frames: 0,
             last_moving: false,
             frames_unknown: 0,
+            extent: None,
+            peak_pixels: 0.0,
         }
     }
 
@@ -1351,6 +1481,85 @@ mod tests {
         };
         let share = on(&walker) as f32 / (40.0 * 56.0);
         (share, on(&|x, y| !walker(x, y)))
+    }
+
+    /// A seated person (columns 120-139, rows 60-99) hidden for a while by a passer-by
+    /// close to the camera (30 px wide, rows 50-109, 2 px a frame leftwards from column
+    /// 150), whose flow spills 16 px into whatever it passes (DIS's halo). Returns, per
+    /// frame, the masked share of the seated person's visible pixels that lie outside
+    /// the passer-by's final dilation band, and the frames the seated person was hidden.
+    fn seated_behind_a_passer_by() -> (Vec<f32>, usize) {
+        let mut run = Run::new(TrackConfig::default());
+        let halo = crate::motion::fusion::FLOW_HALO_PX;
+        let (mut shares, mut hidden) = (Vec::new(), 0);
+        let walker =
+            |x0: u32| move |x: u32, y: u32| (x0..x0 + 30).contains(&x) && (50..110).contains(&y);
+        let seated = |x: u32, y: u32| (120..140).contains(&x) && (60..100).contains(&y);
+        for f in 0..45u32 {
+            let x0 = 150 - 2 * f;
+            let mut inst = InstanceMap::empty(W, H);
+            inst.add("person", walker(x0), [0, 0, W, H]);
+            let visible = move |x: u32, y: u32| seated(x, y) && !walker(x0)(x, y);
+            inst.add("person", visible, [0, 0, W, H]);
+            let fm = flow_mask(|x, y| {
+                (50..110).contains(&y) && (x0.saturating_sub(halo)..x0 + 30 + halo).contains(&x)
+            });
+            let mut fl = FlowField::zeros(W, H);
+            for y in 50..110 {
+                for x in x0..(x0 + 30).min(W) {
+                    fl.data[2 * (y * W + x) as usize] = 2.0;
+                }
+            }
+            let (mask, _) = run.frame(&inst, &fm, &fl);
+            assert!(
+                mask[(80 * W + (x0 + 10).min(W - 1)) as usize],
+                "frame {f}: passer-by unmasked"
+            );
+            let far = |x: u32| x + 6 < x0 || x >= x0 + 36;
+            let px: Vec<usize> = (0..W * H)
+                .filter(|&i| visible(i % W, i / W) && far(i % W))
+                .map(|i| i as usize)
+                .collect();
+            hidden += usize::from(!(0..W * H).any(|i| visible(i % W, i / W)));
+            shares.push(px.iter().filter(|&&i| mask[i]).count() as f32 / px.len().max(1) as f32);
+        }
+        (shares, hidden)
+    }
+
+    #[test]
+    fn a_seated_person_hidden_by_a_passer_by_keeps_its_history() {
+        let (shares, hidden) = seated_behind_a_passer_by();
+        assert!(hidden >= 5, "hidden {hidden} frames");
+        // Without the memory the person comes back as a new track, and the paper's rule
+        // decides its slivers in the passer-by's halo on the passer-by's flow.
+        assert!(shares.iter().all(|&s| s == 0.0), "{shares:?}");
+    }
+
+    #[test]
+    fn a_lost_track_takes_no_moving_evidence_where_it_was() {
+        // A seated person still for 10 frames beside a walker (scene: the walker at
+        // columns 98-117), then missed by the detector for 4 frames while the walker's
+        // halo spills over where they sit, then detected again, still.
+        let mut run = Run::new(TrackConfig::default());
+        let walker = |x: u32, y: u32| (98..118).contains(&x) && (40..80).contains(&y);
+        let seated = |x: u32, y: u32| (120..140).contains(&x) && (60..100).contains(&y);
+        for f in 0..20 {
+            let missed = (10..14).contains(&f);
+            let inst = if missed {
+                let mut m = InstanceMap::empty(W, H);
+                m.add("person", walker, [0, 0, W, H]);
+                m
+            } else {
+                scene(Some(98))
+            };
+            let fm = flow_mask(|x, y| walker(x, y) || (missed && seated(x, y)));
+            let (mask, _) = run.frame(&inst, &fm, &flow(Some((98, -2.0))));
+            assert!(mask[(60 * W + 108) as usize], "frame {f}: walker unmasked");
+            assert!(
+                !mask[(90 * W + 130) as usize],
+                "frame {f}: seated person masked"
+            );
+        }
     }
 
     #[test]
