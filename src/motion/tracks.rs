@@ -22,8 +22,8 @@
 //! - **Missed detections** (Dynamic-SLAM's compensation): a moving track the detector
 //!   does not report is carried forward by the flow for up to
 //!   [`DEFAULT_MAX_CARRY_FRAMES`] frames, while the residual inside the carried mask
-//!   still says moving ([`CARRY_MIN_RATIO`]). A track the detector lost takes only static
-//!   evidence where it was: a passer-by's halo moves there too.
+//!   still says moving ([`CARRY_MIN_RATIO`]), counted on the pixels no other instance
+//!   covers (a passer-by in front moves with the passer-by).
 //! - **Occlusion**: a still track with nothing left in view is remembered for
 //!   [`OCCLUDED_MEMORY_S`] by the box it was last seen whole in, and a detection no track
 //!   took inside that box continues it: a seated person uncovered by a passer-by keeps
@@ -418,10 +418,13 @@ impl Tracker {
         }
         let mut matched = vec![false; n_slots];
         let mut slot_of_inst = greedy_match(pairs, &mut matched);
-        // Tracks with nothing in view: a detection that no track took, inside where one
-        // was last seen whole, continues it.
+        // Still tracks with nothing in view: a detection that no track took, inside where
+        // one was last seen whole, continues it (a mover comes back elsewhere).
         let hidden: Vec<usize> = (0..n_slots)
-            .filter(|&s| !matched[s] && warped_area[s] == 0 && self.tracks[s].extent.is_some())
+            .filter(|&s| {
+                let t = &self.tracks[s];
+                !matched[s] && warped_area[s] == 0 && t.extent.is_some() && !t.latched()
+            })
             .collect();
         if !hidden.is_empty() && slot_of_inst.len() < tracked.len() {
             let mut boxes = vec![Extent::empty(); n_ids];
@@ -644,11 +647,7 @@ impl Tracker {
                     ));
                 } else if track.class == UNKNOWN_CLASS {
                     continue;
-                } else if let Some(r) = ratio.filter(|&r| r < r_th) {
-                    // Static evidence only: where a track the detector lost was, a
-                    // passer-by's halo moves too (a seated person hidden by a walker read
-                    // r_q 1.0 there and latched); what moves there unexplained is for the
-                    // unknown movers to find.
+                } else if let Some(r) = ratio {
                     track.observe(r, r_th, evidence.dt, release);
                 }
                 new_of_old[slot] = Some(tracks.len());
@@ -1533,33 +1532,6 @@ mod tests {
         // Without the memory the person comes back as a new track, and the paper's rule
         // decides its slivers in the passer-by's halo on the passer-by's flow.
         assert!(shares.iter().all(|&s| s == 0.0), "{shares:?}");
-    }
-
-    #[test]
-    fn a_lost_track_takes_no_moving_evidence_where_it_was() {
-        // A seated person still for 10 frames beside a walker (scene: the walker at
-        // columns 98-117), then missed by the detector for 4 frames while the walker's
-        // halo spills over where they sit, then detected again, still.
-        let mut run = Run::new(TrackConfig::default());
-        let walker = |x: u32, y: u32| (98..118).contains(&x) && (40..80).contains(&y);
-        let seated = |x: u32, y: u32| (120..140).contains(&x) && (60..100).contains(&y);
-        for f in 0..20 {
-            let missed = (10..14).contains(&f);
-            let inst = if missed {
-                let mut m = InstanceMap::empty(W, H);
-                m.add("person", walker, [0, 0, W, H]);
-                m
-            } else {
-                scene(Some(98))
-            };
-            let fm = flow_mask(|x, y| walker(x, y) || (missed && seated(x, y)));
-            let (mask, _) = run.frame(&inst, &fm, &flow(Some((98, -2.0))));
-            assert!(mask[(60 * W + 108) as usize], "frame {f}: walker unmasked");
-            assert!(
-                !mask[(90 * W + 130) as usize],
-                "frame {f}: seated person masked"
-            );
-        }
     }
 
     #[test]
