@@ -53,6 +53,14 @@ use super::fusion::{dilate, FlowMask, InstanceDecision, MaskConfig, Source};
 use super::instances::InstanceMap;
 use crate::dataset::DepthImage;
 
+mod extend;
+mod extent;
+mod unknown;
+
+use extend::extend_movers;
+use extent::Extent;
+use unknown::unknown_components;
+
 /// IoU between an instance and a track's flow-warped mask at which they are the same
 /// object. Detections of one walker in consecutive frames overlap at 0.6-0.9 after the
 /// warp (segmentation jitter, limbs); 0.3 tolerates that and a partial occlusion, while
@@ -202,62 +210,18 @@ struct Track {
     peak_pixels: f32,
 }
 
-/// A bounding box, `x1` / `y1` exclusive, and the pixels inside it that were the object's.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Extent {
-    x0: u32,
-    y0: u32,
-    x1: u32,
-    y1: u32,
-    pixels: usize,
-}
-
-impl Extent {
-    fn empty() -> Self {
-        Self {
-            x0: u32::MAX,
-            y0: u32::MAX,
-            x1: 0,
-            y1: 0,
-            pixels: 0,
-        }
-    }
-
-    fn add(&mut self, x: u32, y: u32) {
-        self.x0 = self.x0.min(x);
-        self.y0 = self.y0.min(y);
-        self.x1 = self.x1.max(x + 1);
-        self.y1 = self.y1.max(y + 1);
-        self.pixels += 1;
-    }
-
-    fn area(&self) -> u64 {
-        u64::from(self.x1.saturating_sub(self.x0)) * u64::from(self.y1.saturating_sub(self.y0))
-    }
-
-    /// Share of this box that lies inside `other`.
-    fn inside(&self, other: &Extent) -> f32 {
-        let w = self.x1.min(other.x1).saturating_sub(self.x0.max(other.x0));
-        let h = self.y1.min(other.y1).saturating_sub(self.y0.max(other.y0));
-        (u64::from(w) * u64::from(h)) as f32 / self.area().max(1) as f32
-    }
-}
-
-/// Per label (index + 1 in `labels`), the extent of its pixels.
-fn extents(labels: &[u16], n: usize, w: u32) -> Vec<Extent> {
-    let mut out = vec![Extent::empty(); n];
-    for (i, &l) in labels.iter().enumerate() {
-        if let Some(e) = (l as usize).checked_sub(1).and_then(|k| out.get_mut(k)) {
-            e.add(i as u32 % w, i as u32 / w);
-        }
-    }
-    out
-}
-
 impl Track {
     /// Masked on its history alone.
     fn latched(&self) -> bool {
         self.confirmed && self.log_odds > 0.0
+    }
+
+    /// Found again by its extent once nothing of it is in view: a still object. Not a
+    /// mover: it comes back elsewhere, and its history passed on to a seated person
+    /// coming into view there would mask them (walking_rpy, a camera roll bringing one
+    /// back where a walker left).
+    fn remembered_by_extent(&self) -> bool {
+        self.extent.is_some() && !self.latched() && self.class != UNKNOWN_CLASS
     }
 
     fn p_moving(&self) -> f32 {
@@ -422,8 +386,7 @@ impl Tracker {
         // one was last seen whole, continues it (a mover comes back elsewhere).
         let hidden: Vec<usize> = (0..n_slots)
             .filter(|&s| {
-                let t = &self.tracks[s];
-                !matched[s] && warped_area[s] == 0 && t.extent.is_some() && !t.latched()
+                !matched[s] && warped_area[s] == 0 && self.tracks[s].remembered_by_extent()
             })
             .collect();
         if !hidden.is_empty() && slot_of_inst.len() < tracked.len() {
@@ -617,15 +580,9 @@ impl Tracker {
                 track.missed = track.missed.saturating_add(1);
                 track.seen = 0;
                 let kept = if warped_area[slot] == 0 {
-                    // Nothing of it in view: a still one is remembered, without pixels, by
-                    // its extent. Not a mover: it comes back elsewhere, and its history
-                    // passed on to a seated person coming into view there would mask them
-                    // (walking_rpy, a camera roll bringing one back where a walker left).
+                    // Nothing of it in view: a still one is remembered, without pixels.
                     let memory = (OCCLUDED_MEMORY_S / evidence.dt.max(f64::EPSILON)).ceil();
-                    track.extent.is_some()
-                        && !track.latched()
-                        && track.class != UNKNOWN_CLASS
-                        && f64::from(track.missed) <= memory
+                    track.remembered_by_extent() && f64::from(track.missed) <= memory
                 } else {
                     track.missed <= self.config.max_carry_frames.max(1)
                 };
@@ -675,12 +632,15 @@ impl Tracker {
             }
         }
         let mut labels = vec![0u16; len];
+        // Where each detected track is seen this frame (its extent, below).
+        let mut seen = vec![Extent::empty(); tracks.len()];
         for i in 0..len {
             let id = inst.ids[i] as usize;
             if let Some(t) = track_of_id.get(id).copied().flatten() {
                 // The track's decision replaces the frame's own (fuse painted it).
                 labels[i] = t as u16 + 1;
                 mask[i] = masked[t];
+                seen[t].add(i as u32 % w, i as u32 / w);
                 continue;
             }
             let new = comp_labels
@@ -704,7 +664,6 @@ impl Tracker {
             }
         }
         // Extents follow detected tracks while they are seen whole.
-        let seen = extents(&labels, tracks.len(), w);
         let decay = 0.5f64.powf(evidence.dt / EXTENT_PEAK_HALF_LIFE_S) as f32;
         for &t in new_of_inst.values() {
             let (track, e) = (&mut tracks[t], seen[t]);
@@ -774,320 +733,6 @@ fn association_score(inter: usize, a: usize, b: usize) -> Option<f32> {
     } else {
         (contained >= TRACK_MIN_CONTAINMENT).then_some(contained)
     }
-}
-
-/// Candidate movers of unknown class: per-pixel component labels (0 none, c = comps[c-1])
-/// and each component's pixel count.
-fn unknown_components(
-    gray: &GrayImage,
-    fm: &FlowMask,
-    covered: &[bool],
-    cell: u32,
-) -> (Vec<u16>, Vec<usize>) {
-    let (w, h) = gray.dimensions();
-    let len = (w * h) as usize;
-    let (gw, gh) = (w / cell, h / cell);
-    let grid = moving_cell_components(fm, covered, w, h, cell);
-    let img_area = f64::from(w) * f64::from(h);
-    let (min_px, max_px) = (
-        UNKNOWN_MIN_AREA_SHARE * img_area,
-        UNKNOWN_MAX_AREA_SHARE * img_area,
-    );
-    let mut stats: BTreeMap<u16, (usize, [u32; 4])> = BTreeMap::new();
-    for (i, &c) in grid.ids.iter().enumerate() {
-        if c == 0 {
-            continue;
-        }
-        let (x, y) = (i as u32 % gw, i as u32 / gw);
-        let e = stats.entry(c).or_insert((0, [x, y, x, y]));
-        e.0 += 1;
-        e.1 = [e.1[0].min(x), e.1[1].min(y), e.1[2].max(x), e.1[3].max(y)];
-    }
-    let mut keep: BTreeMap<u16, u16> = BTreeMap::new();
-    let mut comps = Vec::new();
-    for (&c, &(cells, [x0, y0, x1, y1])) in &stats {
-        let px = cells as f64 * f64::from(cell * cell);
-        let fill = cells as f32 / ((x1 - x0 + 1) * (y1 - y0 + 1)) as f32;
-        if px < min_px || px > max_px || fill < UNKNOWN_MIN_FILL {
-            continue;
-        }
-        let textured = textured_share(gray, &grid.ids, [gw, cell], c, [x0, y0, x1, y1]);
-        if textured < UNKNOWN_MIN_TEXTURED {
-            continue;
-        }
-        comps.push(px as usize);
-        keep.insert(c, comps.len() as u16);
-    }
-    let mut labels = vec![0u16; len];
-    if keep.is_empty() {
-        return (labels, comps);
-    }
-    for (i, l) in labels.iter_mut().enumerate() {
-        let (x, y) = (i as u32 % w / cell, i as u32 / w / cell);
-        if x < gw && y < gh {
-            if let Some(&k) = keep.get(&grid.ids[(y * gw + x) as usize]) {
-                *l = k;
-            }
-        }
-    }
-    (labels, comps)
-}
-
-/// The parts of masked movers that their instance masks miss: the moving cluster's cells
-/// (as for unknown movers) reached from a masked track's cells through moving cells at
-/// the track's depth ([`MOVER_DEPTH_BAND_MIN_M`]). Why: the embedded segmenter cuts
-/// people short (a near walker cut by the image border came out as a leg, heads and
-/// torsos go missing; on `walking_halfsphere` and `walking_xyz` seeds 300-307, 552 of 663
-/// walker misses were a moving instance covering under half of its walker), while the
-/// flow sees the whole body move. The depth keeps the band the flow drags around every
-/// mover, the background behind it, out: a complete silhouette grows nothing. Pixels of
-/// objects decided static are never taken. Without depth (depth-free residuals), nothing.
-/// Returns, per track extended, its index and the pixels added.
-fn extend_movers(
-    ev: &FrameEvidence,
-    inst: &InstanceMap,
-    mask: &mut [bool],
-    labels: &[u16],
-    cell: u32,
-) -> Vec<(usize, usize)> {
-    let (w, h) = ev.gray.dimensions();
-    let (gw, gh) = (w / cell, h / cell);
-    let (Some(fm), Some(depth)) = (ev.flow_mask, ev.depth) else {
-        return Vec::new();
-    };
-    if gw == 0 || gh == 0 || inst.ids.len() != mask.len() || depth.dimensions() != (w, h) {
-        return Vec::new();
-    }
-    let Some(depths) = mover_depths(depth, fm, mask, labels) else {
-        return Vec::new();
-    };
-    let z = depth.as_raw();
-    let blocked: Vec<bool> = inst
-        .ids
-        .iter()
-        .zip(mask.iter())
-        .map(|(&id, &m)| id != 0 && !m)
-        .collect();
-    let on = moving_cells(fm, &blocked, w, h, cell);
-    // Per cell: the median depth, and the track most of its masked pixels belong to.
-    let n_cells = (gw * gh) as usize;
-    let mut cell_z = vec![0f32; n_cells];
-    let mut cell_track = vec![0u16; n_cells];
-    let (mut values, mut count) = (Vec::new(), Vec::<(u16, usize)>::new());
-    for gy in 0..gh {
-        for gx in 0..gw {
-            let k = (gy * gw + gx) as usize;
-            values.clear();
-            // Labels in the cell and their pixels (a cell holds one or two).
-            count.clear();
-            for y in gy * cell..(gy + 1) * cell {
-                for x in gx * cell..(gx + 1) * cell {
-                    let i = (y * w + x) as usize;
-                    if valid_depth(z[i]) {
-                        values.push(z[i]);
-                    }
-                    if mask[i] && labels[i] > 0 {
-                        match count.iter_mut().find(|(l, _)| *l == labels[i]) {
-                            Some((_, n)) => *n += 1,
-                            None => count.push((labels[i], 1)),
-                        }
-                    }
-                }
-            }
-            cell_z[k] = median(&mut values).unwrap_or(0.0);
-            if let Some(&(l, n)) = count.iter().max_by_key(|&&(l, n)| (n, l)) {
-                if 4 * n >= (cell * cell) as usize {
-                    cell_track[k] = l;
-                }
-            }
-        }
-    }
-    let near = |l: u16, zc: f32| {
-        depths
-            .get(&l)
-            .is_some_and(|&zt| valid_depth(zc) && (zc - zt).abs() <= depth_band(zt))
-    };
-    // Breadth first from every track's own moving cells, through moving cells at its depth.
-    let mut owner = vec![0u16; n_cells];
-    let mut queue = std::collections::VecDeque::new();
-    for k in 0..n_cells {
-        if on[k] && cell_track[k] > 0 && near(cell_track[k], cell_z[k]) {
-            owner[k] = cell_track[k];
-            queue.push_back(k);
-        }
-    }
-    let mut grown: BTreeMap<u16, Vec<usize>> = BTreeMap::new();
-    while let Some(k) = queue.pop_front() {
-        let (gx, gy) = (k as u32 % gw, k as u32 / gw);
-        let l = owner[k];
-        let neighbours = [
-            (gx > 0).then(|| k - 1),
-            (gx + 1 < gw).then(|| k + 1),
-            (gy > 0).then(|| k - gw as usize),
-            (gy + 1 < gh).then(|| k + gw as usize),
-        ];
-        for j in neighbours.into_iter().flatten() {
-            if on[j] && owner[j] == 0 && near(l, cell_z[j]) {
-                owner[j] = l;
-                grown.entry(l).or_default().push(j);
-                queue.push_back(j);
-            }
-        }
-    }
-    let img_area = f64::from(w) * f64::from(h);
-    let mut taken = Vec::new();
-    for (l, cells) in grown {
-        // A frame-wide failure of the motion estimate is not a mover.
-        if (cells.len() as f64) * f64::from(cell * cell) > UNKNOWN_MAX_AREA_SHARE * img_area {
-            continue;
-        }
-        let mut added = 0;
-        for k in cells {
-            let (gx, gy) = (k as u32 % gw, k as u32 / gw);
-            for y in gy * cell..(gy + 1) * cell {
-                for x in gx * cell..(gx + 1) * cell {
-                    let i = (y * w + x) as usize;
-                    if !mask[i] && !blocked[i] {
-                        mask[i] = true;
-                        added += 1;
-                    }
-                }
-            }
-        }
-        if added > 0 {
-            taken.push((l as usize - 1, added));
-        }
-    }
-    taken
-}
-
-fn valid_depth(z: f32) -> bool {
-    z > 0.0 && z.is_finite()
-}
-
-/// How far from a mover's median depth its own pixels lie ([`MOVER_DEPTH_BAND_SHARE`]).
-fn depth_band(z: f32) -> f32 {
-    (MOVER_DEPTH_BAND_SHARE * z).max(MOVER_DEPTH_BAND_MIN_M)
-}
-
-/// Per masked track label, the median depth of its masked pixels that the flow sees
-/// move: a mask that bled onto the background behind does not move it. None when the
-/// depth is not the image's size.
-fn mover_depths(
-    depth: &DepthImage,
-    fm: &FlowMask,
-    mask: &[bool],
-    labels: &[u16],
-) -> Option<BTreeMap<u16, f32>> {
-    let z = depth.as_raw();
-    if z.len() != mask.len() || labels.len() != mask.len() || fm.moving.len() != mask.len() {
-        return None;
-    }
-    let mut values: BTreeMap<u16, Vec<f32>> = BTreeMap::new();
-    for i in 0..mask.len() {
-        if mask[i] && labels[i] > 0 && fm.moving[i] && valid_depth(z[i]) {
-            values.entry(labels[i]).or_default().push(z[i]);
-        }
-    }
-    Some(
-        values
-            .into_iter()
-            .filter_map(|(l, mut v)| median(&mut v).map(|m| (l, m)))
-            .collect(),
-    )
-}
-
-fn median(v: &mut [f32]) -> Option<f32> {
-    if v.is_empty() {
-        return None;
-    }
-    let mid = v.len() / 2;
-    let (_, m, _) = v.select_nth_unstable_by(mid, f32::total_cmp);
-    Some(*m)
-}
-
-/// Connected components of the grid of `cell`-sized cells that vote moving (outside
-/// `covered`), after an opening by one cell: thin strips (occlusion boundaries, flow
-/// streaks) vanish.
-fn moving_cell_components(
-    fm: &FlowMask,
-    covered: &[bool],
-    w: u32,
-    h: u32,
-    cell: u32,
-) -> InstanceMap {
-    let on = moving_cells(fm, covered, w, h, cell);
-    super::instances::components(w / cell, h / cell, &on)
-}
-
-/// The grid of [`moving_cell_components`] before labelling.
-fn moving_cells(fm: &FlowMask, covered: &[bool], w: u32, h: u32, cell: u32) -> Vec<bool> {
-    let (gw, gh) = (w / cell, h / cell);
-    let mut on = vec![false; (gw * gh) as usize];
-    let cell_px = (cell * cell) as f32;
-    for gy in 0..gh {
-        for gx in 0..gw {
-            let (mut known, mut moving) = (0usize, 0usize);
-            for y in gy * cell..(gy + 1) * cell {
-                for x in gx * cell..(gx + 1) * cell {
-                    let i = (y * w + x) as usize;
-                    if fm.known[i] {
-                        known += 1;
-                        moving += usize::from(fm.moving[i] && !covered[i]);
-                    }
-                }
-            }
-            on[(gy * gw + gx) as usize] = known as f32 >= UNKNOWN_CELL_KNOWN * cell_px
-                && moving as f32 >= UNKNOWN_CELL_MOVING * known as f32;
-        }
-    }
-    grid_dilate(&grid_erode(&on, gw, gh), gw, gh)
-}
-
-/// Share of the pixels in component `c`'s cells whose gradient reaches
-/// [`TEXTURE_GRADIENT`].
-fn textured_share(
-    gray: &GrayImage,
-    cells: &[u16],
-    [gw, cell]: [u32; 2],
-    c: u16,
-    bbox: [u32; 4],
-) -> f32 {
-    let (w, h) = gray.dimensions();
-    let px = |x: u32, y: u32| i32::from(gray.as_raw()[(y * w + x) as usize]);
-    let (mut n, mut textured) = (0usize, 0usize);
-    for gy in bbox[1]..=bbox[3] {
-        for gx in bbox[0]..=bbox[2] {
-            if cells[(gy * gw + gx) as usize] != c {
-                continue;
-            }
-            for y in gy * cell..(gy + 1) * cell {
-                for x in gx * cell..(gx + 1) * cell {
-                    if x == 0 || y == 0 || x + 1 >= w || y + 1 >= h {
-                        continue;
-                    }
-                    let g =
-                        (px(x + 1, y) - px(x - 1, y)).abs() + (px(x, y + 1) - px(x, y - 1)).abs();
-                    n += 1;
-                    textured += usize::from(g >= 2 * TEXTURE_GRADIENT);
-                }
-            }
-        }
-    }
-    if n == 0 {
-        0.0
-    } else {
-        textured as f32 / n as f32
-    }
-}
-
-fn grid_erode(on: &[bool], w: u32, h: u32) -> Vec<bool> {
-    let inv: Vec<bool> = on.iter().map(|&v| !v).collect();
-    grid_dilate(&inv, w, h).iter().map(|&v| !v).collect()
-}
-
-fn grid_dilate(on: &[bool], w: u32, h: u32) -> Vec<bool> {
-    dilate(on, w, h, 1)
 }
 
 #[cfg(test)]
