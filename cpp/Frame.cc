@@ -135,6 +135,8 @@ void Frame::ExtractCommon(const cv::Mat& mask, ORBextractor* extractor) {
   mvDepth.assign(N, -1.0f);
   nMasked = 0;
   if (!mask.empty()) {
+    // A copy: the caller's buffer (Rust's, across the bridge) lives for this call only.
+    mMask = mask.clone();
     // Sampled at the distorted pixel: the mask is registered with the raw image.
     for (int i = 0; i < N; i++) {
       const int x = std::clamp(cvRound(mvKeys[i].pt.x), 0, mask.cols - 1);
@@ -235,6 +237,13 @@ bool Frame::isInFrustum(MapPoint* pMP, float viewingCosLimit) {
   pMP->mnTrackScaleLevel = pMP->PredictScale(static_cast<float>(dist), mfLogScaleFactor, mnScaleLevels);
   pMP->mTrackViewCos = static_cast<float>(viewCos);
   return true;
+}
+
+bool MaskCovers(const cv::Mat& mask, double u, double v) {
+  if (mask.empty()) return false;
+  const int x = cvRound(u), y = cvRound(v);
+  if (x < 0 || y < 0 || x >= mask.cols || y >= mask.rows) return false;
+  return mask.at<uchar>(y, x) != 0;
 }
 
 bool Frame::UnprojectStereo(int i, Eigen::Vector3d& x3D) const {

@@ -39,6 +39,12 @@ struct Camera {
   void Finalise();
 };
 
+// Whether a motion mask (CV_8U, empty: none) covers pixel (u, v); outside it, no. A
+// map point projected under the mask is hidden by a mover, or carried by one. Sampled
+// at the undistorted position: off the mask's registration (the raw image's) by the
+// lens distortion, a pixel or two away from the corners of TUM's cameras.
+bool MaskCovers(const cv::Mat& mask, double u, double v);
+
 class Frame {
  public:
   Frame() = default;
@@ -63,6 +69,8 @@ class Frame {
   // (minLevel or maxLevel < 0: unbounded).
   std::vector<size_t> GetFeaturesInArea(float x, float y, float r, int minLevel = -1,
                                         int maxLevel = -1) const;
+  // Whether the frame's motion mask covers the undistorted pixel (u, v) (MaskCovers).
+  bool IsMaskedAt(double u, double v) const { return MaskCovers(mMask, u, v); }
   // World coordinates of keypoint i from its depth; false without depth.
   bool UnprojectStereo(int i, Eigen::Vector3d& x3D) const;
   // BoW and feature vectors of the unmasked descriptors (once; later calls keep them).
@@ -79,6 +87,7 @@ class Frame {
   std::vector<MapPoint*> mvpMapPoints;
   std::vector<bool> mvbOutlier;
   std::vector<bool> mvbMasked;
+  cv::Mat mMask;  // the frame's own copy of the motion mask (CV_8U), empty without one
   std::vector<size_t> mGrid[FRAME_GRID_COLS][FRAME_GRID_ROWS];
   BowVector mBowVec;
   FeatureVector mFeatVec;

@@ -298,6 +298,8 @@ void Tracking::StereoInitialization() {
   mpLocalMapper->InsertKeyFrame(kf);
   mbNewKeyFrame = true;
   mLastFrame = mCurrentFrame;
+  mLastKeyFrameMask = mCurrentFrame.mMask;
+  mLastKeyFrameTcw = mCurrentFrame.GetPose();
   mnLastKeyFrameId = mCurrentFrame.mnId;
   mvpLocalKeyFrames = {kf};
   mvpLocalMapPoints = mpMap->GetAllMapPoints();
@@ -614,10 +616,17 @@ void Tracking::SearchLocalPoints() {
     }
   }
   int toMatch = 0;
+  const bool mono = mSettings.sensor == Sensor::MONOCULAR;
   for (MapPoint* mp : mvpLocalMapPoints) {
     if (mp->mnLastFrameSeen == mCurrentFrame.mnId || mp->isBad()) continue;
     if (mCurrentFrame.isInFrustum(mp, kViewingCosLimit)) {
-      mp->IncreaseVisible();
+      // A point projected into the motion mask is hidden by a mover (or on one, which
+      // CullMovingMapPoints judges): not a failure to find it, so not counted as seen.
+      // Counted, a background point a walker passes in front of fails the found-ratio
+      // probation (LocalMapping::MapPointCulling) and the static map thins out.
+      // Measured on RGB-D only: monocular keeps ORB-SLAM2's count.
+      if (mono || !mCurrentFrame.IsMaskedAt(mp->mTrackProjX, mp->mTrackProjY))
+        mp->IncreaseVisible();
       toMatch++;
     }
   }
@@ -679,23 +688,52 @@ void Tracking::CreateNewKeyFrame() {
     if (mCurrentFrame.mvDepth[i] > 0 && !mCurrentFrame.mvbMasked[i])
       byDepth.emplace_back(mCurrentFrame.mvDepth[i], i);
   std::sort(byDepth.begin(), byDepth.end());
-  int nPoints = 0;
-  for (auto [d, i] : byDepth) {
+  const auto mapKeypoint = [&](int i) {
+    Eigen::Vector3d x3D;
+    mCurrentFrame.UnprojectStereo(i, x3D);
+    MapPoint* mp = new MapPoint(x3D, kf, mpMap, mpMap->NextMapPointId());
+    mpMap->AddMapPoint(mp);
+    mp->AddObservation(kf, i);
+    kf->AddMapPoint(mp, i);
+    mp->ComputeDistinctiveDescriptors();
+    mp->UpdateNormalAndDepth();
+    mCurrentFrame.mvpMapPoints[i] = mp;
+  };
+  const auto unmapped = [&](int i) {
     MapPoint* mp = mCurrentFrame.mvpMapPoints[i];
-    if (!mp || mp->Observations() < 1) {
-      Eigen::Vector3d x3D;
-      mCurrentFrame.UnprojectStereo(i, x3D);
-      mp = new MapPoint(x3D, kf, mpMap, mpMap->NextMapPointId());
-      mpMap->AddMapPoint(mp);
-      mp->AddObservation(kf, i);
-      kf->AddMapPoint(mp, i);
-      mp->ComputeDistinctiveDescriptors();
-      mp->UpdateNormalAndDepth();
-      mCurrentFrame.mvpMapPoints[i] = mp;
-    }
+    return !mp || mp->Observations() < 1;
+  };
+  int nPoints = 0;
+  size_t next = 0;
+  for (; next < byDepth.size(); next++) {
+    const auto [d, i] = byDepth[next];
+    if (unmapped(i)) mapKeypoint(i);
     nPoints++;
     if (d > mSettings.cam.thDepth && nPoints > kMinNewPoints) break;
   }
+  // Background a mover hid from the last keyframe (the keypoint's 3D point projects
+  // into that keyframe's motion mask): mapped now whatever its depth, as the first
+  // keyframe maps every keypoint with depth. ORB-SLAM2's close-points rule alone never
+  // maps far background uncovered after the first keyframe (a still camera gives
+  // LocalMapping no baseline to triangulate it), so the map keeps the holes the movers
+  // left in it.
+  if (!mLastKeyFrameMask.empty()) {
+    const Eigen::Matrix3d R = mLastKeyFrameTcw.topLeftCorner<3, 3>();
+    const Eigen::Vector3d t = mLastKeyFrameTcw.topRightCorner<3, 1>();
+    const Camera& cam = mSettings.cam;
+    for (next++; next < byDepth.size(); next++) {
+      const int i = byDepth[next].second;
+      Eigen::Vector3d x3D;
+      if (!unmapped(i) || !mCurrentFrame.UnprojectStereo(i, x3D)) continue;
+      const Eigen::Vector3d xc = R * x3D + t;
+      if (xc.z() <= 0) continue;
+      if (MaskCovers(mLastKeyFrameMask, cam.fx * xc.x() / xc.z() + cam.cx,
+                     cam.fy * xc.y() / xc.z() + cam.cy))
+        mapKeypoint(i);
+    }
+  }
+  mLastKeyFrameMask = mCurrentFrame.mMask;
+  mLastKeyFrameTcw = mCurrentFrame.GetPose();
   mpLocalMapper->InsertKeyFrame(kf);
   mbNewKeyFrame = true;
   mnLastKeyFrameId = mCurrentFrame.mnId;

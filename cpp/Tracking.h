@@ -75,6 +75,9 @@ class Tracking {
   Frame mCurrentFrame;
   int mnMatchesInliers = 0;
   bool mbNewKeyFrame = false;  // set when the last frame created a keyframe
+  // The motion mask of the last keyframe (CreateNewKeyFrame's rule for uncovered background).
+  cv::Mat mLastKeyFrameMask;
+  Eigen::Matrix4d mLastKeyFrameTcw = Eigen::Matrix4d::Identity();
   int mnMovingCulled = 0;      // map points the last frame culled as carried by a mover
   std::vector<FrameRecord> mRecords;
   // The keyframes of the maps before each reset, oldest first.

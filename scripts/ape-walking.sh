@@ -6,6 +6,7 @@
 #
 # Usage: scripts/ape-walking.sh [OUT]
 #   PRESETS="walking_xyz ..." SEEDS="204 205" FRAMES=150 JOBS=2 (defaults below)
+#   VARIANTS="oracle still" runs only those columns (the others print "-")
 # Writes OUT/table.md (APE RMSE in cm) and prints it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -14,6 +15,7 @@ presets="${PRESETS:-walking_xyz walking_static walking_rpy walking_halfsphere}"
 seeds="${SEEDS:-204 205 206 207}"
 frames="${FRAMES:-150}"
 jobs="${JOBS:-2}"
+variants="${VARIANTS:-off oracle embedded still}"
 . scripts/lib.sh
 bin="$(sfgslam_bin)"
 mkdir -p "$out"
@@ -45,7 +47,7 @@ done
 n=0
 for preset in $presets; do
   for seed in $seeds; do
-    for variant in off oracle embedded still; do
+    for variant in $variants; do
       mkdir -p "$out/runs"
       one "$preset" "$seed" "$variant" &
       n=$((n + 1))
@@ -55,7 +57,7 @@ for preset in $presets; do
 done
 wait
 
-cm() { sed -E 's/.*"rmse": *([0-9.eE+-]+|null).*/\1/' "$1" | awk '{ if ($1 == "null") print "-"; else printf "%.2f", $1 * 100 }'; }
+cm() { [ -f "$1" ] || { echo "-"; return; }; sed -E 's/.*"rmse": *([0-9.eE+-]+|null).*/\1/' "$1" | awk '{ if ($1 == "null") print "-"; else printf "%.2f", $1 * 100 }'; }
 {
   echo "| sequence | off | semantic-flow, embedded | oracle (ground-truth instances) | no movers | embedded / no movers | oracle / no movers |"
   echo "|---|---:|---:|---:|---:|---:|---:|"

@@ -17,7 +17,7 @@ use sfgslam::motion::Variant;
 use sfgslam::settings::Settings;
 use sfgslam::slam::run::{run_rgbd_tum, RunOptions, RunSummary};
 use sfgslam::slam::{Sensor, SlamConfig, System, TrackingState, Vocabulary};
-use sfgslam::synth::{render_tum, TumPreset};
+use sfgslam::synth::{render_tum, render_tum_scene, TumPreset, TumScene};
 use sfgslam::trajectory::Trajectory;
 
 /// SE(3)-aligned ATE RMSE (metres) of a TUM trajectory file against the ground truth.
@@ -468,4 +468,66 @@ fn a_mask_does_not_take_keypoints_from_tracking() {
         plain.keypoints
     );
     assert!(masked.masked > 0, "{masked:?}");
+}
+
+/// Background a mover hid when the map was made is mapped once it is uncovered
+/// (Tracking::CreateNewKeyFrame): on a still camera LocalMapping has no baseline to
+/// triangulate it, and ORB-SLAM2's close-points rule maps no far point after the first
+/// keyframe, so without the rule the map keeps the hole the mover left. A mask the size
+/// of a near walker crosses the first frames of walking_static's camera path (rendered
+/// without its movers) and leaves; afterwards tracking finds about as many map points
+/// as a run that never had a mask.
+#[test]
+fn background_a_mover_uncovered_is_mapped() {
+    const FRAMES: usize = 75;
+    const CROSSING: usize = 30;
+    let dir = tempfile::tempdir().unwrap();
+    let seq = dir.path().join("seq");
+    let scene = TumScene::new(TumPreset::WalkingStatic, FRAMES, 7)
+        .unwrap()
+        .without_movers();
+    let synth = render_tum_scene(&scene, &seq).unwrap();
+    let settings = Settings::load(&synth.settings).unwrap();
+    let frames = tum::open_associations(&seq, &seq.join("associations.txt")).unwrap();
+    let inliers_after = |masked: bool| {
+        let mut system = rgbd_system(&settings);
+        let mut after = Vec::new();
+        for (i, rec) in frames.frames.iter().enumerate() {
+            let frame = rec.load(settings.depth_map_factor).unwrap();
+            let (w, h) = frame.gray.dimensions();
+            let depth = frame.depth.unwrap().into_raw();
+            // A band a third of the image wide, from the left edge to the right one.
+            let mask: Vec<u8> = if masked && i < CROSSING {
+                let left = (i as u32 * w) / CROSSING as u32;
+                (0..w * h)
+                    .map(|p| {
+                        let x = p % w;
+                        if x >= left && x < left + w / 3 {
+                            255
+                        } else {
+                            0
+                        }
+                    })
+                    .collect()
+            } else {
+                Vec::new()
+            };
+            let r = system
+                .track_rgbd(frame.gray.as_raw(), &depth, &mask, frame.stamp)
+                .unwrap();
+            assert_eq!(r.state, TrackingState::Ok, "frame {i}");
+            if i >= CROSSING + 15 {
+                after.push(f64::from(r.inliers));
+            }
+        }
+        system.shutdown().unwrap();
+        after.iter().sum::<f64>() / after.len() as f64
+    };
+    let plain = inliers_after(false);
+    let crossed = inliers_after(true);
+    eprintln!("inliers after the crossing: {crossed:.0}, never masked: {plain:.0}");
+    assert!(
+        crossed >= 0.85 * plain,
+        "{crossed:.0} map points tracked after the mask left, {plain:.0} without a mask"
+    );
 }
