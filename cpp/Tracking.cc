@@ -286,14 +286,7 @@ void Tracking::StereoInitialization() {
   for (int i = 0; i < mCurrentFrame.N; i++) {
     if (mCurrentFrame.mvbMasked[i]) continue;  // the mask rule: no point from a masked keypoint
     Eigen::Vector3d x3D;
-    if (!mCurrentFrame.UnprojectStereo(i, x3D)) continue;
-    MapPoint* mp = new MapPoint(x3D, kf, mpMap, mpMap->NextMapPointId());
-    mpMap->AddMapPoint(mp);
-    mp->AddObservation(kf, i);
-    kf->AddMapPoint(mp, i);
-    mp->ComputeDistinctiveDescriptors();
-    mp->UpdateNormalAndDepth();
-    mCurrentFrame.mvpMapPoints[i] = mp;
+    if (mCurrentFrame.UnprojectStereo(i, x3D)) MapKeypoint(kf, i, x3D);
   }
   mpLocalMapper->InsertKeyFrame(kf);
   mbNewKeyFrame = true;
@@ -677,6 +670,16 @@ bool Tracking::NeedNewKeyFrame() {
   return !mono && mpLocalMapper->KeyframesInQueue() < kMaxQueuedKeyFrames;
 }
 
+void Tracking::MapKeypoint(KeyFrame* kf, int i, const Eigen::Vector3d& x3D) {
+  MapPoint* mp = new MapPoint(x3D, kf, mpMap, mpMap->NextMapPointId());
+  mpMap->AddMapPoint(mp);
+  mp->AddObservation(kf, i);
+  kf->AddMapPoint(mp, i);
+  mp->ComputeDistinctiveDescriptors();
+  mp->UpdateNormalAndDepth();
+  mCurrentFrame.mvpMapPoints[i] = mp;
+}
+
 void Tracking::CreateNewKeyFrame() {
   mCurrentFrame.ComputeBoW(*mpVocabulary);
   KeyFrame* kf = new KeyFrame(mCurrentFrame, mpMap, mpMap->NextKeyFrameId());
@@ -688,17 +691,6 @@ void Tracking::CreateNewKeyFrame() {
     if (mCurrentFrame.mvDepth[i] > 0 && !mCurrentFrame.mvbMasked[i])
       byDepth.emplace_back(mCurrentFrame.mvDepth[i], i);
   std::sort(byDepth.begin(), byDepth.end());
-  const auto mapKeypoint = [&](int i) {
-    Eigen::Vector3d x3D;
-    mCurrentFrame.UnprojectStereo(i, x3D);
-    MapPoint* mp = new MapPoint(x3D, kf, mpMap, mpMap->NextMapPointId());
-    mpMap->AddMapPoint(mp);
-    mp->AddObservation(kf, i);
-    kf->AddMapPoint(mp, i);
-    mp->ComputeDistinctiveDescriptors();
-    mp->UpdateNormalAndDepth();
-    mCurrentFrame.mvpMapPoints[i] = mp;
-  };
   const auto unmapped = [&](int i) {
     MapPoint* mp = mCurrentFrame.mvpMapPoints[i];
     return !mp || mp->Observations() < 1;
@@ -707,7 +699,8 @@ void Tracking::CreateNewKeyFrame() {
   size_t next = 0;
   for (; next < byDepth.size(); next++) {
     const auto [d, i] = byDepth[next];
-    if (unmapped(i)) mapKeypoint(i);
+    Eigen::Vector3d x3D;
+    if (unmapped(i) && mCurrentFrame.UnprojectStereo(i, x3D)) MapKeypoint(kf, i, x3D);
     nPoints++;
     if (d > mSettings.cam.thDepth && nPoints > kMinNewPoints) break;
   }
@@ -729,7 +722,7 @@ void Tracking::CreateNewKeyFrame() {
       if (xc.z() <= 0) continue;
       if (MaskCovers(mLastKeyFrameMask, cam.fx * xc.x() / xc.z() + cam.cx,
                      cam.fy * xc.y() / xc.z() + cam.cy))
-        mapKeypoint(i);
+        MapKeypoint(kf, i, x3D);
     }
   }
   mLastKeyFrameMask = mCurrentFrame.mMask;

@@ -109,6 +109,8 @@ class Tracking {
   void CullMovingMapPoints();
   bool NeedNewKeyFrame();
   void CreateNewKeyFrame();
+  // A new map point at x3D from the current frame's keypoint i, observed by kf.
+  void MapKeypoint(KeyFrame* kf, int i, const Eigen::Vector3d& x3D);
   int DiscardOutliers();
   void Reset();
   void AnchorInitialMap(KeyFrame* first, KeyFrame* second);
