@@ -137,11 +137,10 @@ void Frame::ExtractCommon(const cv::Mat& mask, ORBextractor* extractor) {
   if (!mask.empty()) {
     // A copy: the caller's buffer (Rust's, across the bridge) lives for this call only.
     mMask = mask.clone();
-    // Sampled at the distorted pixel: the mask is registered with the raw image.
+    // Sampled at the distorted pixel: the mask is registered with the raw image (ORB
+    // keypoints lie EDGE_THRESHOLD inside it, so none falls outside).
     for (int i = 0; i < N; i++) {
-      const int x = std::clamp(cvRound(mvKeys[i].pt.x), 0, mask.cols - 1);
-      const int y = std::clamp(cvRound(mvKeys[i].pt.y), 0, mask.rows - 1);
-      if (mask.at<uchar>(y, x) != 0) {
+      if (MaskCovers(mMask, mvKeys[i].pt.x, mvKeys[i].pt.y)) {
         mvbMasked[i] = true;
         nMasked++;
       }
