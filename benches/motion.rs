@@ -65,7 +65,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let t1 = Instant::now();
             let est = estimate_motion(&flow, &depth, &k, Isometry3::identity(), 1.0)?;
             let res =
-                visible_rigid_residual(&flow, &depth, Some(&depth), &k, &est.t_other_from_this);
+                visible_rigid_residual(&flow, &depth, Some(&depth), &k, &est.t_other_from_this)
+                    .residual;
             let fm = flow_mask(&res, &config, None);
             let (mut mask, mut dec) = fuse(None, Some(&fm), &config, (W * H) as usize);
             let evidence = FrameEvidence {

@@ -178,6 +178,9 @@ pub struct FlowMask {
     /// [`FLOW_HALO_PX`] plus the movers' residual ([`HALO_QUANTILE`]), at most
     /// [`FLOW_HALO_MAX_PX`].
     pub halo_px: u32,
+    /// Per pixel, the depth change per frame (metres; see
+    /// [`super::rigid::RigidResidual::depth_change`]); RGB-D only.
+    pub depth_change: Option<Vec<f32>>,
 }
 
 /// [`FlowMask::halo_px`] of a residual (full-resolution pixels) and its moving pixels,
@@ -246,6 +249,7 @@ pub fn flow_mask(residual: &Residual, config: &MaskConfig, exclude: Option<&[boo
             clusters: None,
             cut_px: 0.0,
             halo_px: FLOW_HALO_PX,
+            depth_change: None,
         };
     }
     let clusters = match config.fixed_threshold {
@@ -272,6 +276,7 @@ pub fn flow_mask(residual: &Residual, config: &MaskConfig, exclude: Option<&[boo
         .collect();
     FlowMask {
         halo_px: halo(residual, &moving, config),
+        depth_change: None,
         moving,
         known,
         threshold,
@@ -290,6 +295,9 @@ pub enum Source {
     Detected,
     /// Detected, static in this frame's flow, moving by its track's history.
     Held,
+    /// Detected, static in this frame's flow, its depth changing (RGB-D: a person rising
+    /// from a chair, a walker coming straight at the camera; see `motion::tracks`).
+    Depth,
     /// Not detected this frame: the track's last mask carried by the flow.
     Carried,
     /// An instance of a class outside the movable set (a pushed box, a rolled chair),
@@ -323,6 +331,28 @@ pub struct InstanceDecision {
     pub track: Option<u32>,
     /// The track's moving probability after this frame.
     pub p_moving: Option<f32>,
+    /// Median depth change per frame over the instance's pixels (metres; RGB-D, with
+    /// [`MIN_DEPTH_CHANGE_SHARE`] of its pixels known; see `motion::tracks`).
+    pub depth_change_m: Option<f32>,
+}
+
+/// Share of an instance's pixels with a known depth change for its median to count: a
+/// mover's wake and its occluders leave the rest unknown.
+pub const MIN_DEPTH_CHANGE_SHARE: f32 = 0.3;
+/// Fewest pixels with a known depth change for the median to count (full-resolution
+/// pixels): a sliver of a seated person coming out from behind a passer-by (200-300 px
+/// on walking_varied s200) has medians of +-5 mm a frame, its edge pixels' noise.
+pub const MIN_DEPTH_CHANGE_PX: u32 = 1000;
+
+/// The median of an instance's depth changes, when enough of its `area` has one.
+fn median_change(changes: &mut [f32], area: usize, min_px: usize) -> Option<f32> {
+    if changes.len() < min_px.max(1)
+        || (changes.len() as f32) < MIN_DEPTH_CHANGE_SHARE * area as f32
+    {
+        return None;
+    }
+    let mid = changes.len() / 2;
+    Some(*changes.select_nth_unstable_by(mid, f32::total_cmp).1)
 }
 
 /// Builds the final mask (true = moving) for `config.variant`, plus the per-instance
@@ -351,12 +381,19 @@ pub fn fuse(
             vec![0usize; n_ids],
         );
         let contested = flow.and_then(|f| contact_band(inst, config, f.halo_px));
+        let depth_change = flow.and_then(|f| f.depth_change.as_deref());
+        let min_change_px =
+            (MIN_DEPTH_CHANGE_PX / (config.pixel.max(1) * config.pixel.max(1))) as usize;
+        let mut changes = vec![Vec::new(); if depth_change.is_some() { n_ids } else { 0 }];
         for (i, &id) in inst.ids.iter().enumerate() {
             let id = id as usize;
             if id == 0 || id >= n_ids {
                 continue;
             }
             area[id] += 1;
+            if let Some(dz) = depth_change.map(|d| d[i]).filter(|z| z.is_finite()) {
+                changes[id].push(dz);
+            }
             if let Some(f) = flow {
                 if f.known[i] {
                     let m = usize::from(f.moving[i]);
@@ -404,6 +441,9 @@ pub fn fuse(
                 contested,
                 track: None,
                 p_moving: None,
+                depth_change_m: changes
+                    .get_mut(i)
+                    .and_then(|c| median_change(c, area[i], min_change_px)),
             });
         }
         if config.variant.needs_instances() {
@@ -557,6 +597,7 @@ mod tests {
             clusters: None,
             cut_px: 2.5,
             halo_px: FLOW_HALO_PX,
+            depth_change: None,
         }
     }
 
@@ -676,6 +717,7 @@ mod tests {
                 clusters: None,
                 cut_px: 2.5,
                 halo_px: FLOW_HALO_PX,
+                depth_change: None,
             }
         };
         let cfg = MaskConfig::default();

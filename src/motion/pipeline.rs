@@ -21,8 +21,8 @@ use super::fusion::{dilate, flow_mask, fuse, FlowMask, InstanceDecision, MaskCon
 use super::instances::InstanceMap;
 use super::pose::{estimate_motion, MotionEstimate};
 use super::rigid::{
-    epipolar_distance, epipolar_residual, homography_residual, oriented_epipolar_residual,
-    visible_rigid_residual, EpipolarMotion, FlowSample, Residual,
+    epipolar_distance, epipolar_residual, homography_residual, level_depth_change,
+    oriented_epipolar_residual, visible_rigid_residual, EpipolarMotion, FlowSample, Residual,
 };
 use super::scale;
 use super::schedule::{SegmentSchedule, AGREEMENT_MIN_IOU};
@@ -431,10 +431,11 @@ impl MotionRemoval {
         let mut flow_m = None;
         let mut motion = None;
         let mut depth_used = None;
-        if let Some((other, field, _)) = &flow {
+        if let Some((other, field, per_frame)) = &flow {
             let residual_start = Instant::now();
             let FrameResidual {
                 mut residual,
+                depth_change,
                 motion: m,
                 depth,
             } = self.residual(
@@ -452,7 +453,18 @@ impl MotionRemoval {
             motion = m;
             // Metric depth only: a depth network's scale is free (see `motion::tracks`).
             depth_used = depth.filter(|_| self.depth_source != DepthSource::Estimated);
-            flow_m = Some(flow_mask(&residual, &self.config, movable.as_deref()));
+            let mut fm = flow_mask(&residual, &self.config, movable.as_deref());
+            // Levelled on the static scene, per frame as the tracks take their evidence.
+            fm.depth_change =
+                depth_change
+                    .zip(*per_frame)
+                    .zip(depth_used.as_ref())
+                    .map(|((mut dz, f), d)| {
+                        level_depth_change(&mut dz, d, &self.k, movable.as_deref());
+                        dz.iter_mut().for_each(|z| *z *= f.abs());
+                        dz
+                    });
+            flow_m = Some(fm);
         }
         let variant = self.config.variant;
         let seen = !variant.needs_instances()
@@ -654,10 +666,11 @@ impl MotionRemoval {
             // The partner's depth is the sensor's (given); SGBM or a network on the
             // partner would double the depth cost, so only the view test runs there.
             let other_depth = other_depth.filter(|_| self.depth_source == DepthSource::Given);
-            let residual =
+            let rigid =
                 visible_rigid_residual(flow, &depth, other_depth, &self.k, &est.t_other_from_this);
             return Ok(FrameResidual {
-                residual,
+                residual: rigid.residual,
+                depth_change: rigid.depth_change,
                 motion: Some(est),
                 depth: Some(depth),
             });
@@ -728,6 +741,8 @@ impl MotionRemoval {
 /// What [`MotionRemoval::residual`] found on a frame.
 struct FrameResidual {
     residual: Residual,
+    /// Depth change over the pair (RGB-D: the partner's depth is the sensor's).
+    depth_change: Option<Vec<f32>>,
     /// The camera motion, when depth gave it (the monocular fits give none).
     motion: Option<MotionEstimate>,
     /// The depth it used, at the working size.
@@ -738,6 +753,7 @@ impl FrameResidual {
     fn depth_free(residual: Residual) -> Self {
         Self {
             residual,
+            depth_change: None,
             motion: None,
             depth: None,
         }

@@ -62,6 +62,21 @@ pub const OCCLUSION_MARGIN_M: f64 = 0.1;
 /// ~8 cm in depth over a 0.1 s flow pair, well inside the margin at 1-4 m).
 pub const OCCLUSION_MARGIN_SHARE: f64 = 0.1;
 
+/// [`visible_rigid_residual`]'s result.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RigidResidual {
+    pub residual: Residual,
+    /// Per pixel, the other frame's depth where the camera motion puts the pixel minus
+    /// the depth the pixel would have there if static (metres over the pair; NaN where
+    /// unknown, hidden, or landing on something farther by more than the occlusion
+    /// margin). Only with the other frame's depth. Why: an object that moves along the
+    /// line of sight, or rises slowly, barely moves in the image (its flow residual is
+    /// within the static scene's noise) while its depth changes by millimetres per frame
+    /// over thousands of pixels; a static object's median change is the camera-motion
+    /// estimate's error (see [`super::tracks`]).
+    pub depth_change: Option<Vec<f32>>,
+}
+
 /// `||f_full - f_rig||` per pixel with depth (eqs. 2-3 before normalisation), left
 /// unknown (NaN) on the pixels that the other frame did not see: out of its view, or
 /// (with its depth) hidden: its depth where the camera motion puts the pixel is much
@@ -70,23 +85,30 @@ pub const OCCLUSION_MARGIN_SHARE: f64 = 0.1;
 /// at t-gap has no correspondence there; DIS fills in the passer-by's motion, and the
 /// pixel (a seated person's sliver beside the passer-by) would read as moving.
 /// One pass for both: the back-projection and the motion are shared.
+///
+/// With the other frame's depth, the pass also gives each visible pixel's depth change
+/// ([`RigidResidual::depth_change`]).
 pub fn visible_rigid_residual(
     flow: &FlowField,
     depth: &DepthImage,
     other_depth: Option<&DepthImage>,
     k: &Intrinsics,
     t_other_from_this: &Isometry3<f64>,
-) -> Residual {
+) -> RigidResidual {
     let (w, h) = (flow.width, flow.height);
     let other = other_depth
         .filter(|d| d.dimensions() == (w, h))
         .map(|d| d.as_raw().as_slice());
     let mut data = vec![f32::NAN; (w * h) as usize];
+    let mut change = other.map(|_| vec![f32::NAN; (w * h) as usize]);
     if depth.dimensions() != (w, h) {
-        return Residual {
-            width: w,
-            height: h,
-            data,
+        return RigidResidual {
+            residual: Residual {
+                width: w,
+                height: h,
+                data,
+            },
+            depth_change: None,
         };
     }
     // q = R p + t = z R (rx, ry, 1) + t, and R (rx, ry, 1) = rx R_0 + (ry R_1 + R_2):
@@ -124,8 +146,17 @@ pub fn visible_rigid_residual(
             if let Some(other) = other {
                 let seen = f64::from(other[(v * wi + u) as usize]);
                 let margin = OCCLUSION_MARGIN_M + OCCLUSION_MARGIN_SHARE * q.z;
-                if seen > 0.0 && seen.is_finite() && seen < q.z - margin {
-                    continue;
+                if seen > 0.0 && seen.is_finite() {
+                    if seen < q.z - margin {
+                        continue;
+                    }
+                    if let Some(change) = change.as_mut() {
+                        // Farther by more than the margin: the pixel lands on what lies
+                        // behind it there (an edge, a mover's wake), not on itself.
+                        if seen <= q.z + margin {
+                            change[i] = (seen - q.z) as f32;
+                        }
+                    }
                 }
             }
             let (fx, fy) = (flow.data[2 * i], flow.data[2 * i + 1]);
@@ -134,12 +165,83 @@ pub fn visible_rigid_residual(
             data[i] = (dx * dx + dy * dy).sqrt() as f32;
         }
     }
-    Residual {
-        width: w,
-        height: h,
-        data,
+    RigidResidual {
+        residual: Residual {
+            width: w,
+            height: h,
+            data,
+        },
+        depth_change: change,
     }
 }
+
+/// Sample step of the depth-change levelling fit (pixels of the working image; three
+/// parameters need a few thousand samples, not all 300k).
+pub const LEVEL_SAMPLE_STEP: usize = 7;
+/// Samples farther than this many robust sigmas from the first fit are left out of the
+/// second (the movers the exclusion did not cover: a pushed box, a mover's wake).
+pub const LEVEL_INLIER_SIGMAS: f64 = 3.0;
+const MAD_TO_SIGMA: f64 = 1.4826;
+
+/// Removes the camera-motion estimate's error from a depth change (see
+/// [`RigidResidual::depth_change`]), fitted on the pixels `exclude` leaves (those that can
+/// be static). Why: a small error (w, dt) of the estimated motion changes a static point's
+/// predicted depth by `w_x y - w_y x + dt_z` (p = (x, y, z) in this frame), millimetres
+/// per frame at 2 m for a tenth of a degree: as much as a person rising from a chair.
+/// The model is linear in (w_x, w_y, dt_z), so a robust least-squares fit on the static
+/// scene levels it. Leaves the change as it is without enough samples.
+pub fn level_depth_change(
+    change: &mut [f32],
+    depth: &DepthImage,
+    k: &Intrinsics,
+    exclude: Option<&[bool]>,
+) {
+    let w = depth.width() as usize;
+    if change.len() != depth.as_raw().len() || w == 0 {
+        return;
+    }
+    let basis = |i: usize| -> Vector3<f64> {
+        let z = f64::from(depth.as_raw()[i]);
+        let (x, y) = ((i % w) as f64, (i / w) as f64);
+        Vector3::new((y - k.cy) / k.fy * z, -(x - k.cx) / k.fx * z, 1.0)
+    };
+    let samples: Vec<(Vector3<f64>, f64)> = (0..change.len())
+        .step_by(LEVEL_SAMPLE_STEP)
+        .filter(|&i| change[i].is_finite() && exclude.is_none_or(|e| e.get(i) != Some(&true)))
+        .map(|i| (basis(i), f64::from(change[i])))
+        .collect();
+    let fit = |keep: &dyn Fn(&Vector3<f64>, f64) -> bool| -> Option<Vector3<f64>> {
+        let (mut a, mut b) = (Matrix3::zeros(), Vector3::zeros());
+        let mut n = 0usize;
+        for (v, dz) in samples.iter().filter(|(v, dz)| keep(v, *dz)) {
+            a += v * v.transpose();
+            b += v * *dz;
+            n += 1;
+        }
+        (n >= MIN_LEVEL_SAMPLES).then(|| a.lu().solve(&b)).flatten()
+    };
+    let Some(first) = fit(&|_, _| true) else {
+        return;
+    };
+    let mut dev: Vec<f64> = samples
+        .iter()
+        .map(|(v, dz)| (dz - first.dot(v)).abs())
+        .collect();
+    let mid = dev.len() / 2;
+    let sigma = MAD_TO_SIGMA * *dev.select_nth_unstable_by(mid, f64::total_cmp).1;
+    let cut = LEVEL_INLIER_SIGMAS * sigma;
+    let Some(model) = fit(&|v, dz| (dz - first.dot(v)).abs() <= cut) else {
+        return;
+    };
+    for (i, z) in change.iter_mut().enumerate() {
+        if z.is_finite() {
+            *z -= model.dot(&basis(i)) as f32;
+        }
+    }
+}
+
+/// Fewest samples [`level_depth_change`] fits on.
+const MIN_LEVEL_SAMPLES: usize = 100;
 
 /// The residual `distance(x, y, u, v)` of every pixel (x, y) and its flow target (u, v);
 /// NaN where it gives none.
@@ -342,13 +444,48 @@ mod tests {
     }
 
     #[test]
+    fn levelling_removes_a_motion_error_and_keeps_a_mover_s_depth_change() {
+        // The depth change a small error of the estimated motion leaves on a tilted wall
+        // (w_x = 1 mrad, w_y = -2 mrad, dt_z = 1.5 mm), plus 5 mm on a 20x20 block.
+        let (w, h) = (160u32, 120u32);
+        let depth = DepthImage::from_fn(w, h, |x, _| image::Luma([2.0 + 0.01 * x as f32]));
+        let (wx, wy, tz) = (0.001, -0.002, 0.0015);
+        let mut change: Vec<f32> = (0..w * h)
+            .map(|i| {
+                let (x, y) = (i % w, i / w);
+                let z = f64::from(depth.get_pixel(x, y).0[0]);
+                let (px, py) = (
+                    (f64::from(x) - K.cx) / K.fx * z,
+                    (f64::from(y) - K.cy) / K.fy * z,
+                );
+                let block = (40..60).contains(&x) && (40..60).contains(&y);
+                (wx * py - wy * px + tz + if block { 0.005 } else { 0.0 }) as f32
+            })
+            .collect();
+        let before = change[(10 * w + 150) as usize].abs();
+        assert!(before > 0.001, "the error is there: {before}");
+        level_depth_change(&mut change, &depth, &K, None);
+        let wall = change
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| {
+                !((40..60).contains(&(*i as u32 % w)) && (40..60).contains(&(*i as u32 / w)))
+            })
+            .map(|(_, z)| z.abs())
+            .fold(0.0f32, f32::max);
+        assert!(wall < 1e-4, "wall left at {wall}");
+        let block = change[(50 * w + 50) as usize];
+        assert!((block - 0.005).abs() < 1e-4, "block at {block}");
+    }
+
+    #[test]
     fn pure_camera_motion_gives_zero_residual() {
         let t = Isometry3::from_parts(
             Translation3::new(0.03, -0.01, 0.02),
             UnitQuaternion::from_euler_angles(0.01, -0.02, 0.005),
         );
         let (depth, flow) = scene(&t, 0.0);
-        let r = visible_rigid_residual(&flow, &depth, None, &K, &t);
+        let r = visible_rigid_residual(&flow, &depth, None, &K, &t).residual;
         assert!(r.max() < 1e-3, "max residual {}", r.max());
     }
 
@@ -356,7 +493,7 @@ mod tests {
     fn moving_object_stands_out() {
         let t = Isometry3::translation(0.02, 0.0, 0.0);
         let (depth, flow) = scene(&t, 4.0);
-        let r = visible_rigid_residual(&flow, &depth, None, &K, &t);
+        let r = visible_rigid_residual(&flow, &depth, None, &K, &t).residual;
         assert!((r.data[(50 * 160 + 50) as usize] - 4.0).abs() < 1e-3);
         assert!(r.data[(10 * 160 + 10) as usize] < 1e-3);
     }

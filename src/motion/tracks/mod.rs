@@ -160,6 +160,20 @@ pub const OCCLUDED_MEMORY_S: f64 = DEFAULT_RELEASE_S;
 /// keeps the extent it was seen whole in (a passer-by hides a seated person in 0.1-0.5 s).
 pub const EXTENT_PEAK_HALF_LIFE_S: f64 = 1.0;
 
+/// Speed along the line of sight (m/s, the median of a movable instance's depth change
+/// levelled on the static scene: `rigid::level_depth_change`) at which its frame counts
+/// as moving whatever its flow ratio. Why: a person rising from a chair or walking
+/// straight at the camera moves a few pixels in the image for half a second (r_q under
+/// 0.35 for 15 frames on walking_varied) while its depth changes by 5-15 mm a frame. On
+/// the tuning seeds (walking_varied 200-211, 6393 still-object frames) static objects'
+/// median changes stay under 1.9 mm a frame (99%; the largest 3.4 mm, a chair), a
+/// riser's pass 3 mm a frame 2-5 frames after it starts rising: 0.09 m/s (2.7 mm at
+/// 30 Hz) splits them.
+pub const DEPTH_MOVING_SPEED_M_S: f64 = 0.09;
+/// Consecutive frames over [`DEPTH_MOVING_SPEED_M_S`] before depth alone decides: the
+/// static objects' largest changes are single frames.
+pub const DEPTH_CONFIRM_FRAMES: u16 = 2;
+
 /// How the tracks decide.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrackConfig {
@@ -207,6 +221,8 @@ struct Track {
     extent: Option<Extent>,
     /// Its decaying peak pixel count ([`EXTENT_PEAK_HALF_LIFE_S`]).
     peak_pixels: f32,
+    /// Consecutive frames its depth changed faster than [`DEPTH_MOVING_SPEED_M_S`].
+    depth_frames: u16,
 }
 
 impl Track {
@@ -247,6 +263,7 @@ impl Track {
             contested: false,
             track: Some(self.id),
             p_moving: Some(self.p_moving()),
+            depth_change_m: None,
         }
     }
 
@@ -312,6 +329,7 @@ impl Tracker {
             frames_unknown: 0,
             extent: None,
             peak_pixels: 0.0,
+            depth_frames: 0,
         }
     }
 
@@ -395,6 +413,7 @@ mod tests {
             clusters: None,
             cut_px: 1.0,
             halo_px: crate::motion::fusion::FLOW_HALO_PX,
+            depth_change: None,
         }
     }
 
@@ -512,6 +531,44 @@ mod tests {
         );
         assert!(still[released_at..].iter().all(|&s| s == 0.0));
         assert_eq!(shares.last(), Some(&1.0), "walking again: masked again");
+    }
+
+    /// A seated person (columns 100-139, rows 50-99: more pixels than
+    /// `fusion::MIN_DEPTH_CHANGE_PX`) still in the flow for 20 frames, its depth changing
+    /// by `dz` metres a frame from frame 10 on (`None`: no depth change known); which
+    /// frames mask it.
+    fn seated_person_rising(dz: Option<f32>) -> Vec<bool> {
+        let mut run = Run::new(TrackConfig::default());
+        let seated = |x: u32, y: u32| (100..140).contains(&x) && (50..100).contains(&y);
+        let mut inst = InstanceMap::empty(W, H);
+        inst.add("person", seated, [0, 0, W, H]);
+        (0..20)
+            .map(|f| {
+                let mut fm = flow_mask(|_, _| false);
+                fm.depth_change = dz.map(|dz| {
+                    // The still frames carry a pixel's worth of noise, alternating.
+                    let still = if f % 2 == 0 { 0.0005 } else { -0.0005 };
+                    let change = if f >= 10 { dz } else { still };
+                    (0..W * H)
+                        .map(|i| if seated(i % W, i / W) { change } else { still })
+                        .collect()
+                });
+                let (mask, _) = run.frame(&inst, &fm, &flow(None));
+                mask[(80 * W + 130) as usize]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_person_rising_in_place_is_masked_by_its_depth_change() {
+        // 5 mm a frame (0.15 m/s): masked from the second such frame on, never before.
+        let masked = seated_person_rising(Some(0.005));
+        assert!(!masked[..11].iter().any(|&m| m), "{masked:?}");
+        assert!(masked[11..].iter().all(|&m| m), "{masked:?}");
+        // A still person's depth noise (1.5 mm a frame) masks nothing, and the flow alone
+        // (no depth change known) never sees the rise.
+        assert!(!seated_person_rising(Some(0.0015)).iter().any(|&m| m));
+        assert!(!seated_person_rising(None).iter().any(|&m| m));
     }
 
     #[test]

@@ -12,9 +12,10 @@ use super::extent::Extent;
 use super::unknown::unknown_components;
 use super::{
     association_score, greedy_match, FrameEvidence, Track, Tracker, CARRY_CLEARANCE_PX,
-    CARRY_MIN_RATIO, EXTENT_PEAK_HALF_LIFE_S, LOG_ODDS_PRIOR, MIN_CLEAN_HISTORY,
-    MOVED_MIN_KNOWN_SHARE, OCCLUDED_MEMORY_S, TRACK_MIN_CONTAINMENT, TRACK_MIN_IOU, UNKNOWN_CELL,
-    UNKNOWN_CLASS, UNKNOWN_CONFIRM_FRAMES, UNKNOWN_RATIO_HOLD_FRAMES,
+    CARRY_MIN_RATIO, DEPTH_CONFIRM_FRAMES, DEPTH_MOVING_SPEED_M_S, EXTENT_PEAK_HALF_LIFE_S,
+    LOG_ODDS_PRIOR, MIN_CLEAN_HISTORY, MOVED_MIN_KNOWN_SHARE, OCCLUDED_MEMORY_S,
+    TRACK_MIN_CONTAINMENT, TRACK_MIN_IOU, UNKNOWN_CELL, UNKNOWN_CLASS, UNKNOWN_CONFIRM_FRAMES,
+    UNKNOWN_RATIO_HOLD_FRAMES,
 };
 use crate::motion::fusion::{dilate, InstanceDecision, MaskConfig, Source};
 use crate::motion::instances::InstanceMap;
@@ -255,15 +256,34 @@ impl Tracker {
             track.missed = 0;
             track.seen = track.seen.saturating_add(1);
             track.confirmed |= !tentative || track.seen >= UNKNOWN_CONFIRM_FRAMES;
+            // The depth change is the instance's own evidence, also where a neighbour's
+            // halo contests its flow ratio (its pixels that land on the neighbour are
+            // hidden there, left out). Movable classes only: a chair's depth is as noisy
+            // as a person's, and the paper's rule masks no single frame of it either.
+            if let Some(dz) = d.depth_change_m.filter(|_| movable) {
+                let fast = f64::from(dz.abs()) >= DEPTH_MOVING_SPEED_M_S * evidence.dt;
+                track.depth_frames = if fast {
+                    track.depth_frames.saturating_add(1)
+                } else {
+                    0
+                };
+            }
+            let by_depth = movable && track.depth_frames >= DEPTH_CONFIRM_FRAMES;
+            if by_depth && !d.moving {
+                d.moving = true;
+                d.source = Source::Depth;
+            }
             if d.contested {
                 // A neighbour's halo is no evidence: a history of the track's own decides
                 // (a seated person half hidden by a passer-by stays static, a walker
                 // beside another stays moving); without one, the paper's rule alone.
-                if track.clean_frames >= MIN_CLEAN_HISTORY && release > 0.0 {
+                if by_depth {
+                    track.observe(r_th, r_th, evidence.dt, release);
+                } else if track.clean_frames >= MIN_CLEAN_HISTORY && release > 0.0 {
                     d.moving = false;
                 }
             } else if let Some(r) = d.ratio.filter(|_| movable || supported(d)) {
-                track.observe(r, r_th, evidence.dt, release);
+                track.observe(if by_depth { r_th } else { r }, r_th, evidence.dt, release);
                 if !movable {
                     // No frame's own ratio masks it, so a long still history must not
                     // delay it further: two moving frames latch it, as a new track.
