@@ -449,6 +449,9 @@ fn still_error(a: &TumFrame, b: &TumFrame, id: u16) -> Option<f32> {
 /// Below this median error an object is still between two frames, above `MOVED` it moved
 /// (sensor noise gives ~1-2 grey levels, see the reprojection tests above).
 const STILL: f32 = 4.0;
+/// The window over which the synth's ground truth measures a start from rest (a
+/// centimetre within one flow baseline).
+const ONSET_WINDOW_S: f64 = 0.1;
 const MOVED: f32 = 8.0;
 /// Sampling of the scan: every 6th frame (0.2 s), over a 300-frame (10 s) sequence.
 const SCAN_STEP: usize = 6;
@@ -516,6 +519,18 @@ fn moved(e: Option<f32>) -> bool {
     e.is_some_and(|e| e > MOVED)
 }
 
+/// The person who stands up: the moving person marked moving from the latest time (it
+/// stands up 2.5-6 s in; a walker whose sequence opens in a pause is marked from its
+/// first step, within the 1.5 s a pause lasts).
+fn riser_of(objects: &[ObjectInfo]) -> Option<u16> {
+    objects
+        .iter()
+        .filter(|o| o.class == "person" && o.moving)
+        .filter_map(|o| o.moving_from.map(|t| (t, o.id)))
+        .max_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, id)| id)
+}
+
 #[test]
 fn walking_varied_is_deterministic_and_its_seed_draws_the_motion() {
     let a = TumScene::new(TumPreset::WalkingVaried, 300, 1).unwrap();
@@ -531,10 +546,11 @@ fn walking_varied_is_deterministic_and_its_seed_draws_the_motion() {
     assert!(fa.instances == fa2.instances && fa.dynamic == fa2.dynamic);
 
     // Another seed: the walkers (and the box) are elsewhere, not only differently textured.
+    let riser = riser_of(a.objects());
     let walkers: Vec<u16> = a
         .objects()
         .iter()
-        .filter(|o| o.class == "person" && o.moving && o.moving_from.is_none())
+        .filter(|o| o.class == "person" && o.moving && Some(o.id) != riser)
         .map(|o| o.id)
         .collect();
     assert!(walkers.len() >= 2, "{:?}", a.objects());
@@ -570,8 +586,9 @@ fn walking_varied_shows_every_kind_of_motion() {
             .map(|(i, _)| *i)
             .collect()
     };
-    let walkers = of(&|o| o.class == "person" && o.moving && o.moving_from.is_none());
-    let risers = of(&|o| o.class == "person" && o.moving_from.is_some());
+    let riser = riser_of(&s.objects);
+    let walkers = of(&|o| o.class == "person" && o.moving && Some(o.id) != riser);
+    let risers = of(&|o| Some(o.id) == riser);
     let boxes = of(&|o| o.class == "box");
     let fixed = of(&|o| !o.moving);
     assert!((2..=3).contains(&walkers.len()), "{:?}", s.objects);
@@ -653,10 +670,12 @@ fn walking_varied_shows_every_kind_of_motion() {
             s.seen[k][b].pixels > 0 && t >= from && t <= until,
             "box at {t:.1} s"
         );
-        // Measured motion agrees with the interval (a pair that moved overlaps it).
+        // Measured motion agrees with the interval (a pair that moved overlaps it; the
+        // interval opens once the box has moved a centimetre within one flow baseline,
+        // 0.1 s, so a pair may end up to that much before).
         if k + 1 < n && moved(s.still[k][b]) {
             assert!(
-                s.times[k + 1] >= from && t <= until,
+                s.times[k + 1] + ONSET_WINDOW_S >= from && t <= until,
                 "box moves at {t:.1} s"
             );
         }

@@ -1078,6 +1078,61 @@ impl Checks {
     }
 }
 
+/// A mover that starts from rest is marked moving once its parts have moved this far
+/// (metres, on average) within the last [`ONSET_WINDOW_S`]: 0.1 m/s, a pixel or two a flow pair at the room's depths. Why not
+/// from the mathematical start of its motion: a smoothstep start (a box pushed) moves
+/// under a millimetre in its first frame, nothing a flow pair or a depth image tells from
+/// a still object's noise; and a walker whose sequence opens at the end of a stop (its
+/// legs settling by a centimetre) and then stands is, until its first step, a person
+/// standing: no track has seen it move. On average, not any part: a shin settling by a
+/// centimetre moves 2% of a person's pixels, while a turn on the spot sweeps the arms by
+/// more than the torso moves. The ground truth marks what could be seen.
+const ONSET_DISPLACEMENT_M: f64 = 0.01;
+/// The flow baseline (`motion::pipeline::DEFAULT_FLOW_BASELINE_S`).
+const ONSET_WINDOW_S: f64 = 0.1;
+/// Time step and horizon of the onset search.
+const ONSET_STEP_S: f64 = 0.001;
+const ONSET_HORIZON_S: f64 = 60.0;
+
+/// Where each part of `object` is at time `t`.
+fn part_positions(object: &Object, t: f64) -> Vec<Vector3<f64>> {
+    let body = object.placement.at(t);
+    object
+        .parts
+        .iter()
+        .map(|p| (body * p.placement.at(t)).translation.vector)
+        .collect()
+}
+
+/// Whether the parts of `object` moved [`ONSET_DISPLACEMENT_M`] on average between
+/// `t - ONSET_WINDOW_S` and `t`.
+fn moved_by(object: &Object, t: f64) -> bool {
+    let before = part_positions(object, t - ONSET_WINDOW_S);
+    let now = part_positions(object, t);
+    let total: f64 = now.iter().zip(&before).map(|(p, b)| (p - b).norm()).sum();
+    total >= ONSET_DISPLACEMENT_M * now.len().max(1) as f64
+}
+
+/// Marks a mover that is at rest where its motion starts (at `moving_from`, or at the
+/// sequence's start) moving from its first measurable motion on (see
+/// [`ONSET_DISPLACEMENT_M`]).
+fn mark_onset(object: &mut Object) {
+    if !object.moving {
+        return;
+    }
+    let from = object.moving_from.unwrap_or(0.0);
+    if moved_by(object, from + ONSET_WINDOW_S) {
+        return; // under way
+    }
+    let steps = (ONSET_HORIZON_S / ONSET_STEP_S) as usize;
+    if let Some(onset) = (1..=steps)
+        .map(|k| from + ONSET_WINDOW_S + k as f64 * ONSET_STEP_S)
+        .find(|&t| moved_by(object, t))
+    {
+        object.moving_from = Some(onset);
+    }
+}
+
 /// The drawn occupants, ready to build.
 pub(super) struct Occupants {
     draw: Draw,
@@ -1135,6 +1190,7 @@ impl Occupants {
         let side = m.add([25.0, 35.0, 60.0], [140.0, 185.0, 230.0], 0.12);
         let top = m.add([150.0, 120.0, 60.0], [235.0, 215.0, 150.0], 0.08);
         objects.push(self.draw.pushed.object(id(), side, top));
+        objects.iter_mut().for_each(mark_onset);
         objects
     }
 }

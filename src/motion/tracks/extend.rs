@@ -132,12 +132,12 @@ pub(super) fn extend_movers(
     taken
 }
 
-fn valid_depth(z: f32) -> bool {
+pub(super) fn valid_depth(z: f32) -> bool {
     z > 0.0 && z.is_finite()
 }
 
 /// How far from a mover's median depth its own pixels lie ([`MOVER_DEPTH_BAND_SHARE`]).
-fn depth_band(z: f32) -> f32 {
+pub(super) fn depth_band(z: f32) -> f32 {
     (MOVER_DEPTH_BAND_SHARE * z).max(MOVER_DEPTH_BAND_MIN_M)
 }
 
@@ -168,7 +168,7 @@ fn mover_depths(
     )
 }
 
-fn median(v: &mut [f32]) -> Option<f32> {
+pub(super) fn median(v: &mut [f32]) -> Option<f32> {
     if v.is_empty() {
         return None;
     }

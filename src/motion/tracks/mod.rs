@@ -28,6 +28,14 @@
 //!   [`OCCLUDED_MEMORY_S`] by the box it was last seen whole in, and a detection no track
 //!   took inside that box continues it: a seated person uncovered by a passer-by keeps
 //!   its still history instead of starting a new track that the passer-by's flow decides.
+//! - **Movers hidden by a passer-by**: a moving track that goes undetected while most
+//!   of its warped mask lies on another instance remembers that instance as its occluder
+//!   (and keeps its history for [`OCCLUDED_MEMORY_S`]); a new detection of its class
+//!   that comes out beside the occluder at the track's depth continues it. A walker
+//!   passing behind the near one comes out still a walker (on walking_varied it came out
+//!   as a new track, contested by the near walker's halo, for up to 23 frames); metric
+//!   depth only, the guard that keeps a seated person uncovered by the same passer-by
+//!   from taking a walker's history.
 //! - **Movers of unknown class**: large, compact, textured regions of the moving cluster
 //!   outside every movable or masked instance become tracks of class [`UNKNOWN_CLASS`], masked once
 //!   they have persisted [`UNKNOWN_CONFIRM_FRAMES`] frames (a pushed chair, a carried box,
@@ -174,6 +182,10 @@ pub const DEPTH_MOVING_SPEED_M_S: f64 = 0.09;
 /// static objects' largest changes are single frames.
 pub const DEPTH_CONFIRM_FRAMES: u16 = 2;
 
+/// A detection comes out from behind an occluder when its box, grown by this (px), meets
+/// the occluder's: it is uncovered along the occluder's silhouette.
+pub const HIDDEN_MOVER_MARGIN_PX: u32 = 16;
+
 /// How the tracks decide.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrackConfig {
@@ -223,6 +235,12 @@ struct Track {
     peak_pixels: f32,
     /// Consecutive frames its depth changed faster than [`DEPTH_MOVING_SPEED_M_S`].
     depth_frames: u16,
+    /// Median depth of its pixels the last frame it was detected (metric depth only).
+    depth_m: Option<f32>,
+    /// The track in front of it since it went undetected (see `remembered_behind`).
+    occluder: Option<u32>,
+    /// Latched the last frame it was detected.
+    latched_when_seen: bool,
 }
 
 impl Track {
@@ -237,6 +255,24 @@ impl Track {
     /// back where a walker left).
     fn remembered_by_extent(&self) -> bool {
         self.extent.is_some() && !self.latched() && self.class != UNKNOWN_CLASS
+    }
+
+    /// A mover hidden by another object: found again by a detection that comes out
+    /// beside that occluder at its depth. Only a track with a detected history of its
+    /// own ([`MIN_CLEAN_HISTORY`]): a sliver's track latched on a passer-by's halo would
+    /// pass that on to the seated person it was a sliver of (walking_rpy s200).
+    fn remembered_behind(&self) -> bool {
+        self.occluder.is_some() && self.may_hide()
+    }
+
+    /// A mover with a detected history of its own, moving when last detected (see
+    /// `remembered_behind`): a seated person's track that took a passer-by's halo as
+    /// evidence while hidden is no mover.
+    fn may_hide(&self) -> bool {
+        self.latched()
+            && self.latched_when_seen
+            && self.clean_frames >= MIN_CLEAN_HISTORY
+            && self.class != UNKNOWN_CLASS
     }
 
     fn p_moving(&self) -> f32 {
@@ -330,6 +366,9 @@ impl Tracker {
             extent: None,
             peak_pixels: 0.0,
             depth_frames: 0,
+            depth_m: None,
+            occluder: None,
+            latched_when_seen: false,
         }
     }
 
@@ -842,6 +881,65 @@ mod tests {
             shares.push(px.iter().filter(|&&i| mask[i]).count() as f32 / px.len().max(1) as f32);
         }
         (shares, hidden)
+    }
+
+    /// A walker (columns x0..x0 + 20, rows 40-79, 3 m away) walks right 3 px a frame
+    /// behind a person standing near the camera (columns 60-99, rows 20-109, 1.5 m),
+    /// comes out on the other side (within the near person's halo band, where a new track
+    /// takes no evidence) and stops there for 20 frames. `metric` gives the tracks the
+    /// depth. Returns the walker's masked share in the frames it stands.
+    fn walker_out_from_behind(metric: bool) -> Vec<f32> {
+        let mut run = Run::new(TrackConfig::default());
+        let near = |x: u32, y: u32| (60..100).contains(&x) && (20..110).contains(&y);
+        let mut stood = Vec::new();
+        let mut x0 = 20u32;
+        for f in 0..45u32 {
+            let walking = f < 25;
+            if walking {
+                x0 += 3;
+            }
+            let walker = move |x: u32, y: u32| {
+                (x0..x0 + 20).contains(&x) && (40..80).contains(&y) && !near(x, y)
+            };
+            let mut inst = InstanceMap::empty(W, H);
+            inst.add("person", near, [0, 0, W, H]);
+            inst.add("person", walker, [0, 0, W, H]);
+            let fm = flow_mask(|x, y| walking && walker(x, y));
+            let mut fl = FlowField::zeros(W, H);
+            for i in (0..W * H).filter(|&i| walking && walker(i % W, i / W)) {
+                fl.data[2 * i as usize] = -3.0;
+            }
+            run.depth = metric.then(|| {
+                DepthImage::from_fn(W, H, |x, y| {
+                    image::Luma([if near(x, y) {
+                        1.5
+                    } else if walker(x, y) {
+                        3.0
+                    } else {
+                        5.0
+                    }])
+                })
+            });
+            let (mask, _) = run.frame(&inst, &fm, &fl);
+            if !walking {
+                let px: Vec<u32> = (0..W * H).filter(|&i| walker(i % W, i / W)).collect();
+                let masked = px.iter().filter(|&&i| mask[i as usize]).count();
+                stood.push(masked as f32 / px.len().max(1) as f32);
+            }
+        }
+        stood
+    }
+
+    #[test]
+    fn a_walker_out_from_behind_a_passer_by_keeps_its_history() {
+        // Hidden for frames 14-20, out in pieces from frame 21, standing from frame 25:
+        // its track continues through the occlusion and holds it.
+        let stood = walker_out_from_behind(true);
+        assert!(stood.iter().all(|&s| s == 1.0), "{stood:?}");
+        // Without depth no detection continues a hidden mover: the walker comes out as a
+        // new track, and standing, it is unmasked.
+        let stood = walker_out_from_behind(false);
+        assert!(stood.iter().all(|&s| s == 0.0), "{stood:?}");
     }
 
     #[test]

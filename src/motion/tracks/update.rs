@@ -7,15 +7,15 @@
 
 use std::collections::BTreeMap;
 
-use super::extend::extend_movers;
+use super::extend::{depth_band, extend_movers, median, valid_depth};
 use super::extent::Extent;
 use super::unknown::unknown_components;
 use super::{
     association_score, greedy_match, FrameEvidence, Track, Tracker, CARRY_CLEARANCE_PX,
     CARRY_MIN_RATIO, DEPTH_CONFIRM_FRAMES, DEPTH_MOVING_SPEED_M_S, EXTENT_PEAK_HALF_LIFE_S,
-    LOG_ODDS_PRIOR, MIN_CLEAN_HISTORY, MOVED_MIN_KNOWN_SHARE, OCCLUDED_MEMORY_S,
-    TRACK_MIN_CONTAINMENT, TRACK_MIN_IOU, UNKNOWN_CELL, UNKNOWN_CLASS, UNKNOWN_CONFIRM_FRAMES,
-    UNKNOWN_RATIO_HOLD_FRAMES,
+    HIDDEN_MOVER_MARGIN_PX, LOG_ODDS_PRIOR, MIN_CLEAN_HISTORY, MOVED_MIN_KNOWN_SHARE,
+    OCCLUDED_MEMORY_S, TRACK_MIN_CONTAINMENT, TRACK_MIN_IOU, UNKNOWN_CELL, UNKNOWN_CLASS,
+    UNKNOWN_CONFIRM_FRAMES, UNKNOWN_RATIO_HOLD_FRAMES,
 };
 use crate::motion::fusion::{dilate, InstanceDecision, MaskConfig, Source};
 use crate::motion::instances::InstanceMap;
@@ -38,6 +38,9 @@ struct Association {
     matched: Vec<bool>,
     /// Instance id -> the slot it continues.
     slot_of_inst: BTreeMap<u16, usize>,
+    /// Per slot no detection took before the hidden movers' round, the track in front
+    /// of it (see `Tracker::occluders`).
+    occluder: Vec<Option<u32>>,
 }
 
 impl Association {
@@ -210,6 +213,37 @@ impl Tracker {
             }
             slot_of_inst.extend(greedy_match(pairs, &mut matched));
         }
+        let occluder = self.occluders(&matched, &slot_of_inst, inst, config);
+        // Movable classes only: a chair's track latched on a sliver's noise would mask the
+        // chair for as long as it is seen again.
+        let behind: Vec<usize> = (0..n_slots)
+            .filter(|&s| {
+                let t = &self.tracks[s];
+                let hidden = t.occluder.or(occluder[s]).is_some();
+                !matched[s] && hidden && t.may_hide() && config.is_movable(&t.class)
+            })
+            .collect();
+        let depth = evidence
+            .depth
+            .map(|d| d.as_raw().as_slice())
+            .filter(|z| z.len() == inst.ids.len());
+        if let (Some(z), false) = (
+            depth,
+            behind.is_empty() || slot_of_inst.len() == tracked.len(),
+        ) {
+            let pairs = self.behind_pairs(
+                inst,
+                decisions,
+                z,
+                &tracked,
+                &is_tracked,
+                &slot_of_inst,
+                &behind,
+                &occluder,
+                config.working_px(HIDDEN_MOVER_MARGIN_PX),
+            );
+            slot_of_inst.extend(greedy_match(pairs, &mut matched));
+        }
         Association {
             width: w,
             height: h,
@@ -220,7 +254,127 @@ impl Tracker {
             is_movable,
             matched,
             slot_of_inst,
+            occluder,
         }
+    }
+
+    /// (score, instance, slot) candidates for the movers hidden behind another object
+    /// (`behind`): a detection no track took that comes out beside the occluder's
+    /// instance (boxes within `margin`) at the mover's last depth; the nearer in depth,
+    /// the better.
+    #[allow(clippy::too_many_arguments)]
+    fn behind_pairs(
+        &self,
+        inst: &InstanceMap,
+        decisions: &[InstanceDecision],
+        z: &[f32],
+        tracked: &BTreeMap<u16, usize>,
+        is_tracked: &[bool],
+        slot_of_inst: &BTreeMap<u16, usize>,
+        behind: &[usize],
+        occluder: &[Option<u32>],
+        margin: u32,
+    ) -> Vec<(f32, u16, usize)> {
+        let w = inst.width;
+        let n_ids = is_tracked.len();
+        let mut boxes = vec![Extent::empty(); n_ids];
+        let mut depths: Vec<Vec<f32>> = vec![Vec::new(); n_ids];
+        for (i, &id) in inst.ids.iter().enumerate() {
+            let k = id as usize;
+            if is_tracked.get(k) == Some(&true) {
+                boxes[k].add(i as u32 % w, i as u32 / w);
+                if !slot_of_inst.contains_key(&id) && valid_depth(z[i]) {
+                    depths[k].push(z[i]);
+                }
+            }
+        }
+        // Which instance each track taken so far is in this frame.
+        let inst_of_track: BTreeMap<u32, u16> = slot_of_inst
+            .iter()
+            .map(|(&id, &slot)| (self.tracks[slot].id, id))
+            .collect();
+        let mut pairs = Vec::new();
+        for (&id, &di) in tracked
+            .iter()
+            .filter(|(id, _)| !slot_of_inst.contains_key(id))
+        {
+            let Some(dz) = median(&mut depths[id as usize]) else {
+                continue;
+            };
+            let came_out = boxes[id as usize].grown(margin);
+            for &slot in behind {
+                let t = &self.tracks[slot];
+                let occluder = occluder[slot]
+                    .or(t.occluder)
+                    .and_then(|o| inst_of_track.get(&o));
+                let (Some(&o), Some(tz)) = (occluder, t.depth_m) else {
+                    continue;
+                };
+                let off = (dz - tz).abs() / depth_band(tz);
+                if t.class == decisions[di].class
+                    && off <= 1.0
+                    && came_out.meets(&boxes[o as usize])
+                {
+                    pairs.push((1.0 - off, id, slot));
+                }
+            }
+        }
+        pairs
+    }
+
+    /// Per track slot the detection nobody took, the track (id) of the detected instance
+    /// in front of it: the one whose box overlaps most of where it was last frame (grown
+    /// by [`HIDDEN_MOVER_MARGIN_PX`]), nearer than it. Metric depth only (`depth_m`).
+    fn occluders(
+        &self,
+        matched: &[bool],
+        slot_of_inst: &BTreeMap<u16, usize>,
+        inst: &InstanceMap,
+        config: &MaskConfig,
+    ) -> Vec<Option<u32>> {
+        let n_slots = self.tracks.len();
+        let mut out = vec![None; n_slots];
+        let lost: Vec<usize> = (0..n_slots)
+            .filter(|&s| !matched[s] && self.tracks[s].depth_m.is_some())
+            .collect();
+        if lost.is_empty() {
+            return out;
+        }
+        let w = inst.width;
+        let n_ids = inst.ids.iter().copied().max().map_or(0, |m| m as usize + 1);
+        let mut last = vec![Extent::empty(); n_slots];
+        for (i, &l) in self.labels.iter().enumerate() {
+            if l > 0 {
+                last[l as usize - 1].add(i as u32 % w, i as u32 / w);
+            }
+        }
+        let mut boxes = vec![Extent::empty(); n_ids];
+        for (i, &id) in inst.ids.iter().enumerate() {
+            if let Some(b) = boxes.get_mut(id as usize).filter(|_| id > 0) {
+                b.add(i as u32 % w, i as u32 / w);
+            }
+        }
+        let margin = config.working_px(HIDDEN_MOVER_MARGIN_PX);
+        for slot in lost {
+            let (t, was) = (&self.tracks[slot], last[slot].grown(margin));
+            let Some(tz) = t.depth_m.filter(|_| last[slot].pixels > 0) else {
+                continue;
+            };
+            out[slot] = slot_of_inst
+                .iter()
+                .filter(|(_, &s)| {
+                    self.tracks[s]
+                        .depth_m
+                        .is_some_and(|z| z + depth_band(z) < tz)
+                })
+                .filter_map(|(&id, &s)| {
+                    let overlap = boxes.get(id as usize)?.overlap(&was);
+                    (overlap > 0).then_some((overlap, self.tracks[s].id))
+                })
+                .max()
+                .map(|(_, id)| id);
+        }
+        out
     }
 
     /// The detected instances' tracks: their evidence and their decisions.
@@ -254,6 +408,7 @@ impl Tracker {
                 None => self.new_track(&d.class, false),
             };
             track.missed = 0;
+            track.occluder = None;
             track.seen = track.seen.saturating_add(1);
             track.confirmed |= !tentative || track.seen >= UNKNOWN_CONFIRM_FRAMES;
             // The depth change is the instance's own evidence, also where a neighbour's
@@ -315,6 +470,7 @@ impl Tracker {
             }
             d.track = Some(track.id);
             d.p_moving = Some(track.p_moving());
+            track.latched_when_seen = track.latched();
             let t = next.push(track, on);
             next.new_of_inst.insert(id, t);
         }
@@ -393,6 +549,7 @@ impl Tracker {
                 }
             };
             track.missed = 0;
+            track.occluder = None;
             track.seen = track.seen.saturating_add(1);
             track.observe(1.0, r_th, evidence.dt, release);
             track.confirmed |= track.seen >= UNKNOWN_CONFIRM_FRAMES;
@@ -433,14 +590,21 @@ impl Tracker {
                 moving[l as usize - 1] += usize::from(fm.moving[i]);
             }
         }
+
         for slot in (0..n_slots).filter(|&s| !a.matched[s]) {
             let mut track = self.tracks[slot].clone();
             track.missed = track.missed.saturating_add(1);
             track.seen = 0;
+            if let Some(o) = a.occluder[slot] {
+                track.occluder = Some(o);
+            }
             let kept = if a.warped_area[slot] == 0 {
-                // Nothing of it in view: a still one is remembered, without pixels.
+                // Nothing of it in view: a still one is remembered, without pixels, and
+                // a mover hidden behind another.
                 let memory = (OCCLUDED_MEMORY_S / evidence.dt.max(f64::EPSILON)).ceil();
-                track.remembered_by_extent() && f64::from(track.missed) <= memory
+                (track.remembered_by_extent()
+                    || (track.remembered_behind() && config.is_movable(&track.class)))
+                    && f64::from(track.missed) <= memory
             } else {
                 track.missed <= self.config.max_carry_frames.max(1)
             };
@@ -510,8 +674,15 @@ impl Tracker {
             }
         }
         let mut labels = vec![0u16; mask.len()];
-        // Where each detected track is seen this frame (its extent, below).
+        // Where each detected track is seen this frame (its extent, below), and its
+        // depths (metric depth only).
         let mut seen = vec![Extent::empty(); tracks.len()];
+        let z = evidence
+            .depth
+            .map(|d| d.as_raw().as_slice())
+            .filter(|z| z.len() == mask.len());
+        let mut depths: Vec<Vec<f32>> =
+            vec![Vec::new(); if z.is_some() { tracks.len() } else { 0 }];
         for i in 0..mask.len() {
             let id = inst.ids[i] as usize;
             if let Some(t) = track_of_id.get(id).copied().flatten() {
@@ -519,6 +690,9 @@ impl Tracker {
                 labels[i] = t as u16 + 1;
                 mask[i] = masked[t];
                 seen[t].add(i as u32 % w, i as u32 / w);
+                if let Some(z) = z.map(|z| z[i]).filter(|&z| valid_depth(z)) {
+                    depths[t].push(z);
+                }
                 continue;
             }
             let new = comp_labels
@@ -544,6 +718,9 @@ impl Tracker {
         // Extents follow detected tracks while they are seen whole.
         let decay = 0.5f64.powf(evidence.dt / EXTENT_PEAK_HALF_LIFE_S) as f32;
         for &t in new_of_inst.values() {
+            if let Some(d) = depths.get_mut(t) {
+                tracks[t].depth_m = median(d);
+            }
             let (track, e) = (&mut tracks[t], seen[t]);
             let pixels = e.pixels as f32;
             track.peak_pixels *= decay;
