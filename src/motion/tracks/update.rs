@@ -298,7 +298,7 @@ impl Tracker {
             .iter()
             .filter(|(id, _)| !slot_of_inst.contains_key(id))
         {
-            let Some(dz) = median(&mut depths[id as usize]) else {
+            let Some(z_now) = median(&mut depths[id as usize]) else {
                 continue;
             };
             let came_out = boxes[id as usize].grown(margin);
@@ -310,7 +310,7 @@ impl Tracker {
                 let (Some(&o), Some(tz)) = (occluder, t.depth_m) else {
                     continue;
                 };
-                let off = (dz - tz).abs() / depth_band(tz);
+                let off = (z_now - tz).abs() / depth_band(tz);
                 if t.class == decisions[di].class
                     && off <= 1.0
                     && came_out.meets(&boxes[o as usize])
