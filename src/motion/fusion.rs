@@ -24,7 +24,17 @@ pub const DEFAULT_MIN_RESIDUAL_PX: f32 = 1.0;
 /// ~16k for Gaussian noise; the residual's heavy tails (depth edges) stay well under r_th.
 pub const DEFAULT_NOISE_SIGMAS: f32 = 4.0;
 /// MAD to a Gaussian's standard deviation.
-const MAD_TO_SIGMA: f32 = 1.4826;
+/// A normal distribution's sigma over its median absolute deviation.
+pub(super) const MAD_TO_SIGMA: f64 = 1.4826;
+
+/// The median of `v` (reorders it), `None` when empty.
+pub(super) fn median(v: &mut [f32]) -> Option<f32> {
+    if v.is_empty() {
+        return None;
+    }
+    let mid = v.len() / 2;
+    Some(*v.select_nth_unstable_by(mid, f32::total_cmp).1)
+}
 /// Every n-th pixel enters the noise estimate (a median of ~20k samples at 640x480).
 const NOISE_SAMPLE_STEP: usize = 16;
 
@@ -224,13 +234,12 @@ pub fn noise_anchor(
     if v.len() < 2 {
         return None;
     }
-    let mid = v.len() / 2;
-    let median = *v.select_nth_unstable_by(mid, f32::total_cmp).1;
+    let centre = median(&mut v)?;
     for x in &mut v {
-        *x = (*x - median).abs();
+        *x = (*x - centre).abs();
     }
-    let mad = *v.select_nth_unstable_by(mid, f32::total_cmp).1;
-    Some(median + sigmas * MAD_TO_SIGMA * mad)
+    let mad = median(&mut v)?;
+    Some(centre + sigmas * MAD_TO_SIGMA as f32 * mad)
 }
 
 /// Eqs. 3-4: normalise the residual by its maximum, split by 2-means (or `m_th`); the
@@ -351,8 +360,7 @@ fn median_change(changes: &mut [f32], area: usize, min_px: usize) -> Option<f32>
     {
         return None;
     }
-    let mid = changes.len() / 2;
-    Some(*changes.select_nth_unstable_by(mid, f32::total_cmp).1)
+    median(changes)
 }
 
 /// Builds the final mask (true = moving) for `config.variant`, plus the per-instance

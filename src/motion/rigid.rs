@@ -11,6 +11,7 @@
 use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
 
 use super::flow::FlowField;
+use super::fusion::MAD_TO_SIGMA;
 use super::Intrinsics;
 use crate::dataset::DepthImage;
 
@@ -181,7 +182,6 @@ pub const LEVEL_SAMPLE_STEP: usize = 7;
 /// Samples farther than this many robust sigmas from the first fit are left out of the
 /// second (the movers the exclusion did not cover: a pushed box, a mover's wake).
 pub const LEVEL_INLIER_SIGMAS: f64 = 3.0;
-const MAD_TO_SIGMA: f64 = 1.4826;
 
 /// Removes the camera-motion estimate's error from a depth change (see
 /// [`RigidResidual::depth_change`]), fitted on the pixels `exclude` leaves (those that can
@@ -196,14 +196,16 @@ pub fn level_depth_change(
     k: &Intrinsics,
     exclude: Option<&[bool]>,
 ) {
-    let w = depth.width() as usize;
+    let (w, h) = (depth.width() as usize, depth.height() as usize);
     if change.len() != depth.as_raw().len() || w == 0 {
         return;
     }
+    // Per column and row once: the correction below runs on every pixel of every frame.
+    let rx: Vec<f64> = (0..w).map(|x| (x as f64 - k.cx) / k.fx).collect();
+    let ry: Vec<f64> = (0..h).map(|y| (y as f64 - k.cy) / k.fy).collect();
     let basis = |i: usize| -> Vector3<f64> {
         let z = f64::from(depth.as_raw()[i]);
-        let (x, y) = ((i % w) as f64, (i / w) as f64);
-        Vector3::new((y - k.cy) / k.fy * z, -(x - k.cx) / k.fx * z, 1.0)
+        Vector3::new(ry[i / w] * z, -rx[i % w] * z, 1.0)
     };
     let samples: Vec<(Vector3<f64>, f64)> = (0..change.len())
         .step_by(LEVEL_SAMPLE_STEP)

@@ -3,6 +3,7 @@
 
 use super::unknown::moving_cells;
 use super::*;
+use crate::motion::fusion::median;
 
 /// The parts of masked movers that their instance masks miss: the moving cluster's cells
 /// (as for unknown movers) reached from a masked track's cells through moving cells at
@@ -166,13 +167,4 @@ fn mover_depths(
             .filter_map(|(l, mut v)| median(&mut v).map(|m| (l, m)))
             .collect(),
     )
-}
-
-pub(super) fn median(v: &mut [f32]) -> Option<f32> {
-    if v.is_empty() {
-        return None;
-    }
-    let mid = v.len() / 2;
-    let (_, m, _) = v.select_nth_unstable_by(mid, f32::total_cmp);
-    Some(*m)
 }

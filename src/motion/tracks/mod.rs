@@ -57,7 +57,7 @@ use std::collections::BTreeMap;
 use image::GrayImage;
 
 use super::flow::FlowField;
-use super::fusion::{dilate, FlowMask, InstanceDecision, Source};
+use super::fusion::{dilate, FlowMask, InstanceDecision, MaskConfig, Source};
 use super::instances::InstanceMap;
 use crate::dataset::DepthImage;
 
@@ -257,22 +257,21 @@ impl Track {
         self.extent.is_some() && !self.latched() && self.class != UNKNOWN_CLASS
     }
 
-    /// A mover hidden by another object: found again by a detection that comes out
-    /// beside that occluder at its depth. Only a track with a detected history of its
-    /// own ([`MIN_CLEAN_HISTORY`]): a sliver's track latched on a passer-by's halo would
+    /// A mover hidden by `occluder`: found again by a detection that comes out beside
+    /// that occluder at its depth. Only a track with a detected history of its own
+    /// ([`MIN_CLEAN_HISTORY`]): a sliver's track latched on a passer-by's halo would
     /// pass that on to the seated person it was a sliver of (walking_rpy s200).
-    fn remembered_behind(&self) -> bool {
-        self.occluder.is_some() && self.may_hide()
-    }
-
-    /// A mover with a detected history of its own, moving when last detected (see
-    /// `remembered_behind`): a seated person's track that took a passer-by's halo as
-    /// evidence while hidden is no mover.
-    fn may_hide(&self) -> bool {
-        self.latched()
+    /// A seated person's track that took a passer-by's halo as evidence while hidden
+    /// (latched now, not when last detected) is no mover either; nor is a chair's track
+    /// latched on a sliver's noise (movable classes only: it would mask the chair for as
+    /// long as it is seen again).
+    fn hidden_behind(&self, occluder: Option<u32>, config: &MaskConfig) -> bool {
+        occluder.is_some()
+            && self.latched()
             && self.latched_when_seen
             && self.clean_frames >= MIN_CLEAN_HISTORY
             && self.class != UNKNOWN_CLASS
+            && config.is_movable(&self.class)
     }
 
     fn p_moving(&self) -> f32 {
@@ -412,7 +411,7 @@ fn association_score(inter: usize, a: usize, b: usize) -> Option<f32> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::motion::fusion::{fuse, MaskConfig};
+    use crate::motion::fusion::fuse;
 
     const W: u32 = 160;
     const H: u32 = 120;

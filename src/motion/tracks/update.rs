@@ -5,9 +5,10 @@
 //! Why steps over one pass: each rule of the module's list lives in one step, and the
 //! state the steps hand on (`Association`, `NextTracks`) says what each one reads.
 
+use std::cell::OnceCell;
 use std::collections::BTreeMap;
 
-use super::extend::{depth_band, extend_movers, median, valid_depth};
+use super::extend::{depth_band, extend_movers, valid_depth};
 use super::extent::Extent;
 use super::unknown::unknown_components;
 use super::{
@@ -17,7 +18,7 @@ use super::{
     OCCLUDED_MEMORY_S, TRACK_MIN_CONTAINMENT, TRACK_MIN_IOU, UNKNOWN_CELL, UNKNOWN_CLASS,
     UNKNOWN_CONFIRM_FRAMES, UNKNOWN_RATIO_HOLD_FRAMES,
 };
-use crate::motion::fusion::{dilate, InstanceDecision, MaskConfig, Source};
+use crate::motion::fusion::{dilate, median, InstanceDecision, MaskConfig, Source};
 use crate::motion::instances::InstanceMap;
 
 /// The previous frame's tracks seen from this frame: their masks warped here, and which
@@ -47,6 +48,17 @@ impl Association {
     fn ids(&self) -> usize {
         self.is_tracked.len()
     }
+}
+
+/// The boxes of the instances `is_tracked` marks (empty for the others).
+fn instance_boxes(inst: &InstanceMap, is_tracked: &[bool]) -> Vec<Extent> {
+    let mut boxes = vec![Extent::empty(); is_tracked.len()];
+    for (i, &id) in inst.ids.iter().enumerate() {
+        if is_tracked.get(id as usize) == Some(&true) {
+            boxes[id as usize].add(i as u32 % inst.width, i as u32 / inst.width);
+        }
+    }
+    boxes
 }
 
 /// The tracks this frame keeps, in the order they are made, and where their pixels
@@ -193,16 +205,17 @@ impl Tracker {
                 !matched[s] && warped_area[s] == 0 && self.tracks[s].remembered_by_extent()
             })
             .collect();
+        // The tracked instances' boxes, for the hidden tracks' rounds (one pass, when one
+        // of them runs).
+        let boxes = OnceCell::new();
+        let boxes_of = || boxes.get_or_init(|| instance_boxes(inst, &is_tracked));
         if !hidden.is_empty() && slot_of_inst.len() < tracked.len() {
-            let mut boxes = vec![Extent::empty(); n_ids];
-            for (i, &id) in inst.ids.iter().enumerate() {
-                if is_tracked[id as usize] && !slot_of_inst.contains_key(&id) {
-                    boxes[id as usize].add(i as u32 % w, i as u32 / w);
-                }
-            }
             let mut pairs = Vec::new();
-            for (&id, &di) in &tracked {
-                let b = &boxes[id as usize];
+            for (&id, &di) in tracked
+                .iter()
+                .filter(|(id, _)| !slot_of_inst.contains_key(id))
+            {
+                let b = &boxes_of()[id as usize];
                 for &slot in hidden.iter().filter(|_| b.pixels > 0) {
                     let t = &self.tracks[slot];
                     let inside = t.extent.map_or(0.0, |e| b.inside(&e));
@@ -213,14 +226,11 @@ impl Tracker {
             }
             slot_of_inst.extend(greedy_match(pairs, &mut matched));
         }
-        let occluder = self.occluders(&matched, &slot_of_inst, inst, config);
-        // Movable classes only: a chair's track latched on a sliver's noise would mask the
-        // chair for as long as it is seen again.
+        let occluder = self.occluders(&matched, &slot_of_inst, inst, boxes_of, config);
         let behind: Vec<usize> = (0..n_slots)
             .filter(|&s| {
                 let t = &self.tracks[s];
-                let hidden = t.occluder.or(occluder[s]).is_some();
-                !matched[s] && hidden && t.may_hide() && config.is_movable(&t.class)
+                !matched[s] && t.hidden_behind(t.occluder.or(occluder[s]), config)
             })
             .collect();
         let depth = evidence
@@ -236,7 +246,7 @@ impl Tracker {
                 decisions,
                 z,
                 &tracked,
-                &is_tracked,
+                boxes_of(),
                 &slot_of_inst,
                 &behind,
                 &occluder,
@@ -269,23 +279,19 @@ impl Tracker {
         decisions: &[InstanceDecision],
         z: &[f32],
         tracked: &BTreeMap<u16, usize>,
-        is_tracked: &[bool],
+        boxes: &[Extent],
         slot_of_inst: &BTreeMap<u16, usize>,
         behind: &[usize],
         occluder: &[Option<u32>],
         margin: u32,
     ) -> Vec<(f32, u16, usize)> {
-        let w = inst.width;
-        let n_ids = is_tracked.len();
-        let mut boxes = vec![Extent::empty(); n_ids];
-        let mut depths: Vec<Vec<f32>> = vec![Vec::new(); n_ids];
+        // The depths of the detections no track took.
+        let mut depths: Vec<Vec<f32>> = vec![Vec::new(); boxes.len()];
         for (i, &id) in inst.ids.iter().enumerate() {
-            let k = id as usize;
-            if is_tracked.get(k) == Some(&true) {
-                boxes[k].add(i as u32 % w, i as u32 / w);
-                if !slot_of_inst.contains_key(&id) && valid_depth(z[i]) {
-                    depths[k].push(z[i]);
-                }
+            let untaken = boxes.get(id as usize).is_some_and(|b| b.pixels > 0)
+                && !slot_of_inst.contains_key(&id);
+            if untaken && valid_depth(z[i]) {
+                depths[id as usize].push(z[i]);
             }
         }
         // Which instance each track taken so far is in this frame.
@@ -325,11 +331,12 @@ impl Tracker {
     /// Per track slot the detection nobody took, the track (id) of the detected instance
     /// in front of it: the one whose box overlaps most of where it was last frame (grown
     /// by [`HIDDEN_MOVER_MARGIN_PX`]), nearer than it. Metric depth only (`depth_m`).
-    fn occluders(
+    fn occluders<'b>(
         &self,
         matched: &[bool],
         slot_of_inst: &BTreeMap<u16, usize>,
         inst: &InstanceMap,
+        boxes_of: impl FnOnce() -> &'b Vec<Extent>,
         config: &MaskConfig,
     ) -> Vec<Option<u32>> {
         let n_slots = self.tracks.len();
@@ -341,19 +348,13 @@ impl Tracker {
             return out;
         }
         let w = inst.width;
-        let n_ids = inst.ids.iter().copied().max().map_or(0, |m| m as usize + 1);
         let mut last = vec![Extent::empty(); n_slots];
         for (i, &l) in self.labels.iter().enumerate() {
             if l > 0 {
                 last[l as usize - 1].add(i as u32 % w, i as u32 / w);
             }
         }
-        let mut boxes = vec![Extent::empty(); n_ids];
-        for (i, &id) in inst.ids.iter().enumerate() {
-            if let Some(b) = boxes.get_mut(id as usize).filter(|_| id > 0) {
-                b.add(i as u32 % w, i as u32 / w);
-            }
-        }
+        let boxes = boxes_of();
         let margin = config.working_px(HIDDEN_MOVER_MARGIN_PX);
         for slot in lost {
             let (t, was) = (&self.tracks[slot], last[slot].grown(margin));
@@ -602,8 +603,7 @@ impl Tracker {
                 // Nothing of it in view: a still one is remembered, without pixels, and
                 // a mover hidden behind another.
                 let memory = (OCCLUDED_MEMORY_S / evidence.dt.max(f64::EPSILON)).ceil();
-                (track.remembered_by_extent()
-                    || (track.remembered_behind() && config.is_movable(&track.class)))
+                (track.remembered_by_extent() || track.hidden_behind(track.occluder, config))
                     && f64::from(track.missed) <= memory
             } else {
                 track.missed <= self.config.max_carry_frames.max(1)
