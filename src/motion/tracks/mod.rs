@@ -105,6 +105,17 @@ pub const UNKNOWN_RATIO_HOLD_FRAMES: u16 = 3;
 /// `release_s` seconds of sustained static flow.
 pub const LOG_ODDS_MAX: f32 = 3.0 * LOG_ODDS_MOVING_STEP;
 pub const LOG_ODDS_MIN: f32 = -LOG_ODDS_MAX;
+/// Consecutive frames of a track's own flow evidence (an uncontested ratio >= r_th)
+/// after which it has moved: its log-odds saturates, so it is held for the whole release
+/// time whatever came before. Why: the hold must not depend on how long a walker was
+/// seen walking before it paused (a walker whose sequence opens at the end of a walk, 3
+/// moving frames then a 1.1 s pause, was released after 1 s at p 0.95: tuning seed
+/// walking_varied s201). On the tuning seeds (20 sequences, 72 still objects) a still
+/// object's own ratio said moving in 2 single frames, never twice in a row: their flags
+/// come from contested frames, which never count. Not the depth change: a seated
+/// person's median depth drifted 2.5-4.3 mm a frame for 8 frames (walking_varied s403),
+/// which the depth rule masks for those frames and must not hold for 2 s.
+pub const SUSTAINED_MOTION_FRAMES: u16 = 3;
 /// Default bound on missed-detection compensation: half a second at 30 Hz, longer than
 /// the detector dropouts measured on real footage (up to ~10 frames on vtest.avi).
 pub const DEFAULT_MAX_CARRY_FRAMES: u16 = 15;
@@ -222,7 +233,9 @@ struct Track {
     seen: u16,
     /// Detections are real objects from the start; unknown movers once they persisted.
     confirmed: bool,
-    /// Frames with evidence of its own (not contested by a neighbour's halo).
+    /// Frames with evidence of its own: an uncontested ratio, or a depth change (also in
+    /// a contested frame: a walker beside a nearer one is contested for as long as they
+    /// are side by side, and its depth change is still its own).
     clean_frames: u16,
     /// The last frame decision made on a known ratio (the paper's rule), and the frames
     /// since without one: see [`UNKNOWN_RATIO_HOLD_FRAMES`].
@@ -235,6 +248,8 @@ struct Track {
     peak_pixels: f32,
     /// Consecutive frames its depth changed faster than [`DEPTH_MOVING_SPEED_M_S`].
     depth_frames: u16,
+    /// Consecutive frames its own ratio said moving ([`SUSTAINED_MOTION_FRAMES`]).
+    moving_run: u16,
     /// Median depth of its pixels the last frame it was detected (metric depth only).
     depth_m: Option<f32>,
     /// The track in front of it since it went undetected (see `remembered_behind`).
@@ -302,6 +317,25 @@ impl Track {
         }
     }
 
+    /// Whether a frame's own ratio (not a neighbour's halo) says moving: after
+    /// [`SUSTAINED_MOTION_FRAMES`] in a row the track has moved and is held in full.
+    fn note_moving(&mut self, moving: bool) {
+        self.moving_run = if moving {
+            self.moving_run.saturating_add(1)
+        } else {
+            0
+        };
+        if self.moving_run >= SUSTAINED_MOTION_FRAMES {
+            self.log_odds = LOG_ODDS_MAX;
+        }
+    }
+
+    /// [`Self::observe`] on evidence of the track's own (see `clean_frames`).
+    fn observe_own(&mut self, ratio: f32, r_th: f32, dt: f64, release_s: f64) {
+        self.observe(ratio, r_th, dt, release_s);
+        self.clean_frames = self.clean_frames.saturating_add(1);
+    }
+
     /// One frame's evidence: r_q against r_th, static evidence per second.
     fn observe(&mut self, ratio: f32, r_th: f32, dt: f64, release_s: f64) {
         let step = if ratio >= r_th {
@@ -365,6 +399,7 @@ impl Tracker {
             extent: None,
             peak_pixels: 0.0,
             depth_frames: 0,
+            moving_run: 0,
             depth_m: None,
             occluder: None,
             latched_when_seen: false,
@@ -516,11 +551,15 @@ mod tests {
 
     /// A walker walks 20 frames (2 px a frame), stands still for `pause` frames, walks on.
     fn walker_who_pauses(config: TrackConfig, pause: usize) -> Vec<f32> {
+        walker_who_walks_then_pauses(config, 20, pause)
+    }
+
+    fn walker_who_walks_then_pauses(config: TrackConfig, walk: usize, pause: usize) -> Vec<f32> {
         let mut run = Run::new(config);
         let mut x = 10u32;
         let mut shares = Vec::new();
-        for f in 0..20 + pause + 5 {
-            let walking = !(20..20 + pause).contains(&f);
+        for f in 0..walk + pause + 5 {
+            let walking = !(walk..walk + pause).contains(&f);
             if walking {
                 x += 2;
             }
@@ -569,6 +608,22 @@ mod tests {
         );
         assert!(still[released_at..].iter().all(|&s| s == 0.0));
         assert_eq!(shares.last(), Some(&1.0), "walking again: masked again");
+    }
+
+    #[test]
+    fn a_walker_seen_walking_three_frames_is_held_the_whole_release_time() {
+        // A sequence that opens on the last steps of a walk, then a 1.5 s pause.
+        let pause = (0.75 * DEFAULT_RELEASE_S * FPS) as usize;
+        let walk = SUSTAINED_MOTION_FRAMES as usize;
+        let shares = walker_who_walks_then_pauses(TrackConfig::default(), walk, pause);
+        assert!(shares.iter().all(|&s| s == 1.0), "{shares:?}");
+        // Two moving frames latch a track only briefly (a seated person's noise).
+        let shares = walker_who_walks_then_pauses(TrackConfig::default(), walk - 1, pause);
+        let released_at = shares[walk - 1..].iter().position(|&s| s == 0.0);
+        assert!(
+            released_at.is_some_and(|k| (k as f64) < 0.5 * FPS),
+            "{shares:?}"
+        );
     }
 
     /// A seated person (columns 100-139, rows 50-99: more pixels than
@@ -882,31 +937,50 @@ mod tests {
         (shares, hidden)
     }
 
-    /// A walker (columns x0..x0 + 20, rows 40-79, 3 m away) walks right 3 px a frame
-    /// behind a person standing near the camera (columns 60-99, rows 20-109, 1.5 m),
-    /// comes out on the other side (within the near person's halo band, where a new track
-    /// takes no evidence) and stops there for 20 frames. `metric` gives the tracks the
-    /// depth. Returns the walker's masked share in the frames it stands.
-    fn walker_out_from_behind(metric: bool) -> Vec<f32> {
+    /// A walker (columns x0..x0 + 20, 3 m away) walks right behind a person standing near
+    /// the camera (columns 60-99, rows 20-109, 1.5 m), comes out on the other side (within
+    /// the near person's halo band, where a new track takes no evidence) and stops there
+    /// for 20 frames. `metric` gives the tracks the depth. `beside`: the walker starts
+    /// touching the near person (every frame it is seen contested by the near person's
+    /// halo), taller (rows 20-99) and slower (this many px a frame), its depth changing by
+    /// `dz` a frame until it is hidden; else it starts clear of the halo (rows 40-79, 3 px
+    /// a frame). Returns the walker's masked share in the frames it stands.
+    fn walker_out_from_behind(metric: bool, beside: Option<u32>, dz: Option<f32>) -> Vec<f32> {
         let mut run = Run::new(TrackConfig::default());
         let near = |x: u32, y: u32| (60..100).contains(&x) && (20..110).contains(&y);
+        let (mut x0, step, rows, walk) = match beside {
+            Some(step) => (40 - step, step, 20..100u32, 62 / step),
+            None => (20, 3, 40..80, 25),
+        };
         let mut stood = Vec::new();
-        let mut x0 = 20u32;
-        for f in 0..45u32 {
-            let walking = f < 25;
+        for f in 0..walk + 20 {
+            let walking = f < walk;
             if walking {
-                x0 += 3;
+                x0 += step;
             }
+            let rows = rows.clone();
             let walker = move |x: u32, y: u32| {
-                (x0..x0 + 20).contains(&x) && (40..80).contains(&y) && !near(x, y)
+                (x0..x0 + 20).contains(&x) && rows.contains(&y) && !near(x, y)
             };
             let mut inst = InstanceMap::empty(W, H);
             inst.add("person", near, [0, 0, W, H]);
-            inst.add("person", walker, [0, 0, W, H]);
-            let fm = flow_mask(|x, y| walking && walker(x, y));
+            inst.add("person", walker.clone(), [0, 0, W, H]);
+            let mut fm = flow_mask(|x, y| walking && walker(x, y));
+            fm.depth_change = dz.map(|dz| {
+                (0..W * H)
+                    .map(|i| {
+                        let before = walking && x0 < 60 && walker(i % W, i / W);
+                        if before {
+                            dz
+                        } else {
+                            0.0
+                        }
+                    })
+                    .collect()
+            });
             let mut fl = FlowField::zeros(W, H);
             for i in (0..W * H).filter(|&i| walking && walker(i % W, i / W)) {
-                fl.data[2 * i as usize] = -3.0;
+                fl.data[2 * i as usize] = -(step as f32);
             }
             run.depth = metric.then(|| {
                 DepthImage::from_fn(W, H, |x, y| {
@@ -933,11 +1007,29 @@ mod tests {
     fn a_walker_out_from_behind_a_passer_by_keeps_its_history() {
         // Hidden for frames 14-20, out in pieces from frame 21, standing from frame 25:
         // its track continues through the occlusion and holds it.
-        let stood = walker_out_from_behind(true);
+        let stood = walker_out_from_behind(true, None, None);
         assert!(stood.iter().all(|&s| s == 1.0), "{stood:?}");
         // Without depth no detection continues a hidden mover: the walker comes out as a
         // new track, and standing, it is unmasked.
-        let stood = walker_out_from_behind(false);
+        let stood = walker_out_from_behind(false, None, None);
+        assert!(stood.iter().all(|&s| s == 0.0), "{stood:?}");
+    }
+
+    #[test]
+    fn a_walker_contested_until_hidden_keeps_its_history_by_its_depth_change() {
+        // Seen only beside the near person, its depth changing 5 mm a frame (0.15 m/s):
+        // the depth change is its own evidence, so its history carries it through,
+        // hidden for 10 frames and for 20 (longer than the carry's bound).
+        for step in [2, 1] {
+            let stood = walker_out_from_behind(true, Some(step), Some(-0.005));
+            assert!(
+                stood.iter().all(|&s| s == 1.0),
+                "{step} px a frame: {stood:?}"
+            );
+        }
+        // With no evidence of its own (its ratio always contested, no depth change) its
+        // track is no mover's: a sliver in a passer-by's halo must not pass one on.
+        let stood = walker_out_from_behind(true, Some(2), None);
         assert!(stood.iter().all(|&s| s == 0.0), "{stood:?}");
     }
 

@@ -434,18 +434,18 @@ impl Tracker {
                 // (a seated person half hidden by a passer-by stays static, a walker
                 // beside another stays moving); without one, the paper's rule alone.
                 if by_depth {
-                    track.observe(r_th, r_th, evidence.dt, release);
+                    track.observe_own(r_th, r_th, evidence.dt, release);
                 } else if track.clean_frames >= MIN_CLEAN_HISTORY && release > 0.0 {
                     d.moving = false;
                 }
             } else if let Some(r) = d.ratio.filter(|_| movable || supported(d)) {
-                track.observe(if by_depth { r_th } else { r }, r_th, evidence.dt, release);
+                track.observe_own(if by_depth { r_th } else { r }, r_th, evidence.dt, release);
+                track.note_moving(r >= r_th);
                 if !movable {
                     // No frame's own ratio masks it, so a long still history must not
                     // delay it further: two moving frames latch it, as a new track.
                     track.log_odds = track.log_odds.max(LOG_ODDS_PRIOR);
                 }
-                track.clean_frames = track.clean_frames.saturating_add(1);
                 // A faint detection decides as a confident one would, on its own evidence.
                 d.moving |= tentative && r >= r_th;
             }
@@ -599,20 +599,20 @@ impl Tracker {
             if let Some(o) = a.occluder[slot] {
                 track.occluder = Some(o);
             }
-            let kept = if a.warped_area[slot] == 0 {
-                // Nothing of it in view: a still one is remembered, without pixels, and
-                // a mover hidden behind another.
-                let memory = (OCCLUDED_MEMORY_S / evidence.dt.max(f64::EPSILON)).ceil();
-                (track.remembered_by_extent() || track.hidden_behind(track.occluder, config))
-                    && f64::from(track.missed) <= memory
-            } else {
-                track.missed <= self.config.max_carry_frames.max(1)
-            };
-            if !kept {
+            // A still one with nothing of it in view is remembered, without pixels, and a
+            // mover hidden behind another (its warped mask lies on the occluder, which
+            // says nothing of it) for as long; the rest for the carry's bound.
+            let memory = (OCCLUDED_MEMORY_S / evidence.dt.max(f64::EPSILON)).ceil();
+            let remembered = (track.hidden_behind(track.occluder, config)
+                || (a.warped_area[slot] == 0 && track.remembered_by_extent()))
+                && f64::from(track.missed) <= memory;
+            let within_carry = track.missed <= self.config.max_carry_frames.max(1);
+            if !(remembered || (within_carry && a.warped_area[slot] > 0)) {
                 continue;
             }
             let ratio = (known[slot] > 0).then(|| moving[slot] as f32 / known[slot] as f32);
             let carry = self.config.max_carry_frames > 0
+                && within_carry
                 && track.latched()
                 && ratio.is_some_and(|r| r >= CARRY_MIN_RATIO);
             if carry {
