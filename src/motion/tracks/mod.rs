@@ -28,6 +28,8 @@
 //!   [`OCCLUDED_MEMORY_S`] by the box it was last seen whole in, and a detection no track
 //!   took inside that box continues it: a seated person uncovered by a passer-by keeps
 //!   its still history instead of starting a new track that the passer-by's flow decides.
+//!   The box serves also while a sliver of it is in view (its warped mask drifts off with
+//!   the halo), and a lost still track takes only static evidence from its warped mask.
 //! - **Movers hidden by a passer-by**: a moving track that goes undetected while most
 //!   of its warped mask lies on another instance remembers that instance as its occluder
 //!   (and keeps its history for [`OCCLUDED_MEMORY_S`]); a new detection of its class
@@ -896,18 +898,25 @@ mod tests {
 
     /// A seated person (columns 120-139, rows 60-99) hidden for a while by a passer-by
     /// close to the camera (30 px wide, rows 50-109, 2 px a frame leftwards from column
-    /// 150), whose flow spills 16 px into whatever it passes (DIS's halo). Returns, per
-    /// frame, the masked share of the seated person's visible pixels that lie outside
-    /// the passer-by's final dilation band, and the frames the seated person was hidden.
-    fn seated_behind_a_passer_by() -> (Vec<f32>, usize) {
+    /// `start`, `frames` frames), whose motion spills 16 px into whatever it passes
+    /// (DIS's halo): in the moving cluster, and with `halo_flow` in the flow too (a mask
+    /// warped there drifts with the passer-by). Returns, per frame, the masked share of
+    /// the seated person's visible pixels more than `margin` px from the passer-by, and
+    /// the frames it was hidden.
+    fn seated_behind_a_passer_by(
+        start: u32,
+        frames: u32,
+        margin: u32,
+        halo_flow: bool,
+    ) -> (Vec<f32>, usize) {
         let mut run = Run::new(TrackConfig::default());
         let halo = crate::motion::fusion::FLOW_HALO_PX;
         let (mut shares, mut hidden) = (Vec::new(), 0);
         let walker =
             |x0: u32| move |x: u32, y: u32| (x0..x0 + 30).contains(&x) && (50..110).contains(&y);
         let seated = |x: u32, y: u32| (120..140).contains(&x) && (60..100).contains(&y);
-        for f in 0..45u32 {
-            let x0 = 150 - 2 * f;
+        for f in 0..frames {
+            let x0 = start - 2 * f;
             let mut inst = InstanceMap::empty(W, H);
             inst.add("person", walker(x0), [0, 0, W, H]);
             let visible = move |x: u32, y: u32| seated(x, y) && !walker(x0)(x, y);
@@ -916,17 +925,18 @@ mod tests {
                 (50..110).contains(&y) && (x0.saturating_sub(halo)..x0 + 30 + halo).contains(&x)
             });
             let mut fl = FlowField::zeros(W, H);
+            let reach = if halo_flow { halo } else { 0 };
             for y in 50..110 {
-                for x in x0..(x0 + 30).min(W) {
+                for x in x0.saturating_sub(reach)..(x0 + 30 + reach).min(W) {
                     fl.data[2 * (y * W + x) as usize] = 2.0;
                 }
             }
             let (mask, _) = run.frame(&inst, &fm, &fl);
             assert!(
-                mask[(80 * W + (x0 + 10).min(W - 1)) as usize],
+                x0 + 10 >= W || mask[(80 * W + x0 + 10) as usize],
                 "frame {f}: passer-by unmasked"
             );
-            let far = |x: u32| x + 6 < x0 || x >= x0 + 36;
+            let far = |x: u32| x + margin < x0 || x >= x0 + 30 + margin;
             let px: Vec<usize> = (0..W * H)
                 .filter(|&i| visible(i % W, i / W) && far(i % W))
                 .map(|i| i as usize)
@@ -1035,10 +1045,21 @@ mod tests {
 
     #[test]
     fn a_seated_person_hidden_by_a_passer_by_keeps_its_history() {
-        let (shares, hidden) = seated_behind_a_passer_by();
+        let (shares, hidden) = seated_behind_a_passer_by(150, 45, 6, false);
         assert!(hidden >= 5, "hidden {hidden} frames");
         // Without the memory the person comes back as a new track, and the paper's rule
         // decides its slivers in the passer-by's halo on the passer-by's flow.
+        assert!(shares.iter().all(|&s| s == 0.0), "{shares:?}");
+    }
+
+    #[test]
+    fn a_seated_person_seen_still_comes_out_from_behind_a_passer_by_still() {
+        // Seen alone first (a history of its own), then passed by: the sliver last seen
+        // drifts off with the halo's flow, and the part that comes out on the far side
+        // does not meet it; as a new track the paper's rule masked it on the
+        // passer-by's flow.
+        let (shares, hidden) = seated_behind_a_passer_by(190, 60, 4, true);
+        assert!(hidden >= 5, "hidden {hidden} frames");
         assert!(shares.iter().all(|&s| s == 0.0), "{shares:?}");
     }
 
@@ -1063,5 +1084,37 @@ mod tests {
             share == 1.0 && outside == 0,
             "complete: {share}, {outside} px outside"
         );
+    }
+
+    /// A seated person (columns 120-139, rows 60-99) beside a walker (columns 96-119,
+    /// rows 50-109) whose halo covers its left 12 columns, so it is contested and has no
+    /// history of its own; the detector misses it in frames 6-8; from frame 9 the walker
+    /// is gone and it is seen still. Returns per frame whether it is masked.
+    fn undetected_beside_a_walker() -> Vec<bool> {
+        let seated = |x: u32, y: u32| (120..140).contains(&x) && (60..100).contains(&y);
+        let walker = |x: u32, y: u32| (96..120).contains(&x) && (50..110).contains(&y);
+        let mut run = Run::new(TrackConfig::default());
+        (0..16)
+            .map(|f| {
+                let mut inst = InstanceMap::empty(W, H);
+                if f < 9 {
+                    inst.add("person", walker, [0, 0, W, H]);
+                }
+                if !(6..9).contains(&f) {
+                    inst.add("person", seated, [0, 0, W, H]);
+                }
+                let fm = flow_mask(|x, y| f < 9 && (walker(x, y) || (seated(x, y) && x < 132)));
+                let (mask, _) = run.frame(&inst, &fm, &FlowField::zeros(W, H));
+                mask[(80 * W + 136) as usize]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn an_undetected_still_track_takes_no_motion_from_a_halo() {
+        // Frames 6-8 read the walker's halo on the remembered mask: taken as evidence,
+        // they latched the track, held once the person is seen still again.
+        let run = undetected_beside_a_walker();
+        assert!(run[9..].iter().all(|&m| !m), "{run:?}");
     }
 }

@@ -198,12 +198,14 @@ impl Tracker {
         }
         let mut matched = vec![false; n_slots];
         let mut slot_of_inst = greedy_match(pairs, &mut matched);
-        // Still tracks with nothing in view: a detection that no track took, inside where
-        // one was last seen whole, continues it (a mover comes back elsewhere).
+        // Still tracks no detection took: a detection that no track took, inside where one
+        // was last seen whole, continues it (a mover comes back elsewhere). Also while a
+        // sliver of it is left in view: the sliver's warped mask drifts off with a
+        // passer-by's halo, and the part that comes out again does not meet it (seated
+        // people on walking_xyz came back as new tracks, for the paper's rule to decide
+        // on the passer-by's flow for up to 40 frames).
         let hidden: Vec<usize> = (0..n_slots)
-            .filter(|&s| {
-                !matched[s] && warped_area[s] == 0 && self.tracks[s].remembered_by_extent()
-            })
+            .filter(|&s| !matched[s] && self.tracks[s].remembered_by_extent())
             .collect();
         // The tracked instances' boxes, for the hidden tracks' rounds (one pass, when one
         // of them runs).
@@ -626,7 +628,11 @@ impl Tracker {
                 ));
             } else if track.class == UNKNOWN_CLASS {
                 continue;
-            } else if let Some(r) = ratio {
+            } else if let Some(r) = ratio.filter(|&r| track.latched() || r < r_th) {
+                // A still track's warped mask lies where the object was, often in an
+                // occluder's halo now: static evidence only (moving evidence latched a
+                // seated person on a walker's flow while it was hidden, to be held once
+                // it came out).
                 track.observe(r, r_th, evidence.dt, release);
             }
             next.new_of_old[slot] = Some(next.push(track, carry));
