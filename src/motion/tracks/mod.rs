@@ -979,8 +979,8 @@ mod tests {
             fm.depth_change = dz.map(|dz| {
                 (0..W * H)
                     .map(|i| {
-                        let before = walking && x0 < 60 && walker(i % W, i / W);
-                        if before {
+                        // Its depth changes while it walks, until it goes behind.
+                        if walking && x0 < 60 && walker(i % W, i / W) {
                             dz
                         } else {
                             0.0
